@@ -1,0 +1,33 @@
+# Thin wrapper over CMake + Ninja so the README's commands stay short.
+BUILD ?= build
+CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
+JOBS ?= $(shell nproc)
+
+.PHONY: all configure build test demo bench format clean
+
+all: build
+
+$(BUILD)/build.ninja:
+	cmake -S . -B $(BUILD) -G Ninja $(CMAKE_FLAGS)
+
+configure: $(BUILD)/build.ninja
+
+build: configure
+	cmake --build $(BUILD) -j $(JOBS)
+
+# The unit and integration suite (what CI runs).
+test: build
+	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
+
+# The main job end to end: the example dam break through the CLI into out/.
+demo: build
+	$(BUILD)/cli/nbflip run client_examples/scenes/dam_break.json --out out/dam_break
+
+bench: build
+	scripts/bench.sh $(BUILD)
+
+format:
+	find solver server cli tests benchmarks -name '*.cpp' -o -name '*.h' | xargs clang-format -i
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages nbflip needs to build, test and run. Idempotent: when every
+# package is already installed it changes nothing and does not touch the network.
+set -euo pipefail
+
+PACKAGES=(
+  g++ make cmake ninja-build pkg-config
+  libeigen3-dev libopenvdb-dev libboost-iostreams-dev libtbb-dev
+  libcpp-httplib-dev nlohmann-json3-dev libhdf5-dev libsqlite3-dev libpng-dev libtinyobjloader-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  python3 python3-h5py python3-openvdb python3-numpy libopenvdb-tools hdf5-tools curl
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup: all ${#PACKAGES[@]} packages already installed"
+  exit 0
+fi
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+echo "setup: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,20 @@
+# The solver library, built from one component per concept folder (see cmake/NbflipHelpers.cmake).
+nbflip_component(grid DEPS Eigen3::Eigen TBB::tbb)
+nbflip_component(scene DEPS nbflip_grid nlohmann_json::nlohmann_json)
+nbflip_component(obstacles DEPS nbflip_grid nbflip_scene OpenVDB::openvdb)
+target_compile_definitions(nbflip_obstacles PRIVATE NBFLIP_DATA_DIR="${NBFLIP_DATA_DIR}")
+nbflip_component(particles DEPS nbflip_grid)
+nbflip_component(transfer DEPS nbflip_grid nbflip_particles)
+nbflip_component(levelset DEPS nbflip_grid nbflip_particles)
+nbflip_component(pressure DEPS nbflip_grid)
+nbflip_component(io DEPS nbflip_grid nbflip_particles nbflip_scene OpenVDB::openvdb
+                 hdf5::hdf5_cpp hdf5::hdf5 PNG::PNG nlohmann_json::nlohmann_json)
+
+# nbflip_solver: the step as named phases (nbflip_solver.cpp) and the frame loop that runs it,
+# writes outputs and checkpoints (sim/), on top of every component.
+file(GLOB sim_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp")
+add_library(nbflip_solver STATIC nbflip_solver.cpp ${sim_sources})
+target_include_directories(nbflip_solver PUBLIC "${CMAKE_SOURCE_DIR}")
+target_compile_options(nbflip_solver PRIVATE ${NBFLIP_WARNINGS})
+target_link_libraries(nbflip_solver PUBLIC nbflip_grid nbflip_scene nbflip_obstacles
+                      nbflip_particles nbflip_transfer nbflip_levelset nbflip_pressure nbflip_io)

@@ -1,0 +1,58 @@
+#pragma once
+// Staggered (MAC) face quantities: u on x-faces, v on y-faces, w on z-faces. Used for velocity
+// and for per-face weights (open area fractions, validity masks).
+#include <array>
+
+#include "solver/grid/Field3.h"
+
+namespace nbflip {
+
+template <class T>
+struct MacField {
+  std::array<Field3<T>, 3> face;  ///< face[a] lives at faceLocation(a)
+
+  MacField() = default;
+  explicit MacField(const GridGeometry& g, const T& value = T()) { reset(g, value); }
+
+  void reset(const GridGeometry& g, const T& value = T()) {
+    for (int a = 0; a < 3; ++a) face[a] = Field3<T>(g, faceLocation(a), value);
+  }
+  void fill(const T& value) {
+    for (auto& f : face) f.fill(value);
+  }
+  const GridGeometry& geometry() const { return face[0].geometry(); }
+  Field3<T>& operator[](int axis) { return face[axis]; }
+  const Field3<T>& operator[](int axis) const { return face[axis]; }
+};
+
+/// Face-centred velocity (u, v, w) in m/s.
+struct MacGrid : MacField<float> {
+  using MacField<float>::MacField;
+
+  Field3<float>& u() { return face[0]; }
+  Field3<float>& v() { return face[1]; }
+  Field3<float>& w() { return face[2]; }
+  const Field3<float>& u() const { return face[0]; }
+  const Field3<float>& v() const { return face[1]; }
+  const Field3<float>& w() const { return face[2]; }
+
+  /// Velocity at a world point, each component trilinear on its own faces.
+  Vec3d velocity(const Vec3d& world) const {
+    return Vec3d(face[0].interpolate(world), face[1].interpolate(world),
+                 face[2].interpolate(world));
+  }
+  /// Discrete divergence of cell (i,j,k) in 1/s.
+  double divergence(int i, int j, int k) const {
+    const double h = geometry().h;
+    return ((face[0](i + 1, j, k) - face[0](i, j, k)) + (face[1](i, j + 1, k) - face[1](i, j, k)) +
+            (face[2](i, j, k + 1) - face[2](i, j, k))) /
+           h;
+  }
+  /// Largest |component| over all faces (for CFL).
+  double maxAbsComponent() const;
+};
+
+using FaceWeights = MacField<float>;       ///< e.g. open area fraction of each face in [0,1]
+using FaceMask = MacField<unsigned char>;  ///< e.g. 1 where a face velocity is known
+
+}  // namespace nbflip

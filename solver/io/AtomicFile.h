@@ -1,0 +1,20 @@
+#pragma once
+// Crash-safe file writing: write to a temporary name in the same directory, flush, then rename
+// over the final name, so a reader never sees a torn file under a final name.
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+
+namespace nbflip {
+
+/// Calls write(tmpPath) and then renames tmpPath to `path`. If write throws, the temporary file
+/// is removed and the exception propagates. Returns the size in bytes of the final file.
+std::uint64_t writeAtomically(const std::filesystem::path& path,
+                              const std::function<void(const std::filesystem::path& tmp)>& write);
+/// writeAtomically for an in-memory string.
+std::uint64_t writeFileAtomically(const std::filesystem::path& path, const std::string& contents);
+/// Appends one whole line (a '\n' is added) with a single write(2) on an O_APPEND descriptor.
+void appendLine(const std::filesystem::path& path, const std::string& line);
+
+}  // namespace nbflip

@@ -1,0 +1,34 @@
+#pragma once
+// Rigid pose over time of a shape: the static transform (rotation + translation; scale lives in
+// the Shape) and its optional motion (DESIGN section 3: linear with angular velocity, keyframes).
+#include "solver/grid/Vec.h"
+#include "solver/scene/Scene.h"
+
+namespace nbflip {
+
+struct RigidPose {
+  Mat3d rotation = Mat3d::Identity();
+  Vec3d translation = Vec3d::Zero();
+  Vec3d toBody(const Vec3d& world) const { return rotation.transpose() * (world - translation); }
+  Vec3d toWorld(const Vec3d& body) const { return rotation * body + translation; }
+};
+
+/// R = Rz Ry Rx from degrees about x, y, z.
+Mat3d rotationFromDegrees(const Vec3d& deg);
+
+class RigidMotion {
+ public:
+  RigidMotion() = default;
+  RigidMotion(const TransformSettings& transform, const MotionSettings& motion);
+
+  bool isStatic() const { return motion_.type == MotionSettings::Type::None; }
+  RigidPose pose(double t) const;
+  /// Velocity (m/s) at time t of the body point that is at `world` then, rotation included.
+  Vec3d velocityAt(const Vec3d& world, double t) const;
+
+ private:
+  TransformSettings transform_;
+  MotionSettings motion_;
+};
+
+}  // namespace nbflip

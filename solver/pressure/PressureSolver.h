@@ -1,0 +1,42 @@
+#pragma once
+// Pressure projection: assemble the variational Poisson system on liquid cells (ghost-fluid free
+// surface, fractional solid face areas after Batty, Bertails & Bridson 2007, solid velocity in the
+// divergence as in the paper's Algorithm 2), solve it with PCG and subtract the pressure gradient.
+#include <array>
+#include <cstddef>
+
+#include "solver/grid/MacGrid.h"
+#include "solver/scene/Scene.h"
+
+namespace nbflip {
+
+struct PressureInput {
+  const CellField& liquidPhi;      ///< signed distance to the free surface, < 0 in liquid
+  const FaceWeights& faceOpen;     ///< open (non-solid) area fraction per face, 0 at walls
+  const MacGrid& solidVelocity;    ///< solid velocity per face (walls: 0)
+  std::array<Boundary, 6> boundary;///< x-, x+, y-, y+, z-, z+; open sides are air (p = 0)
+  double dt = 0.0;
+  double density = 1000.0;
+  PressureSettings settings;
+};
+
+/// Solver result: what the PCG did (DESIGN style rule 5: no printing).
+struct PressureResult {
+  int iterations = 0;
+  double residual = 0.0;      ///< final relative residual ||b - Ap|| / ||b||
+  bool converged = false;
+  std::size_t unknowns = 0;   ///< liquid cells in the system
+};
+
+/// Makes `velocity` discretely divergence-free on liquid cells. Writes the pressure (Pa, 0 in air
+/// and solid) and marks in `valid` the faces whose velocity the projection defined (faces with
+/// liquid on a side and open area > 0). Faces fully inside solids take the solid velocity.
+PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellField& pressure,
+                               FaceMask& valid);
+
+/// Open area fraction of every face from the solid SDF on nodes (Batty et al. 2007: the part of
+/// each face square where phi > 0), with domain walls closed (0) and open sides open (1).
+void computeFaceOpenFractions(const NodeField& solidPhi, const std::array<Boundary, 6>& boundary,
+                              FaceWeights& faceOpen);
+
+}  // namespace nbflip
