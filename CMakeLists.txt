@@ -12,6 +12,7 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG")
 
 option(NBFLIP_BUILD_TESTS "Build the unit tests" ON)
 option(NBFLIP_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
+option(NBFLIP_BUILD_SERVER "Build the nbflipd daemon" ON)
 
 include(cmake/Dependencies.cmake)
 include(cmake/NbflipHelpers.cmake)
@@ -21,7 +22,7 @@ set(NBFLIP_DATA_DIR "${CMAKE_SOURCE_DIR}/data")
 
 add_subdirectory(solver)
 add_subdirectory(cli)
-if(EXISTS "${CMAKE_SOURCE_DIR}/server/CMakeLists.txt")
+if(NBFLIP_BUILD_SERVER AND EXISTS "${CMAKE_SOURCE_DIR}/server/CMakeLists.txt")
   add_subdirectory(server)
 endif()
 

@@ -1,0 +1,731 @@
+#include "solver/nbflip_solver.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include <tbb/blocked_range3d.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include "solver/levelset/Advection.h"
+#include "solver/levelset/LevelSet.h"
+#include "solver/transfer/GridToParticle.h"
+#include "solver/transfer/ParticleToGrid.h"
+
+namespace nbflip {
+
+namespace {
+
+constexpr float kFarAway = 1e6f;
+
+/// Calls f(i, j, k) for every sample of a field in parallel (z-slabs).
+template <class T, class F>
+void forEachSample(const Field3<T>& field, F&& f) {
+  const Vec3i d = field.dims();
+  tbb::parallel_for(tbb::blocked_range<int>(0, d.z()), [&](const tbb::blocked_range<int>& r) {
+    for (int k = r.begin(); k < r.end(); ++k)
+      for (int j = 0; j < d.y(); ++j)
+        for (int i = 0; i < d.x(); ++i) f(i, j, k);
+  });
+}
+
+template <class F>
+void forEachParticle(std::size_t n, F&& f) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048), [&](const auto& r) {
+    for (std::size_t p = r.begin(); p < r.end(); ++p) f(p);
+  });
+}
+
+std::vector<PlacedShape> placeShapes(const std::vector<ShapeSettings>& shapes,
+                                     const std::vector<MotionSettings>& motions,
+                                     const ShapeBuildOptions& opt) {
+  std::vector<PlacedShape> placed;
+  for (std::size_t n = 0; n < shapes.size(); ++n)
+    placed.push_back(makePlacedShape(shapes[n], motions[n], opt));
+  return placed;
+}
+
+double minDistance(const std::vector<PlacedShape>& shapes, const Vec3d& x, double t,
+                   std::size_t* which = nullptr) {
+  double best = kFarAway;
+  for (std::size_t n = 0; n < shapes.size(); ++n) {
+    const double d = shapes[n].signedDistance(x, t);
+    if (d < best) {
+      best = d;
+      if (which) *which = n;
+    }
+  }
+  return best;
+}
+
+}  // namespace
+
+NbflipSolver::NbflipSolver(const Scene& scene, const ShapeBuildOptions& shapeOptions)
+    : scene_(scene), geometry_(scene.domain.geometry()) {
+  ShapeBuildOptions opt = shapeOptions;
+  opt.cellSize = geometry_.h;
+  // A mesh SDF must be accurate wherever the solver looks: the narrow band plus what a substep
+  // can move (cfl cells) plus the redistancing band.
+  opt.bandWidth = (scene.solver.narrowBand.width + scene.solver.cfl + 4.0) * geometry_.h;
+
+  std::vector<ShapeSettings> shapes;
+  std::vector<MotionSettings> motions;
+  std::vector<PlacedShape> solids;
+  for (const auto& o : scene.obstacles) {
+    shapes.push_back(o.shape);
+    motions.push_back(o.motion);
+  }
+  obstacles_ = ObstacleSet(placeShapes(shapes, motions, opt));
+  shapes.clear();
+  motions.clear();
+  for (const auto& f : scene.fluids) {
+    shapes.push_back(f.shape);
+    motions.emplace_back();
+  }
+  fluidShapes_ = placeShapes(shapes, motions, opt);
+  shapes.clear();
+  motions.clear();
+  for (const auto& e : scene.emitters) {
+    shapes.push_back(e.shape);
+    motions.push_back(e.motion);
+  }
+  emitterShapes_ = placeShapes(shapes, motions, opt);
+
+  const GridGeometry& g = geometry_;
+  velocity_ = MacGrid(g);
+  liquidPhi_ = makeCellField(g, kFarAway);
+  pressure_ = makeCellField(g);
+  solidPhiNodes_ = makeNodeField(g, kFarAway);
+  solidPhiCells_ = makeCellField(g, kFarAway);
+  solidVelocity_ = MacGrid(g);
+  faceOpen_ = FaceWeights(g, 1.0f);
+  gridAdvected_ = MacGrid(g);
+  phiAdvected_ = makeCellField(g);
+  particleVelocity_ = MacGrid(g);
+  particleWeight_ = FaceWeights(g);
+  particleMask_ = FaceMask(g);
+  particlePhi_ = makeCellField(g);
+  pressurePhi_ = makeCellField(g);
+  savedVelocity_ = MacGrid(g);
+  validFaces_ = FaceMask(g);
+  particles_.withAffine = scene.solver.method == Method::Apic;
+}
+
+int NbflipSolver::redistanceBandCells() const {
+  return static_cast<int>(std::ceil(scene_.solver.narrowBand.width + scene_.solver.cfl)) + 2;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Initial state
+
+void NbflipSolver::initialize() {
+  const GridGeometry& g = geometry_;
+  const double h = g.h;
+  time_ = 0.0;
+  substepCount_ = 0;
+  updateObstacles(0.0);
+
+  // Liquid level set: union of the fluid shapes minus the solids.
+  forEachSample(liquidPhi_, [&](int i, int j, int k) {
+    const Vec3d x = liquidPhi_.position(i, j, k);
+    const double fluid = minDistance(fluidShapes_, x, 0.0);
+    liquidPhi_(i, j, k) = static_cast<float>(std::max(fluid, -double(solidPhiCells_(i, j, k))));
+  });
+  redistance(liquidPhi_, redistanceBandCells());
+
+  // Grid velocity: the velocity of the fluid shape each face lies in.
+  for (int a = 0; a < 3; ++a) {
+    auto& f = velocity_[a];
+    forEachSample(f, [&](int i, int j, int k) {
+      std::size_t which = 0;
+      const double d = minDistance(fluidShapes_, f.position(i, j, k), 0.0, &which);
+      f(i, j, k) = d < h ? static_cast<float>(scene_.fluids[which].velocity[a]) : 0.0f;
+    });
+  }
+
+  // Particles: particles_per_cell jittered samples per cell (stratified on a 2x2x2 lattice when
+  // the count allows), kept where the exact fluid SDF is negative. NB-FLIP only seeds the band.
+  const int ppc = scene_.solver.particlesPerCell;
+  const double band = bandWidth();
+  const bool nb = narrowBand();
+  const std::size_t cellCount = g.cellCount();
+  std::vector<std::vector<Vec3f>> perSlabPos(g.cells.z());
+  std::vector<std::vector<Vec3f>> perSlabVel(g.cells.z());
+  tbb::parallel_for(0, g.cells.z(), [&](int k) {
+    for (int j = 0; j < g.cells.y(); ++j)
+      for (int i = 0; i < g.cells.x(); ++i) {
+        const float phi = liquidPhi_(i, j, k);
+        if (phi > 0.9 * h) continue;                   // no liquid can be in this cell
+        if (nb && phi < -(band + h)) continue;          // deep inside: NB-FLIP keeps no particles
+        const std::size_t cell = liquidPhi_.index(i, j, k);
+        for (int s = 0; s < ppc; ++s) {
+          Vec3d jitter(hashUniform(scene_.solver.seed, cell, 3 * s),
+                       hashUniform(scene_.solver.seed, cell, 3 * s + 1),
+                       hashUniform(scene_.solver.seed, cell, 3 * s + 2));
+          if (ppc % 8 == 0) jitter = 0.5 * (jitter + Vec3d(s & 1, (s >> 1) & 1, (s >> 2) & 1));
+          const Vec3d x = g.node(i, j, k) + h * jitter;
+          std::size_t which = 0;
+          if (minDistance(fluidShapes_, x, 0.0, &which) >= 0.0) continue;
+          if (obstacles_.signedDistance(x, 0.0) < 0.1 * h) continue;
+          if (nb && liquidPhi_.interpolate(x) < -band) continue;
+          perSlabPos[k].push_back(x.cast<float>());
+          perSlabVel[k].push_back(scene_.fluids[which].velocity.cast<float>());
+        }
+      }
+  });
+  (void)cellCount;
+  particles_.clear();
+  particles_.withAffine = scene_.solver.method == Method::Apic;
+  for (int k = 0; k < g.cells.z(); ++k) {
+    particles_.position.insert(particles_.position.end(), perSlabPos[k].begin(),
+                               perSlabPos[k].end());
+    particles_.velocity.insert(particles_.velocity.end(), perSlabVel[k].begin(),
+                               perSlabVel[k].end());
+  }
+  if (scene_.solver.method == Method::Apic)
+    particles_.affine.assign(particles_.size(), Mat3f::Zero());
+
+  FaceMask valid(g);
+  for (int a = 0; a < 3; ++a) {
+    forEachSample(valid[a], [&](int i, int j, int k) {
+      valid[a](i, j, k) = liquidPhi_.interpolate(valid[a].position(i, j, k)) < h ? 1 : 0;
+    });
+  }
+  extrapolate(velocity_, valid, redistanceBandCells());
+  pressure_.fill(0.0f);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Time stepping
+
+double NbflipSolver::cflTimeStep() const {
+  const double h = geometry_.h;
+  const auto& vel = particles_.velocity;
+  double umax = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, vel.size(), 8192), 0.0,
+      [&](const auto& r, double m) {
+        for (std::size_t p = r.begin(); p < r.end(); ++p)
+          m = std::max(m, static_cast<double>(vel[p].squaredNorm()));
+        return m;
+      },
+      [](double a, double b) { return std::max(a, b); });
+  umax = std::sqrt(umax);
+  umax = std::max(umax, velocity_.maxAbsComponent());
+  for (const auto& e : scene_.emitters) umax = std::max(umax, e.velocity.norm());
+  // Bridson's bound adds the speed gravity can build up within the step, sqrt(5 h |g|).
+  umax += std::sqrt(5.0 * h * scene_.gravity.norm());
+  return scene_.solver.cfl * h / std::max(umax, 1e-9);
+}
+
+FrameAdvance NbflipSolver::advanceTo(double frameEnd, const std::function<bool()>& shouldStop) {
+  FrameAdvance out;
+  const double frameDt = 1.0 / scene_.time.fps;
+  const double minDt = frameDt / scene_.solver.maxSubsteps;
+  const double eps = 1e-9 * frameDt;
+  while (time_ < frameEnd - eps) {
+    if (shouldStop && shouldStop()) {
+      out.stopped = true;
+      return out;
+    }
+    const double remaining = frameEnd - time_;
+    double dt = std::max(cflTimeStep(), minDt);
+    // Land exactly on the frame time; split the last two substeps evenly instead of leaving a
+    // sliver step.
+    if (dt >= remaining - eps) {
+      dt = remaining;
+    } else if (2.0 * dt > remaining) {
+      dt = 0.5 * remaining;
+    }
+    const SubstepResult r = substep(dt);
+    ++out.substeps;
+    out.maxPcgIterations = std::max(out.maxPcgIterations, r.pressure.iterations);
+    out.maxPcgResidual = std::max(out.maxPcgResidual, r.pressure.residual);
+  }
+  time_ = frameEnd;
+  return out;
+}
+
+SubstepResult NbflipSolver::substep(double dt) {
+  const double t1 = time_ + dt;
+  SubstepResult result;
+  result.dt = dt;
+  {
+    auto p = timer_.phase("obstacles");
+    updateObstacles(t1);
+  }
+  {
+    auto p = timer_.phase("advect_particles");
+    advectParticles(dt);
+  }
+  if (narrowBand()) {
+    auto p = timer_.phase("advect_grid");
+    advectGrid(dt);
+  }
+  {
+    auto p = timer_.phase("emit");
+    emitLiquid(t1);
+  }
+  {
+    auto p = timer_.phase("p2g");
+    transferParticlesToGrid();
+  }
+  {
+    auto p = timer_.phase("levelset");
+    updateLevelSet();
+  }
+  {
+    auto p = timer_.phase("combine_velocity");
+    combineVelocities();
+  }
+  {
+    auto p = timer_.phase("forces");
+    applyForces(dt);
+  }
+  {
+    auto p = timer_.phase("pressure");
+    result.pressure = solvePressure(dt);
+  }
+  {
+    auto p = timer_.phase("extrapolate");
+    extrapolateVelocity();
+  }
+  {
+    auto p = timer_.phase("g2p");
+    transferGridToParticles();
+  }
+  if (narrowBand()) {
+    auto p = timer_.phase("resample");
+    resampleParticles();
+  }
+  time_ = t1;
+  ++substepCount_;
+  checkFinite();
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Phases
+
+void NbflipSolver::updateObstacles(double t) {
+  const bool moving = obstacles_.anyMoving();
+  if (!moving && staticSolidsSampled_) return;
+  obstacles_.sampleNodes(solidPhiNodes_, t);
+  // Cell-centre solid phi as the mean of the 8 corners: consistent with the face fractions.
+  forEachSample(solidPhiCells_, [&](int i, int j, int k) {
+    float s = 0.0f;
+    for (int c = 0; c < 8; ++c) s += solidPhiNodes_(i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2));
+    solidPhiCells_(i, j, k) = 0.125f * s;
+  });
+  obstacles_.sampleFaceVelocity(solidVelocity_, solidPhiNodes_, t);
+  computeFaceOpenFractions(solidPhiNodes_, scene_.domain.boundary, faceOpen_);
+  staticSolidsSampled_ = true;
+}
+
+void NbflipSolver::advectParticles(double dt) {
+  forEachParticle(particles_.size(), [&](std::size_t p) {
+    // A forward trace is a backtrace with negative time.
+    const Vec3d x = particles_.position[p].cast<double>();
+    particles_.position[p] = backtrace(velocity_, x, -dt).cast<float>();
+  });
+  pushParticlesOutOfSolids(time_ + dt);
+  keepParticlesInDomain();
+}
+
+void NbflipSolver::advectGrid(double dt) {
+  advectScalar(liquidPhi_, velocity_, dt, phiAdvected_);
+  advectVelocity(velocity_, velocity_, dt, gridAdvected_);
+}
+
+void NbflipSolver::emitLiquid(double t) {
+  const GridGeometry& g = geometry_;
+  const double h = g.h;
+  const int ppc = scene_.solver.particlesPerCell;
+  for (std::size_t e = 0; e < scene_.emitters.size(); ++e) {
+    const EmitterSettings& em = scene_.emitters[e];
+    if (t < em.start || t > em.end) continue;
+    const PlacedShape& shape = emitterShapes_[e];
+    const Aabb box = shape.worldBounds(t);
+    Vec3i lo, hi;
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::clamp(static_cast<int>(std::floor((box.min[a] - g.origin[a]) / h)), 0,
+                         g.cells[a] - 1);
+      hi[a] = std::clamp(static_cast<int>(std::floor((box.max[a] - g.origin[a]) / h)), 0,
+                         g.cells[a] - 1);
+    }
+    const Vec3i span = hi - lo + Vec3i::Ones();
+    const std::size_t boxCells = static_cast<std::size_t>(span.x()) * span.y() * span.z();
+    auto local = [&](const Vec3i& c) {
+      return static_cast<std::size_t>(c.x() - lo.x()) +
+             span.x() * (static_cast<std::size_t>(c.y() - lo.y()) +
+                         static_cast<std::size_t>(span.y()) * (c.z() - lo.z()));
+    };
+    auto inBox = [&](const Vec3i& c) {
+      return (c.array() >= lo.array()).all() && (c.array() <= hi.array()).all();
+    };
+    const Vec3f v = em.velocity.cast<float>();
+
+    // Existing particles inside the emitter take its velocity (it is a velocity source), and are
+    // counted per cell so the emitter tops each cell up to particles_per_cell.
+    std::vector<int> count(boxCells, 0);
+    for (std::size_t p = 0; p < particles_.size(); ++p) {
+      const Vec3i c = cellOf(g, particles_.position[p]);
+      if (!inBox(c)) continue;
+      if (shape.signedDistance(particles_.position[p].cast<double>(), t) < 0.0) {
+        particles_.velocity[p] = v;
+        if (particles_.hasAffine()) particles_.affine[p].setZero();
+      }
+      ++count[local(c)];
+    }
+    for (int k = lo.z(); k <= hi.z(); ++k)
+      for (int j = lo.y(); j <= hi.y(); ++j)
+        for (int i = lo.x(); i <= hi.x(); ++i) {
+          const std::size_t cell = liquidPhi_.index(i, j, k);
+          int have = count[local(Vec3i(i, j, k))];
+          for (int s = 0; s < 4 * ppc && have < ppc; ++s) {
+            const std::uint64_t stream = substepCount_ * g.cellCount() + cell;
+            const Vec3d x = g.node(i, j, k) +
+                            h * Vec3d(hashUniform(scene_.solver.seed ^ 0xE1u, stream, 3 * s),
+                                      hashUniform(scene_.solver.seed ^ 0xE1u, stream, 3 * s + 1),
+                                      hashUniform(scene_.solver.seed ^ 0xE1u, stream, 3 * s + 2));
+            if (shape.signedDistance(x, t) >= 0.0) continue;
+            if (obstacles_.signedDistance(x, t) < 0.1 * h) continue;
+            particles_.add(x.cast<float>(), v);
+            ++have;
+          }
+        }
+    // The grid level set and velocity know the emitter too (NB-FLIP's interior has no particles).
+    if (narrowBand()) {
+      for (int k = lo.z(); k <= hi.z(); ++k)
+        for (int j = lo.y(); j <= hi.y(); ++j)
+          for (int i = lo.x(); i <= hi.x(); ++i) {
+            const double d = shape.signedDistance(g.cellCenter(i, j, k), t);
+            phiAdvected_(i, j, k) = std::min(phiAdvected_(i, j, k), static_cast<float>(d));
+          }
+      for (int a = 0; a < 3; ++a) {
+        auto& f = gridAdvected_[a];
+        for (int k = lo.z(); k <= std::min(hi.z() + 1, f.dims().z() - 1); ++k)
+          for (int j = lo.y(); j <= std::min(hi.y() + 1, f.dims().y() - 1); ++j)
+            for (int i = lo.x(); i <= std::min(hi.x() + 1, f.dims().x() - 1); ++i)
+              if (shape.signedDistance(f.position(i, j, k), t) < 0.0) f(i, j, k) = v[a];
+      }
+    }
+  }
+}
+
+void NbflipSolver::transferParticlesToGrid() {
+  bins_ = sortParticlesByCell(particles_, geometry_);
+  particlesToGrid(particles_, bins_, particleVelocity_, particleWeight_, particleMask_);
+  // Sphere radius: large enough that the spheres of particles seeded at particles_per_cell per
+  // cell overlap into a closed surface (half the cell diagonal of the 2x2x2 sub-lattice).
+  const double radius = 0.5 * geometry_.h * std::sqrt(3.0) * 0.5 * 1.02;
+  particleLevelSet(particles_, radius, static_cast<float>(redistanceBandCells() * geometry_.h),
+                   particlePhi_);
+}
+
+void NbflipSolver::updateLevelSet() {
+  const float h = static_cast<float>(geometry_.h);
+  if (narrowBand()) {
+    // phi = min(phi^0 + h, phi^p): the advected surface may shrink by at most one cell per step,
+    // the particles decide the surface in the band (Ferstl et al. 2016, section 4).
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
+                      [&](const auto& r) {
+                        for (std::size_t c = r.begin(); c < r.end(); ++c)
+                          liquidPhi_[c] = std::min(phiAdvected_[c] + h, particlePhi_[c]);
+                      });
+  } else {
+    liquidPhi_.array().values() = particlePhi_.array().values();
+  }
+  // No liquid inside solids: phi >= -solid_phi.
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
+                    [&](const auto& r) {
+                      for (std::size_t c = r.begin(); c < r.end(); ++c)
+                        liquidPhi_[c] = std::max(liquidPhi_[c], -solidPhiCells_[c]);
+                    });
+  redistance(liquidPhi_, redistanceBandCells());
+}
+
+void NbflipSolver::combineVelocities() {
+  const double r = combinationWidth();
+  const bool nb = narrowBand();
+  for (int a = 0; a < 3; ++a) {
+    auto& out = savedVelocity_[a];
+    auto& valid = validFaces_[a];
+    const auto& up = particleVelocity_[a];
+    const auto& mask = particleMask_[a];
+    const auto& u0 = gridAdvected_[a];
+    forEachSample(out, [&](int i, int j, int k) {
+      const std::size_t f = out.index(i, j, k);
+      if (nb) {
+        // The sharp switch of NB-FLIP (paper Eq. 5): particle velocity in the combination band,
+        // the advected grid velocity deeper inside. A smooth blend would inject energy.
+        const double phiFace = liquidPhi_.interpolate(out.position(i, j, k));
+        if (phiFace >= -r && mask[f]) {
+          out[f] = up[f];
+          valid[f] = 1;
+        } else if (phiFace < -r) {
+          out[f] = u0[f];
+          valid[f] = 1;
+        } else {
+          out[f] = u0[f];
+          valid[f] = 0;
+        }
+      } else {
+        out[f] = mask[f] ? up[f] : 0.0f;
+        valid[f] = mask[f];
+      }
+    });
+  }
+  // Faces next to the liquid without particle data get their neighbours' velocity.
+  extrapolate(savedVelocity_, validFaces_, 2);
+}
+
+void NbflipSolver::applyForces(double dt) {
+  for (int a = 0; a < 3; ++a) {
+    const float dv = static_cast<float>(scene_.gravity[a] * dt);
+    auto& src = savedVelocity_[a].array().values();
+    auto& dst = velocity_[a].array().values();
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, src.size(), 8192), [&](const auto& r) {
+      for (std::size_t f = r.begin(); f < r.end(); ++f) dst[f] = src[f] + dv;
+    });
+  }
+}
+
+PressureResult NbflipSolver::solvePressure(double dt) {
+  buildPressurePhi();
+  PressureInput in{pressurePhi_,      faceOpen_, solidVelocity_, scene_.domain.boundary, dt,
+                   scene_.solver.density, scene_.solver.pressure};
+  return projectPressure(velocity_, in, pressure_, validFaces_);
+}
+
+void NbflipSolver::extrapolateVelocity() {
+  extrapolate(velocity_, validFaces_, redistanceBandCells());
+}
+
+void NbflipSolver::transferGridToParticles() {
+  switch (scene_.solver.method) {
+    case Method::Pic:
+      gridToParticlesFlip(velocity_, savedVelocity_, 0.0, particles_);
+      break;
+    case Method::Flip:
+    case Method::NbFlip:
+      gridToParticlesFlip(velocity_, savedVelocity_, scene_.solver.flipRatio, particles_);
+      break;
+    case Method::Apic:
+      gridToParticlesApic(velocity_, particles_);
+      break;
+  }
+}
+
+void NbflipSolver::resampleParticles() {
+  // Ferstl et al. 2016, section 4.2: delete particles deeper than R; in the resampling band
+  // -R <= phi <= -h keep between particles_per_cell and twice that per cell, new particles taking
+  // the grid velocity. Nothing is added or removed in [-h, 0] so the surface is not disturbed.
+  const GridGeometry& g = geometry_;
+  const double h = g.h;
+  const double band = bandWidth();
+  const int minCount = scene_.solver.particlesPerCell;
+  const int maxCount = 2 * minCount;
+  const std::size_t n = particles_.size();
+
+  std::vector<unsigned char> keep(n, 1);
+  forEachParticle(n, [&](std::size_t p) {
+    if (liquidPhi_.interpolate(particles_.position[p].cast<double>()) < -band) keep[p] = 0;
+  });
+
+  const std::size_t cellCount = g.cellCount();
+  std::vector<int> toAdd(cellCount, 0);
+  forEachSample(liquidPhi_, [&](int i, int j, int k) {
+    const std::size_t c = liquidPhi_.index(i, j, k);
+    const double phi = liquidPhi_[c];
+    if (phi < -band || phi > -h) return;
+    int alive = 0;
+    for (std::uint32_t p = bins_.begin(c); p < bins_.end(c); ++p) {
+      if (!keep[p]) continue;
+      if (alive >= maxCount) keep[p] = 0;  // too many: drop the cell's last ones
+      else ++alive;
+    }
+    toAdd[c] = std::max(0, minCount - alive);
+  });
+
+  // Prefix sum of the additions so new particles are written in parallel at fixed slots.
+  std::vector<std::size_t> offset(cellCount + 1, 0);
+  for (std::size_t c = 0; c < cellCount; ++c) offset[c + 1] = offset[c] + toAdd[c];
+  const std::size_t added = offset[cellCount];
+  std::vector<Vec3f> newPos(added), newVel(added);
+  std::vector<unsigned char> newKeep(added, 0);
+  forEachSample(liquidPhi_, [&](int i, int j, int k) {
+    const std::size_t c = liquidPhi_.index(i, j, k);
+    for (int s = 0; s < toAdd[c]; ++s) {
+      const std::size_t slot = offset[c] + s;
+      const std::uint64_t stream = substepCount_ * cellCount + c;
+      const Vec3d x = g.node(i, j, k) +
+                      h * Vec3d(hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s),
+                                hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s + 1),
+                                hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s + 2));
+      if (liquidPhi_.interpolate(x) > -0.5 * h) continue;
+      if (solidPhiNodes_.interpolate(x) < 0.1 * h) continue;
+      newPos[slot] = x.cast<float>();
+      newVel[slot] = velocity_.velocity(x).cast<float>();
+      newKeep[slot] = 1;
+    }
+  });
+
+  particles_.compact(keep);
+  for (std::size_t s = 0; s < added; ++s)
+    if (newKeep[s]) particles_.add(newPos[s], newVel[s]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Helpers
+
+void NbflipSolver::pushParticlesOutOfSolids(double t) {
+  if (obstacles_.empty()) return;
+  const double h = geometry_.h;
+  const double margin = 0.05 * h;
+  forEachParticle(particles_.size(), [&](std::size_t p) {
+    Vec3d x = particles_.position[p].cast<double>();
+    // The node samples screen out particles far from every solid; near one, use the exact SDF.
+    if (solidPhiNodes_.interpolate(x) > 2.0 * h) return;
+    for (int iter = 0; iter < 4; ++iter) {
+      const double d = obstacles_.signedDistance(x, t);
+      if (d >= margin) break;
+      Vec3d n = obstacles_.gradient(x, t, 0.25 * h);
+      const double len = n.norm();
+      if (len < 1e-12) break;
+      x += (margin - d) * 1.01 * n / len;
+    }
+    particles_.position[p] = x.cast<float>();
+  });
+}
+
+void NbflipSolver::keepParticlesInDomain() {
+  const GridGeometry& g = geometry_;
+  const auto& b = scene_.domain.boundary;
+  const double margin = 1e-3 * g.h;
+  const Vec3d lo = g.origin, hi = g.maxCorner();
+  std::vector<unsigned char> keep(particles_.size(), 1);
+  bool anyLost = false;
+  forEachParticle(particles_.size(), [&](std::size_t p) {
+    Vec3f& x = particles_.position[p];
+    for (int a = 0; a < 3; ++a) {
+      if (x[a] < lo[a] + margin) {
+        if (b[2 * a] == Boundary::Open) keep[p] = 0;
+        else x[a] = static_cast<float>(lo[a] + margin);
+      } else if (x[a] > hi[a] - margin) {
+        if (b[2 * a + 1] == Boundary::Open) keep[p] = 0;
+        else x[a] = static_cast<float>(hi[a] - margin);
+      }
+    }
+  });
+  for (unsigned char k : keep) anyLost |= (k == 0);
+  if (anyLost) particles_.compact(keep);
+}
+
+void NbflipSolver::buildPressurePhi() {
+  // A cell whose centre is inside a solid has no particles, so phi calls it air; left that way
+  // the Poisson system would put p = 0 against every obstacle. Extend the liquid into such cells
+  // from their liquid neighbours (Batty et al. 2007 do the same with their liquid phi).
+  const Vec3i n = geometry_.cells;
+  forEachSample(pressurePhi_, [&](int i, int j, int k) {
+    float phi = liquidPhi_(i, j, k);
+    if (solidPhiCells_(i, j, k) < 0.0f && phi >= 0.0f) {
+      const int off[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
+      float best = phi;
+      for (const auto& o : off) {
+        const int ii = i + o[0], jj = j + o[1], kk = k + o[2];
+        if (ii < 0 || jj < 0 || kk < 0 || ii >= n.x() || jj >= n.y() || kk >= n.z()) continue;
+        best = std::min(best, liquidPhi_(ii, jj, kk));
+      }
+      phi = best;
+    }
+    pressurePhi_(i, j, k) = phi;
+  });
+}
+
+void NbflipSolver::checkFinite() const {
+  const bool bad = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, particles_.size(), 8192), false,
+      [&](const auto& r, bool acc) {
+        for (std::size_t p = r.begin(); p < r.end() && !acc; ++p)
+          acc = !particles_.position[p].allFinite() || !particles_.velocity[p].allFinite();
+        return acc;
+      },
+      [](bool a, bool b) { return a || b; });
+  if (bad)
+    throw std::runtime_error("simulation became unstable (non-finite particle state) at t = " +
+                             std::to_string(time_) + " s; lower solver.cfl or raise resolution");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Measurements and state
+
+double NbflipSolver::liquidVolume() const {
+  const double h = geometry_.h;
+  const auto& phi = liquidPhi_.array().values();
+  const double cells = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, phi.size(), 8192), 0.0,
+      [&](const auto& r, double acc) {
+        for (std::size_t c = r.begin(); c < r.end(); ++c)
+          acc += std::clamp(0.5 - phi[c] / h, 0.0, 1.0);
+        return acc;
+      },
+      std::plus<double>());
+  return cells * h * h * h;
+}
+
+double NbflipSolver::kineticEnergy() const {
+  const double h = geometry_.h;
+  const Vec3i n = geometry_.cells;
+  const double sum = tbb::parallel_reduce(
+      tbb::blocked_range<int>(0, n.z()), 0.0,
+      [&](const tbb::blocked_range<int>& r, double acc) {
+        for (int k = r.begin(); k < r.end(); ++k)
+          for (int j = 0; j < n.y(); ++j)
+            for (int i = 0; i < n.x(); ++i) {
+              const double frac = std::clamp(0.5 - liquidPhi_(i, j, k) / h, 0.0, 1.0);
+              if (frac <= 0.0) continue;
+              const double u = 0.5 * (velocity_.u()(i, j, k) + velocity_.u()(i + 1, j, k));
+              const double v = 0.5 * (velocity_.v()(i, j, k) + velocity_.v()(i, j + 1, k));
+              const double w = 0.5 * (velocity_.w()(i, j, k) + velocity_.w()(i, j, k + 1));
+              acc += frac * (u * u + v * v + w * w);
+            }
+        return acc;
+      },
+      std::plus<double>());
+  return 0.5 * scene_.solver.density * sum * h * h * h;
+}
+
+std::size_t NbflipSolver::particlesInsideSolids() const {
+  if (obstacles_.empty()) return 0;
+  return tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, particles_.size(), 4096), std::size_t{0},
+      [&](const auto& r, std::size_t acc) {
+        for (std::size_t p = r.begin(); p < r.end(); ++p)
+          if (obstacles_.signedDistance(particles_.position[p].cast<double>(), time_) < 0.0) ++acc;
+        return acc;
+      },
+      std::plus<std::size_t>());
+}
+
+SolverSnapshot NbflipSolver::snapshot() const {
+  return SolverSnapshot{time_, substepCount_, particles_, velocity_, liquidPhi_, pressure_};
+}
+
+void NbflipSolver::restore(SolverSnapshot s) {
+  time_ = s.time;
+  substepCount_ = s.substepCount;
+  particles_ = std::move(s.particles);
+  velocity_ = std::move(s.velocity);
+  liquidPhi_ = std::move(s.liquidPhi);
+  pressure_ = std::move(s.pressure);
+  particles_.withAffine = scene_.solver.method == Method::Apic;
+  if (particles_.withAffine && particles_.affine.size() != particles_.size())
+    particles_.affine.assign(particles_.size(), Mat3f::Zero());
+  staticSolidsSampled_ = false;
+  updateObstacles(time_);
+}
+
+}  // namespace nbflip

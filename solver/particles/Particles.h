@@ -10,11 +10,12 @@ namespace nbflip {
 struct Particles {
   std::vector<Vec3f> position;  ///< world position, m
   std::vector<Vec3f> velocity;  ///< m/s
-  std::vector<Mat3f> affine;    ///< APIC affine velocity matrix C (empty unless method = apic)
+  std::vector<Mat3f> affine;    ///< APIC affine velocity matrix C (only when withAffine)
+  bool withAffine = false;      ///< APIC: every particle carries an affine matrix
 
   std::size_t size() const { return position.size(); }
   bool empty() const { return position.empty(); }
-  bool hasAffine() const { return !affine.empty(); }
+  bool hasAffine() const { return withAffine; }
   void clear() {
     position.clear();
     velocity.clear();

@@ -1,0 +1,208 @@
+// nbflip: run, validate and mesh-to-SDF from the command line (DESIGN section 2).
+// Exit codes: 0 ok, 2 bad input, 1 failure.
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "solver/obstacles/MeshSdfFile.h"
+#include "solver/obstacles/Shape.h"
+#include "solver/scene/SceneJson.h"
+#include "solver/sim/Simulation.h"
+
+namespace fs = std::filesystem;
+using namespace nbflip;
+
+namespace {
+
+constexpr int kOk = 0, kFailure = 1, kBadInput = 2;
+
+/// Reads and validates a scene file, printing every problem; nullopt on any error.
+std::optional<Scene> loadScene(const fs::path& path, const SceneOverrides& overrides = {}) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    std::cerr << "error: cannot read scene file " << path << "\n";
+    return std::nullopt;
+  }
+  std::stringstream text;
+  text << in.rdbuf();
+  SceneParseResult r = parseSceneText(text.str());
+  if (r.ok()) {
+    std::vector<SceneError> more = applyOverrides(*r.scene, overrides);
+    r.errors.insert(r.errors.end(), more.begin(), more.end());
+  }
+  if (!r.ok()) {
+    std::cerr << path.string() << ": " << r.errors.size() << " problem"
+              << (r.errors.size() == 1 ? "" : "s") << "\n";
+    for (const SceneError& e : r.errors)
+      std::cerr << "  " << (e.pointer.empty() ? "(document)" : e.pointer) << ": " << e.reason
+                << "\n";
+    return std::nullopt;
+  }
+  return r.scene;
+}
+
+/// Mesh names in a CLI scene: builtin:NAME, or a path relative to the scene file.
+MeshLocator sceneRelativeLocator(const fs::path& scenePath) {
+  const fs::path base = fs::absolute(scenePath).parent_path();
+  return [base](const std::string& name) -> fs::path {
+    if (name.rfind("builtin:", 0) == 0) return builtinMeshPath(name);
+    const fs::path p = fs::path(name).is_absolute() ? fs::path(name) : base / name;
+    if (!fs::is_regular_file(p))
+      throw std::runtime_error("mesh file \"" + name + "\" not found (looked for " + p.string() +
+                               ")");
+    return p;
+  };
+}
+
+std::string formatSeconds(double s) {
+  if (!std::isfinite(s) || s < 0) return "--:--";
+  const long t = std::lround(s);
+  char buf[32];
+  if (t >= 3600)
+    std::snprintf(buf, sizeof buf, "%ld:%02ld:%02ld", t / 3600, (t / 60) % 60, t % 60);
+  else
+    std::snprintf(buf, sizeof buf, "%02ld:%02ld", t / 60, t % 60);
+  return buf;
+}
+
+/// Progress on stderr: one updating line on a terminal, one line per frame otherwise.
+class StderrProgress : public SimulationObserver {
+ public:
+  explicit StderrProgress(bool quiet) : quiet_(quiet), tty_(isatty(STDERR_FILENO)) {}
+
+  void onStart(int firstFrame, int frameCount) override {
+    first_ = firstFrame;
+    start_ = std::chrono::steady_clock::now();
+    if (!quiet_ && firstFrame > 1)
+      std::cerr << "resuming at frame " << firstFrame << "/" << frameCount << "\n";
+  }
+  void onFrame(const FrameStats& st, int frameCount) override {
+    if (quiet_ || st.frame == 0) return;
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    const int done = st.frame - first_ + 1;
+    const double eta = done > 0 ? elapsed / done * (frameCount - st.frame) : -1.0;
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "frame %d/%d  t=%.3fs  particles=%zu  substeps=%d  pcg=%d  %.2fs/frame  ETA %s",
+                  st.frame, frameCount, st.time, st.particles, st.substeps, st.pcgIterations,
+                  st.wallSeconds, formatSeconds(eta).c_str());
+    if (tty_)
+      std::cerr << "\r\033[K" << line << (st.frame == frameCount ? "\n" : "") << std::flush;
+    else
+      std::cerr << line << "\n";
+  }
+
+ private:
+  bool quiet_, tty_;
+  int first_ = 1;
+  std::chrono::steady_clock::time_point start_;
+};
+
+int runCommand(const fs::path& scenePath, const fs::path& outDir, const SceneOverrides& o,
+               int threads, bool resume, bool quiet) {
+  const std::optional<Scene> scene = loadScene(scenePath, o);
+  if (!scene) return kBadInput;
+  RunOptions opt;
+  opt.outDir = outDir;
+  opt.resume = resume;
+  opt.threads = threads;
+  opt.meshLocator = sceneRelativeLocator(scenePath);
+  StderrProgress progress(quiet);
+  const RunSummary s = runSimulation(*scene, opt, &progress);
+  if (!quiet)
+    std::cerr << "done: " << s.framesDone << " frames in " << formatSeconds(s.wallSeconds)
+              << " -> " << outDir.string() << "\n";
+  return kOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"nbflip: Narrow Band FLIP liquid simulation"};
+  app.require_subcommand(1);
+
+  fs::path scenePath, outDir;
+  int frames = 0, resolution = 0, threads = 0;
+  std::string method;
+  bool resume = false, quiet = false;
+  auto* run = app.add_subcommand("run", "simulate a scene into an output directory");
+  run->add_option("scene", scenePath, "scene JSON file")->required();
+  run->add_option("--out", outDir, "output directory")->required();
+  run->add_option("--frames", frames, "number of frames (overrides time.duration)");
+  run->add_option("--method", method, "pic | flip | apic | nbflip (overrides solver.method)");
+  run->add_option("--resolution", resolution, "cells along the longest side");
+  run->add_option("--threads", threads, "solver threads (default: all cores)")
+      ->check(CLI::Range(1, 1024));
+  run->add_flag("--resume", resume, "continue from DIR/checkpoint.h5");
+  run->add_flag("--quiet", quiet, "no progress on stderr");
+
+  fs::path validatePath;
+  auto* validate = app.add_subcommand("validate", "check a scene file; print every problem");
+  validate->add_option("scene", validatePath, "scene JSON file")->required();
+
+  fs::path meshPath, sdfOut;
+  double cellSize = 0.0;
+  auto* sdf = app.add_subcommand("sdf", "triangle mesh -> signed distance field (OpenVDB)");
+  sdf->add_option("mesh", meshPath, "OBJ, STL or PLY file, or builtin:bunny")->required();
+  sdf->add_option("--cell-size", cellSize, "voxel size in mesh units")->required();
+  sdf->add_option("--out", sdfOut, "output .vdb file")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? kOk : kBadInput;
+  }
+
+  try {
+    if (*validate) {
+      const std::optional<Scene> scene = loadScene(validatePath);
+      if (!scene) return kBadInput;
+      const GridGeometry g = scene->domain.geometry();
+      std::cout << validatePath.string() << ": ok (" << g.cells.x() << "x" << g.cells.y() << "x"
+                << g.cells.z() << " cells, " << scene->time.frameCount() << " frames, "
+                << toString(scene->solver.method) << ")\n";
+      return kOk;
+    }
+    if (*sdf) {
+      if (!(cellSize > 0.0) || !std::isfinite(cellSize)) {
+        std::cerr << "error: --cell-size must be a positive number\n";
+        return kBadInput;
+      }
+      const std::string name = meshPath.string();
+      const fs::path file = name.rfind("builtin:", 0) == 0 ? builtinMeshPath(name) : meshPath;
+      try {
+        writeMeshSdfVdb(file, cellSize, sdfOut);
+      } catch (const std::exception& e) {
+        std::cerr << "error: " << e.what() << "\n";
+        return kBadInput;
+      }
+      return kOk;
+    }
+    SceneOverrides o;
+    if (frames != 0) o.frames = frames;
+    if (resolution != 0) o.resolution = resolution;
+    if (!method.empty()) {
+      o.method = parseMethod(method);
+      if (!o.method) {
+        std::cerr << "error: --method must be one of pic, flip, apic, nbflip (got \"" << method
+                  << "\")\n";
+        return kBadInput;
+      }
+    }
+    return runCommand(scenePath, outDir, o, threads, resume, quiet);
+  } catch (const std::exception& e) {
+    std::cerr << "\nerror: " << e.what() << "\n";
+    return kFailure;
+  }
+}

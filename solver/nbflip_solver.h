@@ -1,0 +1,149 @@
+#pragma once
+// The liquid solver: one substep is a list of named, timed phases (NbflipSolver::substep), for the
+// four methods PIC, FLIP, APIC and Narrow Band FLIP (Ferstl, Ando, Wojtan, Westermann, Thuerey,
+// "Narrow Band FLIP for Liquid Simulations", CGF 35(2) 2016).
+//
+// Reading order for a newcomer: substep() below, then each phase's function in nbflip_solver.cpp,
+// which calls into the concept folders: transfer/ (P2G, G2P), levelset/ (advection, particle level
+// set, redistancing, extrapolation), pressure/ (Poisson + PCG), obstacles/ (SDFs and motion).
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "solver/grid/MacGrid.h"
+#include "solver/obstacles/ObstacleSet.h"
+#include "solver/particles/ParticleBins.h"
+#include "solver/particles/Particles.h"
+#include "solver/pressure/PressureSolver.h"
+#include "solver/scene/Scene.h"
+#include "solver/sim/PhaseTimer.h"
+
+namespace nbflip {
+
+/// What one substep did.
+struct SubstepResult {
+  double dt = 0.0;
+  PressureResult pressure;
+};
+
+/// What advancing to a frame time did.
+struct FrameAdvance {
+  int substeps = 0;
+  int maxPcgIterations = 0;
+  double maxPcgResidual = 0.0;
+  bool stopped = false;  ///< the stop callback asked to stop before the frame time was reached
+};
+
+/// Serialisable solver state (a checkpoint holds exactly this plus the scene).
+struct SolverSnapshot {
+  double time = 0.0;
+  std::uint64_t substepCount = 0;
+  Particles particles;
+  MacGrid velocity;
+  CellField liquidPhi;
+  CellField pressure;
+};
+
+class NbflipSolver {
+ public:
+  NbflipSolver(const Scene& scene, const ShapeBuildOptions& shapeOptions);
+
+  /// Seeds the liquid of the scene's `fluids` at t = 0.
+  void initialize();
+  /// Replaces the state (resume from a checkpoint).
+  void restore(SolverSnapshot snapshot);
+  SolverSnapshot snapshot() const;
+
+  /// CFL-limited substeps until time() == frameEnd exactly. `shouldStop` is polled before every
+  /// substep; when it returns true the advance ends early (time() < frameEnd).
+  FrameAdvance advanceTo(double frameEnd, const std::function<bool()>& shouldStop = {});
+  /// One substep of length dt: the phases of the method, in order.
+  SubstepResult substep(double dt);
+  /// The substep length the CFL condition allows now, before clamping to the frame.
+  double cflTimeStep() const;
+
+  double time() const { return time_; }
+  const Scene& scene() const { return scene_; }
+  const GridGeometry& geometry() const { return geometry_; }
+  const Particles& particles() const { return particles_; }
+  const MacGrid& velocity() const { return velocity_; }
+  const CellField& liquidPhi() const { return liquidPhi_; }
+  const CellField& pressure() const { return pressure_; }
+  const NodeField& solidPhi() const { return solidPhiNodes_; }
+  const ObstacleSet& obstacles() const { return obstacles_; }
+  /// Narrow band R and combination band r in metres.
+  double bandWidth() const { return scene_.solver.narrowBand.width * geometry_.h; }
+  double combinationWidth() const { return scene_.solver.narrowBand.combination * geometry_.h; }
+
+  /// Liquid volume (m^3) from the level set: sum of clamp(1/2 - phi/h, 0, 1) h^3.
+  double liquidVolume() const;
+  /// 1/2 rho |u|^2 integrated over liquid cells (J).
+  double kineticEnergy() const;
+  /// Number of particles whose position is inside a solid obstacle (exact SDF < 0).
+  std::size_t particlesInsideSolids() const;
+
+  PhaseTimer& timer() { return timer_; }
+
+ private:
+  bool narrowBand() const { return scene_.solver.method == Method::NbFlip; }
+  int redistanceBandCells() const;
+
+  // The phases of a substep, in order.
+  void updateObstacles(double t);
+  void advectParticles(double dt);
+  void advectGrid(double dt);
+  void emitLiquid(double t);
+  void transferParticlesToGrid();
+  void updateLevelSet();
+  void combineVelocities();
+  void applyForces(double dt);
+  PressureResult solvePressure(double dt);
+  void extrapolateVelocity();
+  void transferGridToParticles();
+  void resampleParticles();
+
+  // Helpers.
+  void pushParticlesOutOfSolids(double t);
+  void keepParticlesInDomain();
+  void buildPressurePhi();
+  void checkFinite() const;
+
+  Scene scene_;
+  GridGeometry geometry_;
+  ObstacleSet obstacles_;
+  std::vector<PlacedShape> fluidShapes_;
+  std::vector<PlacedShape> emitterShapes_;
+  PhaseTimer timer_;
+
+  double time_ = 0.0;
+  std::uint64_t substepCount_ = 0;
+  bool staticSolidsSampled_ = false;
+
+  // State carried between substeps.
+  Particles particles_;
+  MacGrid velocity_;     ///< u^n, extrapolated into air and solids
+  CellField liquidPhi_;  ///< phi^n, signed distance, negative in liquid
+  CellField pressure_;   ///< Pa, warm start for the next solve
+
+  // Obstacles sampled for the current substep.
+  NodeField solidPhiNodes_;
+  CellField solidPhiCells_;
+  MacGrid solidVelocity_;
+  FaceWeights faceOpen_;
+
+  // Per-substep work arrays, allocated once.
+  ParticleBins bins_;
+  MacGrid gridAdvected_;     ///< u^0
+  CellField phiAdvected_;    ///< phi^0
+  MacGrid particleVelocity_; ///< u^p
+  FaceWeights particleWeight_;
+  FaceMask particleMask_;
+  CellField particlePhi_;    ///< phi^p
+  CellField pressurePhi_;    ///< phi extended into solid cells for the Poisson system
+  MacGrid savedVelocity_;    ///< u* before forces and pressure (FLIP delta reference)
+  FaceMask validFaces_;
+};
+
+}  // namespace nbflip

@@ -1,0 +1,71 @@
+#include "solver/particles/ParticleBins.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <tbb/parallel_for.h>
+
+namespace nbflip {
+
+Vec3i cellOf(const GridGeometry& g, const Vec3f& x) {
+  Vec3i c;
+  for (int a = 0; a < 3; ++a) {
+    const double q = (static_cast<double>(x[a]) - g.origin[a]) / g.h;
+    c[a] = std::clamp(static_cast<int>(std::floor(q)), 0, g.cells[a] - 1);
+  }
+  return c;
+}
+
+ParticleBins sortParticlesByCell(Particles& particles, const GridGeometry& g) {
+  const std::size_t n = particles.size();
+  const std::size_t cellCount = g.cellCount();
+  std::vector<std::uint32_t> key(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
+    for (std::size_t p = r.begin(); p < r.end(); ++p) {
+      const Vec3i c = cellOf(g, particles.position[p]);
+      key[p] = static_cast<std::uint32_t>(c.x() + g.cells.x() * (c.y() + g.cells.y() * c.z()));
+    }
+  });
+
+  ParticleBins bins;
+  bins.cells = g.cells;
+  bins.start.assign(cellCount + 1, 0);
+  for (std::size_t p = 0; p < n; ++p) ++bins.start[key[p] + 1];
+  for (std::size_t c = 0; c < cellCount; ++c) bins.start[c + 1] += bins.start[c];
+
+  std::vector<std::uint32_t> order(n);
+  {
+    std::vector<std::uint32_t> cursor(bins.start.begin(), bins.start.end() - 1);
+    for (std::size_t p = 0; p < n; ++p) order[cursor[key[p]]++] = static_cast<std::uint32_t>(p);
+  }
+
+  auto permute = [&](auto& values) {
+    using V = std::decay_t<decltype(values)>;
+    V sorted(values.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
+      for (std::size_t p = r.begin(); p < r.end(); ++p) sorted[p] = values[order[p]];
+    });
+    values.swap(sorted);
+  };
+  permute(particles.position);
+  permute(particles.velocity);
+  if (particles.hasAffine()) permute(particles.affine);
+  return bins;
+}
+
+namespace {
+std::uint64_t splitmix(std::uint64_t z) {
+  z += 0x9E3779B97F4A7C15ull;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+}  // namespace
+
+double hashUniform(std::uint64_t seed, std::uint64_t stream, std::uint64_t index) {
+  // Chained splitmix64 (Steele et al. 2014): each input passes through the full mixer.
+  const std::uint64_t z = splitmix(splitmix(splitmix(seed) ^ stream) ^ index);
+  return static_cast<double>(z >> 11) * 0x1.0p-53;
+}
+
+}  // namespace nbflip

@@ -1,0 +1,32 @@
+#pragma once
+// Particles sorted by the cell that contains them (x fastest, like every grid), so that transfers
+// gather each cell's particles from one contiguous range: race-free parallel P2G without locks,
+// and cache-friendly traversal (neighbouring cells are neighbouring in memory).
+#include <cstdint>
+#include <vector>
+
+#include "solver/grid/GridGeometry.h"
+#include "solver/particles/Particles.h"
+
+namespace nbflip {
+
+struct ParticleBins {
+  Vec3i cells = Vec3i::Zero();
+  std::vector<std::uint32_t> start;  ///< particles of cell c are [start[c], start[c+1])
+
+  std::uint32_t begin(std::size_t cell) const { return start[cell]; }
+  std::uint32_t end(std::size_t cell) const { return start[cell + 1]; }
+  std::uint32_t count(std::size_t cell) const { return start[cell + 1] - start[cell]; }
+};
+
+/// Cell containing a world point, clamped into the grid.
+Vec3i cellOf(const GridGeometry& g, const Vec3f& x);
+
+/// Reorders `particles` by cell (stable within a cell) and returns the bins.
+ParticleBins sortParticlesByCell(Particles& particles, const GridGeometry& g);
+
+/// Deterministic per-sample random numbers in [0,1): a hash of (seed, stream, index), so parallel
+/// seeding gives the same particles on any thread count and a checkpoint only needs the counter.
+double hashUniform(std::uint64_t seed, std::uint64_t stream, std::uint64_t index);
+
+}  // namespace nbflip

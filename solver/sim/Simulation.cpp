@@ -1,0 +1,207 @@
+#include "solver/sim/Simulation.h"
+
+#include <chrono>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+#include <tbb/task_arena.h>
+
+#include "solver/io/AtomicFile.h"
+#include "solver/io/Checkpoint.h"
+#include "solver/io/FrameWriter.h"
+#include "solver/nbflip_solver.h"
+#include "solver/scene/SceneJson.h"
+
+namespace nbflip {
+
+namespace fs = std::filesystem;
+
+std::string FrameStats::toJsonLine() const {
+  nlohmann::json j = {{"frame", frame},
+                      {"time", time},
+                      {"particles", particles},
+                      {"liquid_volume", liquidVolume},
+                      {"kinetic_energy", kineticEnergy},
+                      {"substeps", substeps},
+                      {"pcg_iterations", pcgIterations},
+                      {"pcg_residual", pcgResidual},
+                      {"wall_seconds", wallSeconds},
+                      {"phase_seconds", phaseSeconds},
+                      {"bytes_written", bytesWritten},
+                      {"files", files}};
+  return j.dump();
+}
+
+namespace {
+
+/// The scene without its duration: a resumed run may extend the frame count (--frames).
+nlohmann::json resumeIdentity(const Scene& scene) {
+  nlohmann::json j = toJson(scene);
+  j["time"].erase("duration");
+  return j;
+}
+
+CheckpointData makeCheckpoint(const NbflipSolver& solver, int frame) {
+  SolverSnapshot s = solver.snapshot();
+  CheckpointData cp;
+  cp.frame = frame;
+  cp.time = s.time;
+  cp.substepCount = s.substepCount;
+  cp.geometry = solver.geometry();
+  cp.particles = std::move(s.particles);
+  cp.velocity = std::move(s.velocity);
+  cp.liquidPhi = std::move(s.liquidPhi);
+  cp.pressure = std::move(s.pressure);
+  cp.sceneJson = resumeIdentity(solver.scene()).dump();
+  return cp;
+}
+
+/// Keeps the stats lines of frames <= lastFrame (a resumed run rewrites what follows).
+void truncateStats(const fs::path& statsPath, int lastFrame) {
+  std::ifstream in(statsPath);
+  std::ostringstream kept;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    const auto j = nlohmann::json::parse(line, nullptr, false);
+    if (j.is_discarded() || !j.contains("frame")) continue;  // a torn last line of a crash
+    if (j["frame"].get<int>() <= lastFrame) kept << line << '\n';
+  }
+  writeFileAtomically(statsPath, kept.str());
+}
+
+class FrameLoop {
+ public:
+  FrameLoop(const Scene& scene, const RunOptions& options, SimulationObserver* observer)
+      : scene_(scene),
+        options_(options),
+        observer_(observer),
+        framesDir_(options.outDir / "frames"),
+        statsPath_(options.outDir / "stats.jsonl"),
+        checkpointPath_(options.outDir / "checkpoint.h5"),
+        solver_(scene, ShapeBuildOptions{options.meshLocator}) {}
+
+  RunSummary run() {
+    const auto start = std::chrono::steady_clock::now();
+    fs::create_directories(framesDir_);
+    writeFileAtomically(options_.outDir / "scene.json", toJson(scene_).dump(2) + "\n");
+
+    const int frameCount = scene_.time.frameCount();
+    int firstFrame = 1;
+    if (options_.resume && fs::exists(checkpointPath_)) {
+      firstFrame = resumeFromCheckpoint() + 1;
+    } else {
+      fs::remove(statsPath_);
+      solver_.initialize();
+      finishFrame(0, FrameAdvance{}, 0.0, frameCount);
+    }
+    if (observer_) observer_->onStart(firstFrame, frameCount);
+
+    RunSummary summary;
+    summary.frameCount = frameCount;
+    summary.framesDone = firstFrame - 1;
+    for (int frame = firstFrame; frame <= frameCount; ++frame) {
+      const auto frameStart = std::chrono::steady_clock::now();
+      solver_.timer().reset();
+      bool cancel = false, suspend = false;
+      const FrameAdvance adv = solver_.advanceTo(frame / scene_.time.fps, [&] {
+        if (!observer_) return false;
+        observer_->onSubstep(frame, solver_.time());
+        cancel = observer_->cancelRequested();
+        suspend = !cancel && observer_->suspendRequested();
+        return cancel || suspend;
+      });
+      if (adv.stopped) {
+        if (suspend) {
+          // Mid-frame state is fine to save: substeps depend only on the state, so the resumed
+          // run takes exactly the substeps this one would have taken.
+          writeCheckpoint(checkpointPath_, makeCheckpoint(solver_, frame - 1));
+          summary.outcome = RunSummary::Outcome::Suspended;
+        } else {
+          summary.outcome = RunSummary::Outcome::Cancelled;
+        }
+        break;
+      }
+      const double seconds =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - frameStart).count();
+      finishFrame(frame, adv, seconds, frameCount);
+      summary.framesDone = frame;
+    }
+    summary.wallSeconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return summary;
+  }
+
+ private:
+  int resumeFromCheckpoint() {
+    CheckpointData cp = readCheckpoint(checkpointPath_);
+    if (cp.sceneJson != resumeIdentity(scene_).dump())
+      throw std::runtime_error(checkpointPath_.string() +
+                               " was written for a different scene; run without --resume");
+    SolverSnapshot s;
+    s.time = cp.time;
+    s.substepCount = cp.substepCount;
+    s.particles = std::move(cp.particles);
+    s.velocity = std::move(cp.velocity);
+    s.liquidPhi = std::move(cp.liquidPhi);
+    s.pressure = std::move(cp.pressure);
+    solver_.restore(std::move(s));
+    truncateStats(statsPath_, cp.frame);
+    return cp.frame;
+  }
+
+  void finishFrame(int frame, const FrameAdvance& adv, double stepSeconds, int frameCount) {
+    FrameStats st;
+    st.frame = frame;
+    st.time = solver_.time();
+    st.particles = solver_.particles().size();
+    st.liquidVolume = solver_.liquidVolume();
+    st.kineticEnergy = solver_.kineticEnergy();
+    st.substeps = adv.substeps;
+    st.pcgIterations = adv.maxPcgIterations;
+    st.pcgResidual = adv.maxPcgResidual;
+    st.phaseSeconds = solver_.timer().seconds();
+
+    const auto outStart = std::chrono::steady_clock::now();
+    const OutputSettings& out = scene_.output;
+    if (frame % out.every == 0 || frame == frameCount) {
+      const FrameInfo info{frame, solver_.time(), scene_.name, toString(scene_.solver.method)};
+      const FrameData data{solver_.liquidPhi(), solver_.velocity(),  solver_.pressure(),
+                           solver_.solidPhi(),  solver_.particles(), solver_.bandWidth()};
+      for (const WrittenFile& f : writeFrameFiles(framesDir_, out, info, data)) {
+        st.files.push_back(fs::relative(f.path, options_.outDir).generic_string());
+        st.bytesWritten += f.bytes;
+      }
+    }
+    if (frame > 0 && out.checkpointEvery > 0 &&
+        (frame % out.checkpointEvery == 0 || frame == frameCount)) {
+      writeCheckpoint(checkpointPath_, makeCheckpoint(solver_, frame));
+    }
+    const double outSeconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - outStart).count();
+    st.phaseSeconds["output"] = outSeconds;
+    st.wallSeconds = stepSeconds + outSeconds;
+    appendLine(statsPath_, st.toJsonLine());
+    if (observer_) observer_->onFrame(st, frameCount);
+  }
+
+  const Scene& scene_;
+  const RunOptions& options_;
+  SimulationObserver* observer_;
+  fs::path framesDir_, statsPath_, checkpointPath_;
+  NbflipSolver solver_;
+};
+
+}  // namespace
+
+RunSummary runSimulation(const Scene& scene, const RunOptions& options,
+                         SimulationObserver* observer) {
+  // A per-run arena, not tbb::global_control: nbflipd runs several jobs at once, each with its
+  // own thread budget.
+  tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
+  return arena.execute([&] { return FrameLoop(scene, options, observer).run(); });
+}
+
+}  // namespace nbflip

@@ -1,0 +1,74 @@
+#include <gtest/gtest.h>
+
+#include "solver/grid/MacGrid.h"
+
+namespace nbflip {
+namespace {
+
+GridGeometry smallGrid() {
+  GridGeometry g;
+  g.cells = Vec3i(4, 5, 6);
+  g.h = 0.1;
+  g.origin = Vec3d(-0.2, 0.0, 0.3);
+  return g;
+}
+
+TEST(Location, StorageDimsFollowTheMacStaggering) {
+  const Vec3i n(4, 5, 6);
+  EXPECT_EQ(storageDims(Location::CellCenter, n), n);
+  EXPECT_EQ(storageDims(Location::FaceX, n), Vec3i(5, 5, 6));
+  EXPECT_EQ(storageDims(Location::FaceY, n), Vec3i(4, 6, 6));
+  EXPECT_EQ(storageDims(Location::FaceZ, n), Vec3i(4, 5, 7));
+  EXPECT_EQ(storageDims(Location::Node, n), Vec3i(5, 6, 7));
+}
+
+TEST(Field3, SamplePositionsSitWhereTheLocationSays) {
+  const GridGeometry g = smallGrid();
+  MacGrid mac(g);
+  // u(1,2,3) sits on the x-face between cells (0,2,3) and (1,2,3).
+  const Vec3d pu = mac.u().position(1, 2, 3);
+  EXPECT_NEAR(pu.x(), -0.2 + 0.1, 1e-12);
+  EXPECT_NEAR(pu.y(), 0.25, 1e-12);
+  EXPECT_NEAR(pu.z(), 0.3 + 0.35, 1e-12);
+  const CellField c = makeCellField(g);
+  EXPECT_TRUE(c.position(0, 0, 0).isApprox(g.cellCenter(0, 0, 0)));
+}
+
+TEST(Field3, TrilinearInterpolationIsExactForLinearFields) {
+  const GridGeometry g = smallGrid();
+  for (Location loc : {Location::CellCenter, Location::FaceX, Location::FaceY, Location::FaceZ,
+                       Location::Node}) {
+    Field3<float> f(g, loc);
+    auto linear = [](const Vec3d& x) { return 1.0 + 2.0 * x.x() - 3.0 * x.y() + 0.5 * x.z(); };
+    for (int k = 0; k < f.dims().z(); ++k)
+      for (int j = 0; j < f.dims().y(); ++j)
+        for (int i = 0; i < f.dims().x(); ++i) f(i, j, k) = linear(f.position(i, j, k));
+    // Interior points (inside the sample hull) are reproduced exactly.
+    const Vec3d x(-0.03, 0.27, 0.61);
+    EXPECT_NEAR(f.interpolate(x), linear(x), 1e-5) << static_cast<int>(loc);
+  }
+}
+
+TEST(Field3, InterpolationClampsOutsideTheGrid) {
+  const GridGeometry g = smallGrid();
+  CellField f = makeCellField(g, 7.0f);
+  f(0, 0, 0) = 1.0f;
+  EXPECT_FLOAT_EQ(f.interpolate(Vec3d(-5, -5, -5)), 1.0f);
+  EXPECT_FLOAT_EQ(f.interpolate(Vec3d(50, 50, 50)), 7.0f);
+}
+
+TEST(MacGrid, DivergenceOfALinearFieldIsItsTrace) {
+  const GridGeometry g = smallGrid();
+  MacGrid mac(g);
+  for (int a = 0; a < 3; ++a)
+    for (int k = 0; k < mac[a].dims().z(); ++k)
+      for (int j = 0; j < mac[a].dims().y(); ++j)
+        for (int i = 0; i < mac[a].dims().x(); ++i)
+          mac[a](i, j, k) = static_cast<float>((a + 1) * mac[a].position(i, j, k)[a]);
+  // u = x, v = 2y, w = 3z: div = 6 everywhere.
+  EXPECT_NEAR(mac.divergence(1, 2, 3), 6.0, 1e-4);
+  EXPECT_NEAR(mac.maxAbsComponent(), 3.0 * (0.3 + 0.6), 1e-5);
+}
+
+}  // namespace
+}  // namespace nbflip
