@@ -18,11 +18,38 @@ struct PoissonSystem {
   std::vector<double> diag;                 ///< A(i,i)
   std::vector<double> offX, offY, offZ;     ///< A(i, i+x), A(i, i+y), A(i, i+z) (<= 0), per row
   std::vector<double> rhs;                  ///< b
+  /// Row -> id of its connected component when that component has no Dirichlet (air) cell, else
+  /// -1. A is singular on such a "floating" component (constant null vector), so the assembly
+  /// removed the rhs mean there and the solver returns the zero-mean solution.
+  std::vector<std::int32_t> floatingComponent;
+  int floatingComponentCount = 0;
 
   std::size_t size() const { return diag.size(); }
   /// y = A x
   void multiply(const std::vector<double>& x, std::vector<double>& y) const;
   Eigen::SparseMatrix<double> toEigen() const;
+
+  const std::vector<double>& off(int axis) const {
+    return axis == 0 ? offX : (axis == 1 ? offY : offZ);
+  }
+  /// Cell-index distance between neighbours along `axis` (rows follow the cell order).
+  std::size_t stride(int axis) const {
+    return axis == 0 ? 1
+                     : (axis == 1 ? static_cast<std::size_t>(cells.x())
+                                  : static_cast<std::size_t>(cells.x()) * cells.y());
+  }
+  /// Row of the cell one step down `axis` from row r, -1 if that cell is no unknown. At the low
+  /// side of the domain this is the wrapped-around cell at the high side, whose +axis coupling is
+  /// 0, so A(r, lowerRow) == off(axis)[lowerRow] holds without a bounds test.
+  std::int32_t lowerRow(std::size_t r, int axis) const {
+    const std::size_t c = static_cast<std::size_t>(cellOfUnknown[r]);
+    const std::size_t s = stride(axis);
+    return c >= s ? unknownOfCell[c - s] : -1;
+  }
+  /// Row of the cell one step up `axis`; only meaningful where off(axis)[r] != 0.
+  std::int32_t upperRow(std::size_t r, int axis) const {
+    return unknownOfCell[static_cast<std::size_t>(cellOfUnknown[r]) + stride(axis)];
+  }
 };
 
 /// Assembles the system for `in` (scaled so that A p = b has p in Pa).
@@ -30,7 +57,7 @@ PoissonSystem assemblePoisson(const MacGrid& velocity, const PressureInput& in);
 
 struct PcgResult {
   int iterations = 0;
-  double residual = 0.0;
+  double residual = 0.0;  ///< ||b - A x||_2 / ||b||_2 of the returned x
   bool converged = false;
 };
 

@@ -11,10 +11,10 @@
 namespace nbflip {
 
 struct PressureInput {
-  const CellField& liquidPhi;      ///< signed distance to the free surface, < 0 in liquid
-  const FaceWeights& faceOpen;     ///< open (non-solid) area fraction per face, 0 at walls
-  const MacGrid& solidVelocity;    ///< solid velocity per face (walls: 0)
-  std::array<Boundary, 6> boundary;///< x-, x+, y-, y+, z-, z+; open sides are air (p = 0)
+  const CellField& liquidPhi;        ///< signed distance to the free surface, < 0 in liquid
+  const FaceWeights& faceOpen;       ///< open (non-solid) area fraction per face, 0 at walls
+  const MacGrid& solidVelocity;      ///< solid velocity per face (walls: 0)
+  std::array<Boundary, 6> boundary;  ///< x-, x+, y-, y+, z-, z+; open sides are air (p = 0)
   double dt = 0.0;
   double density = 1000.0;
   PressureSettings settings;
@@ -23,19 +23,24 @@ struct PressureInput {
 /// Solver result: what the PCG did (DESIGN style rule 5: no printing).
 struct PressureResult {
   int iterations = 0;
-  double residual = 0.0;      ///< final relative residual ||b - Ap|| / ||b||
+  double residual = 0.0;  ///< final relative residual ||b - Ap|| / ||b||
   bool converged = false;
-  std::size_t unknowns = 0;   ///< liquid cells in the system
+  std::size_t unknowns = 0;  ///< liquid cells in the system
 };
 
 /// Makes `velocity` discretely divergence-free on liquid cells. Writes the pressure (Pa, 0 in air
 /// and solid) and marks in `valid` the faces whose velocity the projection defined (faces with
-/// liquid on a side and open area > 0). Faces fully inside solids take the solid velocity.
+/// liquid on a side and open area > 0). Faces with no open area (inside solids, and every face on
+/// a wall side whatever faceOpen says there) take the solid velocity and are valid too. Throws
+/// std::runtime_error on mismatched grids, dt or density <= 0, or an unavailable preconditioner
+/// (Preconditioner::Multigrid); a solve that stops at maxIterations returns converged = false.
 PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellField& pressure,
                                FaceMask& valid);
 
 /// Open area fraction of every face from the solid SDF on nodes (Batty et al. 2007: the part of
-/// each face square where phi > 0), with domain walls closed (0) and open sides open (1).
+/// each face square where phi > 0, exact for planar phi), with faces on wall sides closed (0) and
+/// faces on open sides following the same rule (air outside). Fractions below 0.01 become 0.
+/// `faceOpen` is resized to solidPhi's grid.
 void computeFaceOpenFractions(const NodeField& solidPhi, const std::array<Boundary, 6>& boundary,
                               FaceWeights& faceOpen);
 

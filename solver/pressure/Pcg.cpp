@@ -1,0 +1,199 @@
+// Preconditioned conjugate gradients on the 7-point pressure system with the MIC(0)
+// preconditioner (Bridson, "Fluid Simulation for Computer Graphics", 2nd ed., ch. 5).
+#include <cmath>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include "solver/pressure/PoissonSystem.h"
+
+namespace nbflip {
+namespace {
+
+// Fixed leaf size for every parallel reduction: parallel_deterministic_reduce splits a range the
+// same way on any number of threads, so the sums (and thus the iterates) do not depend on it.
+constexpr std::size_t kGrain = 4096;
+using Range = tbb::blocked_range<std::size_t>;
+
+template <class Body>
+double deterministicSum(std::size_t n, const Body& body) {
+  return tbb::parallel_deterministic_reduce(
+      Range(0, n, kGrain), 0.0,
+      [&](const Range& r, double acc) {
+        for (std::size_t i = r.begin(); i < r.end(); ++i)
+          acc += body(i);
+        return acc;
+      },
+      [](double a, double b) { return a + b; });
+}
+
+double dot(const std::vector<double>& a, const std::vector<double>& b) {
+  return deterministicSum(a.size(), [&](std::size_t i) { return a[i] * b[i]; });
+}
+
+/// Modified incomplete Cholesky with zero fill-in: A ~ L L^T, L on A's lower 7-point pattern,
+/// stored as the inverse square roots of its pivots (Bridson). tau = 0.97 moves most of the
+/// dropped fill onto the diagonal, so row sums are nearly preserved and the smooth error modes
+/// plain IC(0) leaves behind are damped; sigma = 0.25 falls back to the plain diagonal where a
+/// pivot collapses (e.g. the last row of a singular, floating component).
+class Mic0 {
+ public:
+  static constexpr double kTau = 0.97;
+  static constexpr double kSigma = 0.25;
+
+  explicit Mic0(const PoissonSystem& sys) : sys_(sys), precon_(sys.size()), q_(sys.size()) {
+    // Each pivot needs the finished pivots of its lower neighbours: sequential by nature.
+    for (std::size_t r = 0; r < sys.size(); ++r) {
+      double e = sys.diag[r];
+      for (int a = 0; a < 3; ++a) {
+        const std::int32_t m = sys.lowerRow(r, a);
+        if (m < 0) continue;
+        const double am = sys.off(a)[m];
+        if (am == 0.0) continue;
+        const double pm = precon_[m];
+        const double otherAxes = sys.off((a + 1) % 3)[m] + sys.off((a + 2) % 3)[m];
+        e -= (am * pm) * (am * pm) + kTau * am * otherAxes * pm * pm;
+      }
+      if (e < kSigma * sys.diag[r]) e = sys.diag[r];
+      precon_[r] = 1.0 / std::sqrt(e);
+    }
+  }
+
+  /// z = (L L^T)^-1 r by a forward and a backward sweep; both are recurrences over the cell
+  /// order, so they run sequentially.
+  void apply(const std::vector<double>& r, std::vector<double>& z) {
+    const std::size_t n = sys_.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      double t = r[i];
+      for (int a = 0; a < 3; ++a) {
+        const std::int32_t m = sys_.lowerRow(i, a);
+        if (m >= 0) t -= sys_.off(a)[m] * precon_[m] * q_[m];
+      }
+      q_[i] = t * precon_[i];
+    }
+    for (std::size_t i = n; i-- > 0;) {
+      double t = q_[i];
+      for (int a = 0; a < 3; ++a) {
+        const double o = sys_.off(a)[i];
+        if (o != 0.0) t -= o * precon_[i] * z[sys_.upperRow(i, a)];
+      }
+      z[i] = t * precon_[i];
+    }
+  }
+
+ private:
+  const PoissonSystem& sys_;
+  std::vector<double> precon_;
+  std::vector<double> q_;
+};
+
+/// The pressure on a floating component is defined up to a constant; pin it to zero mean so the
+/// answer does not depend on the start vector or on round-off drift along the null vector.
+void removeFloatingMeans(const PoissonSystem& sys, std::vector<double>& x) {
+  if (sys.floatingComponentCount == 0) return;
+  std::vector<double> sum(sys.floatingComponentCount, 0.0);
+  std::vector<double> count(sys.floatingComponentCount, 0.0);
+  for (std::size_t r = 0; r < sys.size(); ++r) {
+    if (const std::int32_t c = sys.floatingComponent[r]; c >= 0) {
+      sum[c] += x[r];
+      count[c] += 1.0;
+    }
+  }
+  for (std::size_t r = 0; r < sys.size(); ++r)
+    if (const std::int32_t c = sys.floatingComponent[r]; c >= 0) x[r] -= sum[c] / count[c];
+}
+
+double trueResidualNorm(const PoissonSystem& sys, const std::vector<double>& x,
+                        std::vector<double>& scratch) {
+  sys.multiply(x, scratch);
+  return std::sqrt(deterministicSum(sys.size(), [&](std::size_t i) {
+    const double d = sys.rhs[i] - scratch[i];
+    return d * d;
+  }));
+}
+
+}  // namespace
+
+PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const PressureSettings& s) {
+  const std::size_t n = sys.size();
+  if (x.size() != n)
+    throw std::runtime_error("solvePcg: start vector has " + std::to_string(x.size()) +
+                             " entries, the system " + std::to_string(n));
+  if (!(s.tolerance > 0.0))
+    throw std::runtime_error("pressure.tolerance must be positive, got " +
+                             std::to_string(s.tolerance));
+  if (s.maxIterations < 0)
+    throw std::runtime_error("pressure.max_iterations must be >= 0, got " +
+                             std::to_string(s.maxIterations));
+  if (s.preconditioner == Preconditioner::Multigrid)
+    throw std::runtime_error(
+        "pressure.preconditioner 'multigrid' is not available in this build; use 'mic0' or "
+        "'none'");
+
+  PcgResult result;
+  const double bNorm = std::sqrt(dot(sys.rhs, sys.rhs));
+  if (n == 0 || bNorm == 0.0) {
+    // A is nonsingular off the floating components and b = 0 on them after compatibility, so
+    // the (zero-mean) solution is exactly 0.
+    x.assign(n, 0.0);
+    result.converged = true;
+    return result;
+  }
+
+  std::vector<double> r(n), z(n), p(n), t(n);
+  sys.multiply(x, t);
+  tbb::parallel_for(Range(0, n, kGrain), [&](const Range& range) {
+    for (std::size_t i = range.begin(); i < range.end(); ++i)
+      r[i] = sys.rhs[i] - t[i];
+  });
+  double rel = std::sqrt(dot(r, r)) / bNorm;
+
+  if (rel > s.tolerance) {
+    std::unique_ptr<Mic0> mic;
+    if (s.preconditioner == Preconditioner::Mic0) mic = std::make_unique<Mic0>(sys);
+    const auto precondition = [&] {
+      if (mic) {
+        mic->apply(r, z);
+      } else {
+        z = r;
+      }
+    };
+    precondition();
+    p = z;
+    double rz = dot(r, z);
+    for (int it = 1; it <= s.maxIterations; ++it) {
+      sys.multiply(p, t);
+      const double pt = dot(p, t);
+      if (!(pt > 0.0)) break;  // not positive definite along p: no further progress possible
+      const double alpha = rz / pt;
+      // x and r updated in the same pass that sums |r|^2 (one sweep over memory, not three).
+      const double rr = deterministicSum(n, [&](std::size_t i) {
+        x[i] += alpha * p[i];
+        r[i] -= alpha * t[i];
+        return r[i] * r[i];
+      });
+      result.iterations = it;
+      rel = std::sqrt(rr) / bNorm;
+      if (rel <= s.tolerance) break;
+      precondition();
+      const double rzNew = dot(r, z);
+      const double beta = rzNew / rz;
+      rz = rzNew;
+      tbb::parallel_for(Range(0, n, kGrain), [&](const Range& range) {
+        for (std::size_t i = range.begin(); i < range.end(); ++i)
+          p[i] = z[i] + beta * p[i];
+      });
+    }
+  }
+  result.converged = rel <= s.tolerance;
+  removeFloatingMeans(sys, x);
+  result.residual = trueResidualNorm(sys, x, t) / bNorm;
+  return result;
+}
+
+}  // namespace nbflip

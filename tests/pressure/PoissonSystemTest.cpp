@@ -1,0 +1,104 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/SparseCholesky>
+
+#include "PressureFixture.h"
+#include "solver/pressure/PoissonSystem.h"
+
+namespace nbflip::test {
+namespace {
+
+/// A liquid blob resting on the floor of a 16^3 tank (open top) around a solid sphere that
+/// pierces it, with a random velocity: fractional faces, ghost-fluid rows and solid fluxes.
+PressureScene blobWithSphere() {
+  PressureScene s(Vec3i(16, 16, 16), 1.0 / 16, true);
+  s.setLiquid([](const Vec3d& x) { return sphereSdf(x, Vec3d(0.5, 0.4, 0.5), 0.38); });
+  s.setSolid([](const Vec3d& x) { return sphereSdf(x, Vec3d(0.58, 0.33, 0.47), 0.17); });
+  s.randomVelocity(7);
+  return s;
+}
+
+double relativeDifference(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  return (a - b).norm() / b.norm();
+}
+
+TEST(PoissonSystem, SymmetricAndMatchesEigenProduct) {
+  const PressureScene s = blobWithSphere();
+  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+  ASSERT_GT(sys.size(), 800u);
+  EXPECT_EQ(sys.floatingComponentCount, 0);
+  const Eigen::SparseMatrix<double> a = sys.toEigen();
+  const Eigen::SparseMatrix<double> at = a.transpose();
+  EXPECT_EQ((a - at).norm(), 0.0);
+
+  std::vector<double> x(sys.size()), y;
+  for (std::size_t n = 0; n < x.size(); ++n)
+    x[n] = std::sin(0.37 * n) + 0.1;
+  sys.multiply(x, y);
+  const Eigen::VectorXd ye = a * Eigen::Map<const Eigen::VectorXd>(x.data(), x.size());
+  EXPECT_LT(relativeDifference(Eigen::Map<const Eigen::VectorXd>(y.data(), y.size()), ye), 1e-14);
+
+  // Diagonal dominance: every row sum is >= 0, and > 0 exactly on ghost-fluid rows.
+  const Eigen::VectorXd rowSums = a * Eigen::VectorXd::Ones(sys.size());
+  EXPECT_GE(rowSums.minCoeff(), -1e-9 * sys.diag[0]);
+  EXPECT_GT(rowSums.maxCoeff(), 0.0);
+}
+
+TEST(PoissonSystem, PcgMatchesEigenDirectSolve) {
+  PressureScene s = blobWithSphere();
+  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+  const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(sys.toEigen());
+  ASSERT_EQ(ldlt.info(), Eigen::Success);
+  const Eigen::VectorXd exact =
+      ldlt.solve(Eigen::Map<const Eigen::VectorXd>(sys.rhs.data(), sys.rhs.size()));
+
+  PressureSettings settings;
+  settings.tolerance = 1e-10;
+  int iterations[2] = {0, 0};
+  for (const Preconditioner pc : {Preconditioner::Mic0, Preconditioner::None}) {
+    settings.preconditioner = pc;
+    std::vector<double> x(sys.size(), 0.0);
+    const PcgResult r = solvePcg(sys, x, settings);
+    EXPECT_TRUE(r.converged) << preconditionerName(pc);
+    EXPECT_LE(r.residual, 2e-10) << preconditionerName(pc);
+    EXPECT_LT(relativeDifference(Eigen::Map<const Eigen::VectorXd>(x.data(), x.size()), exact),
+              1e-6)
+        << preconditionerName(pc);
+    iterations[pc == Preconditioner::None] = r.iterations;
+  }
+  // MIC(0) must pay for itself: markedly fewer iterations than plain CG.
+  EXPECT_LT(iterations[0] * 2, iterations[1]) << iterations[0] << " vs " << iterations[1];
+}
+
+TEST(PoissonSystem, PcgIsIndependentOfTheStartVector) {
+  const PressureScene s = blobWithSphere();
+  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+  PressureSettings settings;
+  settings.tolerance = 1e-10;
+  std::vector<double> x0(sys.size(), 0.0), x1(sys.size(), 250.0);
+  EXPECT_TRUE(solvePcg(sys, x0, settings).converged);
+  EXPECT_TRUE(solvePcg(sys, x1, settings).converged);
+  const Eigen::Map<const Eigen::VectorXd> a(x0.data(), x0.size()), b(x1.data(), x1.size());
+  EXPECT_LT(relativeDifference(a, b), 1e-7);
+}
+
+TEST(PoissonSystem, RejectsBadInput) {
+  PressureScene s(Vec3i(4, 4, 4), 0.25, true);
+  s.setLiquid([](const Vec3d& x) { return x.y() - 0.5; });
+  s.dt = 0.0;
+  EXPECT_THROW(assemblePoisson(s.velocity, s.input()), std::runtime_error);
+  s.dt = 0.01;
+  MacGrid wrong(GridGeometry{Vec3i(4, 5, 4), 0.25, Vec3d::Zero()});
+  EXPECT_THROW(assemblePoisson(wrong, s.input()), std::runtime_error);
+
+  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+  std::vector<double> x(sys.size() + 1, 0.0);
+  EXPECT_THROW(solvePcg(sys, x, s.settings), std::runtime_error);
+  x.assign(sys.size(), 0.0);
+  PressureSettings mg;
+  mg.preconditioner = Preconditioner::Multigrid;
+  EXPECT_THROW(solvePcg(sys, x, mg), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace nbflip::test
