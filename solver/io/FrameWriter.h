@@ -26,7 +26,7 @@ struct FrameData {
   const CellField& pressure;
   const NodeField& solidPhi;  ///< union obstacle SDF on nodes (+large where none)
   const Particles& particles;
-  double bandWidth;           ///< narrow-band half width in metres (VDB background)
+  double bandWidth;  ///< narrow-band half width in metres (VDB background)
 };
 
 struct WrittenFile {

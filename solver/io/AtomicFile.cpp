@@ -1,0 +1,107 @@
+#include "solver/io/AtomicFile.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <stdexcept>
+#include <system_error>
+
+namespace nbflip {
+namespace {
+
+std::runtime_error systemError(const std::string& what, const std::filesystem::path& path) {
+  return std::runtime_error(what + " '" + path.string() + "': " + std::strerror(errno));
+}
+
+/// A name no other writer uses at the same time: the process id separates processes, the counter
+/// separates threads and repeated writes inside one process. The leading dot keeps it out of
+/// directory listings that users (and the daemon's frame listing) look at.
+std::filesystem::path temporarySibling(const std::filesystem::path& path) {
+  static std::atomic<std::uint64_t> counter{0};
+  const std::string name = "." + path.filename().string() + ".tmp." + std::to_string(::getpid()) +
+                           "." + std::to_string(counter++);
+  return path.parent_path() / name;
+}
+
+/// Data must reach the disk before the rename makes it visible under its final name; otherwise a
+/// crash right after the rename can leave an empty file there (ext4 delayed allocation).
+void syncFile(const std::filesystem::path& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw systemError("cannot open for fsync", path);
+  const int rc = ::fsync(fd);
+  const int savedErrno = errno;
+  ::close(fd);
+  errno = savedErrno;
+  if (rc != 0) throw systemError("fsync failed for", path);
+}
+
+/// Makes the rename itself durable. Some file systems refuse fsync on a directory; the rename
+/// has happened either way, so failure here is not an error.
+void syncDirectory(const std::filesystem::path& dir) {
+  const int fd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) return;
+  ::fsync(fd);
+  ::close(fd);
+}
+
+}  // namespace
+
+std::uint64_t writeAtomically(const std::filesystem::path& path,
+                              const std::function<void(const std::filesystem::path& tmp)>& write) {
+  if (path.filename().empty()) {
+    throw std::runtime_error("writeAtomically: '" + path.string() + "' names no file");
+  }
+  const std::filesystem::path tmp = temporarySibling(path);
+  try {
+    write(tmp);
+    if (!std::filesystem::exists(tmp)) {
+      throw std::runtime_error("writer for '" + path.string() + "' produced no file");
+    }
+    syncFile(tmp);
+    std::filesystem::rename(tmp, path);
+  } catch (...) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    throw;
+  }
+  syncDirectory(path.parent_path());
+  return std::filesystem::file_size(path);
+}
+
+std::uint64_t writeFileAtomically(const std::filesystem::path& path, const std::string& contents) {
+  return writeAtomically(path, [&](const std::filesystem::path& tmp) {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw systemError("cannot create", tmp);
+    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
+    out.close();
+    if (!out) throw systemError("cannot write", tmp);
+  });
+}
+
+void appendLine(const std::filesystem::path& path, const std::string& line) {
+  // O_APPEND makes the kernel seek to the end and write in one step, so lines appended by
+  // concurrent writers (threads or processes) never interleave inside a line.
+  const std::string record = line + '\n';
+  const int fd = ::open(path.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) throw systemError("cannot open for appending", path);
+  ssize_t written;
+  do {
+    written = ::write(fd, record.data(), record.size());
+  } while (written < 0 && errno == EINTR);
+  const int savedErrno = errno;
+  ::close(fd);
+  if (written < 0) {
+    errno = savedErrno;
+    throw systemError("cannot append to", path);
+  }
+  if (static_cast<std::size_t>(written) != record.size()) {
+    throw std::runtime_error("short append to '" + path.string() + "' (" + std::to_string(written) +
+                             " of " + std::to_string(record.size()) + " bytes; disk full?)");
+  }
+}
+
+}  // namespace nbflip

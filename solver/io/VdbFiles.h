@@ -1,0 +1,17 @@
+#pragma once
+// OpenVDB writers besides the level set (declared in FrameWriter.h); the OpenVDB includes stay
+// in VdbFiles.cpp.
+#include <cstdint>
+#include <filesystem>
+
+#include "solver/grid/MacGrid.h"
+#include "solver/io/FrameWriter.h"
+
+namespace nbflip {
+
+/// Cell-centred velocity (average of the two MAC faces of each cell, m/s) as a Vec3fGrid named
+/// "velocity", stored where liquidPhi < bandWidth (the liquid and its band), zero elsewhere.
+std::uint64_t writeVelocityVdb(const std::filesystem::path& path, const MacGrid& velocity,
+                               const CellField& liquidPhi, double bandWidth, const FrameInfo* info);
+
+}  // namespace nbflip

@@ -1,0 +1,137 @@
+#include "solver/io/AtomicFile.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+#include "IoTestUtil.h"
+
+namespace nbflip {
+namespace {
+
+std::string readAll(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::size_t entryCount(const std::filesystem::path& dir) {
+  std::size_t n = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir))
+    ++n;
+  return n;
+}
+
+TEST(AtomicFile, WritesContentsAndReturnsSize) {
+  testing::ScratchDir dir;
+  const auto path = dir / "a.txt";
+  EXPECT_EQ(writeFileAtomically(path, "hello\n"), 6u);
+  EXPECT_EQ(readAll(path), "hello\n");
+  EXPECT_EQ(writeFileAtomically(path, "replaced"), 8u);  // overwrite goes through a rename too
+  EXPECT_EQ(readAll(path), "replaced");
+  EXPECT_EQ(entryCount(dir.path()), 1u);
+}
+
+TEST(AtomicFile, TemporaryNameIsHiddenSiblingAndGoneAfterwards) {
+  testing::ScratchDir dir;
+  const auto path = dir / "frame.vdb";
+  std::filesystem::path seen;
+  writeAtomically(path, [&](const std::filesystem::path& tmp) {
+    seen = tmp;
+    std::ofstream(tmp) << "x";
+    EXPECT_FALSE(std::filesystem::exists(path));  // nothing under the final name yet
+  });
+  EXPECT_EQ(seen.parent_path(), dir.path());
+  EXPECT_EQ(seen.filename().string().rfind(".frame.vdb.tmp.", 0), 0u) << seen;
+  EXPECT_FALSE(std::filesystem::exists(seen));
+  EXPECT_EQ(entryCount(dir.path()), 1u);
+}
+
+TEST(AtomicFile, ThrowingWriterLeavesNoTempAndNoFinalFile) {
+  testing::ScratchDir dir;
+  const auto path = dir / "broken.h5";
+  EXPECT_THROW(writeAtomically(path,
+                               [](const std::filesystem::path& tmp) {
+                                 std::ofstream(tmp) << "half a file";
+                                 throw std::runtime_error("disk on fire");
+                               }),
+               std::runtime_error);
+  EXPECT_EQ(entryCount(dir.path()), 0u);
+}
+
+TEST(AtomicFile, ThrowingWriterKeepsThePreviousVersion) {
+  testing::ScratchDir dir;
+  const auto path = dir / "checkpoint.h5";
+  writeFileAtomically(path, "good");
+  EXPECT_THROW(writeAtomically(path,
+                               [](const std::filesystem::path& tmp) {
+                                 std::ofstream(tmp) << "bad";
+                                 throw std::runtime_error("interrupted");
+                               }),
+               std::runtime_error);
+  EXPECT_EQ(readAll(path), "good");
+  EXPECT_EQ(entryCount(dir.path()), 1u);
+}
+
+TEST(AtomicFile, WriterThatCreatesNothingIsAnError) {
+  testing::ScratchDir dir;
+  try {
+    writeAtomically(dir / "x.png", [](const std::filesystem::path&) {});
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("produced no file"), std::string::npos) << e.what();
+  }
+}
+
+TEST(AtomicFile, MissingDirectoryNamesThePath) {
+  testing::ScratchDir dir;
+  try {
+    writeFileAtomically(dir / "no" / "such" / "dir.txt", "x");
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("no/such"), std::string::npos) << e.what();
+  }
+}
+
+TEST(AtomicFile, AppendLineFromTwoThreadsKeepsLinesWhole) {
+  testing::ScratchDir dir;
+  const auto path = dir / "stats.jsonl";
+  // Long lines (well past a stdio buffer) so that a non-atomic append would interleave.
+  const std::string lineA(5000, 'a');
+  const std::string lineB(7000, 'b');
+  constexpr int kLines = 400;
+  auto writer = [&](const std::string& line) {
+    for (int n = 0; n < kLines; ++n)
+      appendLine(path, line);
+  };
+  std::thread ta(writer, lineA);
+  std::thread tb(writer, lineB);
+  ta.join();
+  tb.join();
+  std::ifstream in(path);
+  std::string line;
+  int countA = 0, countB = 0;
+  while (std::getline(in, line)) {
+    if (line == lineA) {
+      ++countA;
+    } else if (line == lineB) {
+      ++countB;
+    } else {
+      FAIL() << "torn line of " << line.size() << " characters";
+    }
+  }
+  EXPECT_EQ(countA, kLines);
+  EXPECT_EQ(countB, kLines);
+}
+
+TEST(AtomicFile, AppendLineToMissingDirectoryThrows) {
+  testing::ScratchDir dir;
+  EXPECT_THROW(appendLine(dir / "missing" / "stats.jsonl", "{}"), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace nbflip
