@@ -1,7 +1,8 @@
 # The solver library, built from one component per concept folder (see cmake/NbflipHelpers.cmake).
 nbflip_component(grid DEPS Eigen3::Eigen TBB::tbb)
 nbflip_component(scene DEPS nbflip_grid nlohmann_json::nlohmann_json)
-nbflip_component(obstacles DEPS nbflip_grid nbflip_scene OpenVDB::openvdb)
+find_package(assimp 5.2 REQUIRED)  # mesh files: OBJ, STL and PLY, ascii and binary
+nbflip_component(obstacles DEPS nbflip_grid nbflip_scene OpenVDB::openvdb TBB::tbb assimp::assimp)
 target_compile_definitions(nbflip_obstacles PRIVATE NBFLIP_DATA_DIR="${NBFLIP_DATA_DIR}")
 nbflip_component(particles DEPS nbflip_grid)
 nbflip_component(transfer DEPS nbflip_grid nbflip_particles)

@@ -40,8 +40,8 @@ RigidPose RigidMotion::pose(double t) const {
       p.translation = transform_.translate + motion_.velocity * t;
       const Vec3d w = motion_.angularVelocityDeg * kDegToRad * t;
       const double angle = w.norm();
-      const Mat3d spin = angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix()
-                                   : Mat3d::Identity();
+      const Mat3d spin =
+          angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() : Mat3d::Identity();
       p.rotation = spin * base;
       break;
     }
@@ -68,27 +68,37 @@ RigidPose RigidMotion::pose(double t) const {
   return p;
 }
 
-Vec3d RigidMotion::velocityAt(const Vec3d& world, double t) const {
+RigidVelocity RigidMotion::velocity(double t) const {
+  RigidVelocity v;
   switch (motion_.type) {
     case MotionSettings::Type::None:
-      return Vec3d::Zero();
+      break;
     case MotionSettings::Type::Linear: {
+      // v(x) = v0 + w x (x - centre(t)): the spin is about the moving translate point.
+      const Vec3d w = motion_.angularVelocityDeg * kDegToRad;
       const Vec3d center = transform_.translate + motion_.velocity * t;
-      return motion_.velocity + (motion_.angularVelocityDeg * kDegToRad).cross(world - center);
+      v.A << 0, -w.z(), w.y(), w.z(), 0, -w.x(), -w.y(), w.x(), 0;
+      v.c = motion_.velocity - w.cross(center);
+      break;
     }
     case MotionSettings::Type::Keyframes: {
-      // Follow the material point through the piecewise-linear pose; one-sided at the ends so a
-      // key does not average two segments' velocities.
-      const double eps = 1e-4;
-      const RigidPose now = pose(t);
-      const Vec3d body = now.toBody(world);
-      const double t0 = std::max(t - eps, motion_.keys.front().t);
-      const double t1 = std::min(t + eps, motion_.keys.back().t);
-      if (t1 <= t0) return Vec3d::Zero();
-      return (pose(t1).toWorld(body) - pose(t0).toWorld(body)) / (t1 - t0);
+      // Follow the material point through the piecewise-linear pose by a difference that stays
+      // inside t's segment, so a key does not average the velocities of the two segments.
+      const auto& k = motion_.keys;
+      if (t < k.front().t || t >= k.back().t) break;
+      const auto hi = std::upper_bound(k.begin(), k.end(), t,
+                                       [](double x, const Keyframe& key) { return x < key.t; });
+      const auto lo = hi - 1;
+      const double eps = 1e-4 * std::max(hi->t - lo->t, 1e-12);
+      const double t0 = std::max(t - eps, lo->t), t1 = std::min(t + eps, hi->t);
+      const RigidPose now = pose(t), p0 = pose(t0), p1 = pose(t1);
+      // x(t') = R(t') R(t)^T (x - T(t)) + T(t'), differentiated in t' and linear in x.
+      v.A = (p1.rotation - p0.rotation) * now.rotation.transpose() / (t1 - t0);
+      v.c = (p1.translation - p0.translation) / (t1 - t0) - v.A * now.translation;
+      break;
     }
   }
-  return Vec3d::Zero();
+  return v;
 }
 
 }  // namespace nbflip

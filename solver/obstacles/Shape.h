@@ -36,9 +36,9 @@ class Shape {
 using MeshLocator = std::function<std::filesystem::path(const std::string& name)>;
 
 struct ShapeBuildOptions {
-  MeshLocator locator;               ///< required for mesh shapes
-  double cellSize = 0.01;            ///< simulation h: mesh SDFs are sampled at this spacing or finer
-  double bandWidth = 0.1;            ///< m: the SDF must be accurate within this distance
+  MeshLocator locator;     ///< required for mesh shapes
+  double cellSize = 0.01;  ///< simulation h: mesh SDFs are sampled at this spacing or finer
+  double bandWidth = 0.1;  ///< m: the SDF must be accurate within this distance
   std::size_t maxTriangles = 5'000'000;
 };
 

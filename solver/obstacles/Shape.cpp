@@ -1,0 +1,76 @@
+#include "solver/obstacles/Shape.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <stdexcept>
+
+#include "solver/obstacles/BoxShape.h"
+#include "solver/obstacles/EllipsoidShape.h"
+
+namespace nbflip {
+
+namespace {
+
+void requireFinite(const Vec3d& v, const char* what) {
+  if (!v.allFinite()) throw std::runtime_error(std::string("shape: ") + what + " is not finite");
+}
+
+}  // namespace
+
+std::shared_ptr<const Shape> makeShape(const ShapeSettings& s, const ShapeBuildOptions& opt) {
+  const Vec3d& scale = s.transform.scale;
+  requireFinite(scale, "transform.scale");
+  if ((scale.array().abs() == 0.0).any())
+    throw std::runtime_error(
+        "shape: transform.scale has a zero component (the shape would be flat)");
+  switch (s.kind) {
+    case ShapeKind::Box: {
+      requireFinite(s.min, "box min");
+      requireFinite(s.max, "box max");
+      if ((s.min.array() >= s.max.array()).any())
+        throw std::runtime_error("box shape: min must be below max on every axis");
+      // A negative scale mirrors the box; its body-frame corners are re-sorted.
+      const Vec3d a = scale.cwiseProduct(s.min), b = scale.cwiseProduct(s.max);
+      return std::make_shared<BoxShape>(a.cwiseMin(b), a.cwiseMax(b));
+    }
+    case ShapeKind::Sphere: {
+      requireFinite(s.center, "sphere center");
+      if (!(s.radius > 0.0) || !std::isfinite(s.radius))
+        throw std::runtime_error("sphere shape: radius must be a positive number");
+      return std::make_shared<EllipsoidShape>(scale.cwiseProduct(s.center),
+                                              (scale.array().abs() * s.radius).matrix());
+    }
+    case ShapeKind::Mesh:
+      (void)opt;
+      throw std::runtime_error("mesh shape '" + s.mesh +
+                               "': mesh obstacles are not in this build yet");
+  }
+  throw std::runtime_error("shape: unknown shape kind");
+}
+
+std::filesystem::path builtinMeshPath(const std::string& name) {
+  static const char* const kPrefix = "builtin:";
+  static const char* const kKnown[] = {"bunny"};
+  const std::string prefix(kPrefix);
+  const std::string base = name.rfind(prefix, 0) == 0 ? name.substr(prefix.size()) : std::string();
+  const bool known = std::find(std::begin(kKnown), std::end(kKnown), base) != std::end(kKnown);
+  if (!known) {
+    std::string list;
+    for (const char* k : kKnown)
+      list += (list.empty() ? "" : ", ") + prefix + k;
+    throw std::runtime_error("unknown builtin mesh '" + name + "' (known: " + list + ")");
+  }
+  // The environment wins so that an installed binary finds the data away from the build tree.
+  const char* env = std::getenv("NBFLIP_DATA_DIR");
+  const std::filesystem::path dir = env != nullptr && *env != '\0'
+                                        ? std::filesystem::path(env)
+                                        : std::filesystem::path(NBFLIP_DATA_DIR);
+  const std::filesystem::path file = dir / (base + ".obj");
+  if (!std::filesystem::is_regular_file(file))
+    throw std::runtime_error("builtin mesh '" + name + "': data file " + file.string() +
+                             " not found (set NBFLIP_DATA_DIR to the folder holding it)");
+  return file;
+}
+
+}  // namespace nbflip

@@ -1,0 +1,154 @@
+#include "solver/obstacles/TriangleMesh.h"
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+#include <assimp/Importer.hpp>
+
+namespace nbflip {
+
+namespace {
+
+[[noreturn]] void fail(const std::string& name, const std::string& reason) {
+  throw std::runtime_error("mesh " + name + ": " + reason);
+}
+
+/// Appends the triangles of `node` and its children, with the node transforms applied (OBJ, STL
+/// and PLY put everything under an identity root, but a file may still carry a hierarchy).
+void collect(const aiScene& scene, const aiNode& node, const aiMatrix4x4& parent, TriangleMesh& out,
+             std::size_t& faces) {
+  const aiMatrix4x4 m = parent * node.mTransformation;
+  for (unsigned n = 0; n < node.mNumMeshes; ++n) {
+    const aiMesh& mesh = *scene.mMeshes[node.mMeshes[n]];
+    const int base = static_cast<int>(out.vertices.size());
+    for (unsigned v = 0; v < mesh.mNumVertices; ++v) {
+      const aiVector3D p = m * mesh.mVertices[v];
+      out.vertices.emplace_back(p.x, p.y, p.z);
+    }
+    for (unsigned f = 0; f < mesh.mNumFaces; ++f) {
+      const aiFace& face = mesh.mFaces[f];
+      ++faces;
+      // After aiProcess_Triangulate only points and lines remain non-triangular: not surface.
+      if (face.mNumIndices != 3) continue;
+      out.triangles.push_back({base + static_cast<int>(face.mIndices[0]),
+                               base + static_cast<int>(face.mIndices[1]),
+                               base + static_cast<int>(face.mIndices[2])});
+    }
+  }
+  for (unsigned c = 0; c < node.mNumChildren; ++c)
+    collect(scene, *node.mChildren[c], m, out, faces);
+}
+
+bool isDegenerate(const TriangleMesh& mesh, const std::array<int, 3>& t) {
+  if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return true;
+  const Vec3d& a = mesh.vertices[t[0]];
+  const Vec3d e1 = mesh.vertices[t[1]] - a, e2 = mesh.vertices[t[2]] - a;
+  const double longest = std::max({e1.squaredNorm(), e2.squaredNorm(), (e2 - e1).squaredNorm()});
+  // Relative to the longest edge so the test does not depend on the mesh's units.
+  return e1.cross(e2).norm() <= 1e-12 * longest;
+}
+
+}  // namespace
+
+Aabb TriangleMesh::bounds() const {
+  Aabb b;
+  for (const auto& t : triangles)
+    for (int v : t)
+      b.extend(vertices[v]);
+  return b;
+}
+
+MeshReport cleanMesh(TriangleMesh& mesh, const std::string& name) {
+  MeshReport report;
+  if (mesh.triangles.empty()) fail(name, "contains no triangles");
+  for (const auto& t : mesh.triangles)
+    for (int v : t) {
+      if (v < 0 || static_cast<std::size_t>(v) >= mesh.vertices.size())
+        fail(name, "a triangle refers to vertex " + std::to_string(v) + " which does not exist");
+      if (!mesh.vertices[v].allFinite())
+        fail(name, "vertex " + std::to_string(v) + " has a NaN or infinite coordinate");
+    }
+
+  // Weld bit-identical positions (STL stores every corner separately; closedness needs shared
+  // vertices). Sorting makes the result independent of any hashing order.
+  std::vector<int> order(mesh.vertices.size());
+  for (std::size_t i = 0; i < order.size(); ++i)
+    order[i] = static_cast<int>(i);
+  const auto less = [&](int a, int b) {
+    const Vec3d &p = mesh.vertices[a], &q = mesh.vertices[b];
+    return std::tie(p.x(), p.y(), p.z(), a) < std::tie(q.x(), q.y(), q.z(), b);
+  };
+  std::sort(order.begin(), order.end(), less);
+  std::vector<int> remap(mesh.vertices.size());
+  std::vector<Vec3d> welded;
+  welded.reserve(mesh.vertices.size());
+  for (std::size_t r = 0; r < order.size(); ++r) {
+    if (r == 0 || mesh.vertices[order[r]] != mesh.vertices[order[r - 1]])
+      welded.push_back(mesh.vertices[order[r]]);
+    remap[order[r]] = static_cast<int>(welded.size()) - 1;
+  }
+  report.verticesWelded = mesh.vertices.size() - welded.size();
+  mesh.vertices = std::move(welded);
+  for (auto& t : mesh.triangles)
+    for (int& v : t)
+      v = remap[v];
+
+  const std::size_t before = mesh.triangles.size();
+  std::erase_if(mesh.triangles, [&](const auto& t) { return isDegenerate(mesh, t); });
+  report.degenerateRemoved = before - mesh.triangles.size();
+  if (mesh.triangles.empty())
+    fail(name, "all " + std::to_string(before) + " triangles are degenerate (zero area)");
+
+  // Closed and consistently oriented: every directed edge appears once and its reverse once.
+  std::vector<std::pair<int, int>> edges;
+  edges.reserve(3 * mesh.triangles.size());
+  for (const auto& t : mesh.triangles)
+    for (int e = 0; e < 3; ++e)
+      edges.emplace_back(t[e], t[(e + 1) % 3]);
+  std::sort(edges.begin(), edges.end());
+  bool closed = std::adjacent_find(edges.begin(), edges.end()) == edges.end();
+  for (std::size_t e = 0; closed && e < edges.size(); ++e)
+    closed = std::binary_search(edges.begin(), edges.end(),
+                                std::make_pair(edges[e].second, edges[e].first));
+  report.closedOriented = closed;
+
+  double volume = 0.0;
+  for (const auto& t : mesh.triangles)
+    volume += mesh.vertices[t[0]].dot(mesh.vertices[t[1]].cross(mesh.vertices[t[2]])) / 6.0;
+  if (closed && volume < 0.0) {
+    for (auto& t : mesh.triangles)
+      std::swap(t[1], t[2]);
+    volume = -volume;
+    report.reoriented = true;
+  }
+  report.volume = volume;
+  return report;
+}
+
+TriangleMesh loadTriangleMesh(const std::filesystem::path& file, std::size_t maxTriangles,
+                              MeshReport* report) {
+  const std::string name = file.string();
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file, ec)) fail(name, "is not a readable file");
+  Assimp::Importer importer;
+  // No post-processing beyond triangulation: welding and degeneracy are ours to judge, and
+  // assimp's own cleanup would silently hide the faults we must report.
+  const aiScene* scene = importer.ReadFile(file.string(), aiProcess_Triangulate);
+  if (scene == nullptr || scene->mRootNode == nullptr)
+    fail(name, std::string("cannot be read (") + importer.GetErrorString() + ")");
+  TriangleMesh mesh;
+  std::size_t faces = 0;
+  collect(*scene, *scene->mRootNode, aiMatrix4x4(), mesh, faces);
+  if (mesh.triangles.size() > maxTriangles)
+    fail(name, "has " + std::to_string(mesh.triangles.size()) + " triangles, more than the limit " +
+                   std::to_string(maxTriangles));
+  const MeshReport r = cleanMesh(mesh, name);
+  if (report != nullptr) *report = r;
+  return mesh;
+}
+
+}  // namespace nbflip
