@@ -137,6 +137,9 @@ PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const Press
 
   PcgResult result;
   const double bNorm = std::sqrt(dot(sys.rhs, sys.rhs));
+  if (!std::isfinite(bNorm))
+    throw std::runtime_error(
+        "pressure solve: the divergence is not finite (NaN or infinite velocity on a liquid face)");
   if (n == 0 || bNorm == 0.0) {
     // A is nonsingular off the floating components and b = 0 on them after compatibility, so
     // the (zero-mean) solution is exactly 0.

@@ -1,5 +1,6 @@
 #include "solver/pressure/PoissonSystem.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <stdexcept>
@@ -91,6 +92,15 @@ void PressureStencil::validate(const MacGrid& velocity, const PressureInput& in)
     requireDims(("velocity." + axis).c_str(), velocity[a].dims(), want);
     requireDims(("faceOpen." + axis).c_str(), in.faceOpen[a].dims(), want);
     requireDims(("solidVelocity." + axis).c_str(), in.solidVelocity[a].dims(), want);
+  }
+  for (int a = 0; a < 3; ++a) {
+    const std::vector<float>& w = in.faceOpen[a].array().values();
+    const auto bad =
+        std::find_if(w.begin(), w.end(), [](float f) { return !(f >= 0.0f && f <= 1.0f); });
+    if (bad != w.end())
+      throw std::runtime_error(std::string("pressure projection: faceOpen.") + "uvw"[a] + " has " +
+                               std::to_string(*bad) + " at sample " +
+                               std::to_string(bad - w.begin()) + ", outside [0, 1]");
   }
   if (!(g.h > 0.0) || !std::isfinite(g.h))
     throw std::runtime_error("pressure projection: cell size must be positive, got " +

@@ -4,9 +4,6 @@
 #include <stdexcept>
 #include <vector>
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include "solver/pressure/PoissonSystem.h"
 #include "solver/pressure/PressureStencil.h"
 
@@ -86,45 +83,38 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
   const PressureStencil st(in);
   const double gradScale = in.dt / (in.density * st.h());
   const auto pressureAt = [&](const Vec3i& c) {
-    const std::int32_t row =
-        sys.unknownOfCell[g.cells.x() * (g.cells.y() * std::size_t(c.z()) + std::size_t(c.y())) +
-                          std::size_t(c.x())];
+    // A cell field's index() is the cell order unknownOfCell is keyed by.
+    const std::int32_t row = sys.unknownOfCell[in.liquidPhi.index(c.x(), c.y(), c.z())];
     return row >= 0 ? p[row] : 0.0;
   };
   for (int a = 0; a < 3; ++a) {
     Field3<float>& u = velocity[a];
     Field3<unsigned char>& mask = valid[a];
-    const Vec3i dims = u.dims();
-    tbb::parallel_for(tbb::blocked_range<int>(0, dims.z()), [&](const tbb::blocked_range<int>& kr) {
-      for (int k = kr.begin(); k < kr.end(); ++k)
-        for (int j = 0; j < dims.y(); ++j)
-          for (int i = 0; i < dims.x(); ++i) {
-            const Vec3i face(i, j, k);
-            const double open = st.open(a, face);
-            if (open <= 0.0) {
-              u(i, j, k) = in.solidVelocity[a](i, j, k);
-              mask(i, j, k) = 1;
-              continue;
-            }
-            Vec3i lo = face;
-            lo[a] -= 1;
-            const Vec3i& hi = face;
-            const bool loLiquid = st.inside(lo) && st.phi(lo) < 0.0;
-            const bool hiLiquid = st.inside(hi) && st.phi(hi) < 0.0;
-            if (!loLiquid && !hiLiquid) continue;
-            // Ghost fluid: the non-liquid side's pressure is the value that puts p = 0 at the
-            // interface, theta cells from the liquid centre.
-            double dp;
-            if (loLiquid && hiLiquid) {
-              dp = pressureAt(hi) - pressureAt(lo);
-            } else if (loLiquid) {
-              dp = -pressureAt(lo) / st.theta(lo, hi);
-            } else {
-              dp = pressureAt(hi) / st.theta(hi, lo);
-            }
-            u(i, j, k) = static_cast<float>(u(i, j, k) - gradScale * dp);
-            mask(i, j, k) = 1;
-          }
+    forEachSample(u.dims(), [&](const Vec3i& face) {
+      const int i = face.x(), j = face.y(), k = face.z();
+      if (st.open(a, face) <= 0.0) {
+        u(i, j, k) = in.solidVelocity[a](i, j, k);
+        mask(i, j, k) = 1;
+        return;
+      }
+      Vec3i lo = face;
+      lo[a] -= 1;
+      const Vec3i& hi = face;
+      const bool loLiquid = st.inside(lo) && st.phi(lo) < 0.0;
+      const bool hiLiquid = st.inside(hi) && st.phi(hi) < 0.0;
+      if (!loLiquid && !hiLiquid) return;
+      // Ghost fluid: the non-liquid side's pressure is the value that puts p = 0 at the
+      // interface, theta cells from the liquid centre.
+      double dp;
+      if (loLiquid && hiLiquid) {
+        dp = pressureAt(hi) - pressureAt(lo);
+      } else if (loLiquid) {
+        dp = -pressureAt(lo) / st.theta(lo, hi);
+      } else {
+        dp = pressureAt(hi) / st.theta(hi, lo);
+      }
+      u(i, j, k) = static_cast<float>(u(i, j, k) - gradScale * dp);
+      mask(i, j, k) = 1;
     });
   }
 
@@ -148,26 +138,19 @@ void computeFaceOpenFractions(const NodeField& solidPhi, const std::array<Bounda
     const int b = (a + 1) % 3;
     const int c = (a + 2) % 3;
     Field3<float>& f = faceOpen[a];
-    const Vec3i dims = f.dims();
-    tbb::parallel_for(tbb::blocked_range<int>(0, dims.z()), [&](const tbb::blocked_range<int>& kr) {
-      for (int k = kr.begin(); k < kr.end(); ++k)
-        for (int j = 0; j < dims.y(); ++j)
-          for (int i = 0; i < dims.x(); ++i) {
-            const Vec3i face(i, j, k);
-            const bool atLow = face[a] == 0 && boundary[2 * a] == Boundary::Wall;
-            const bool atHigh = face[a] == g.cells[a] && boundary[2 * a + 1] == Boundary::Wall;
-            if (atLow || atHigh) continue;
-            // The face square's corners counter-clockwise in its (b, c) plane.
-            Vec3i n1 = face, n2 = face, n3 = face;
-            n1[b] += 1;
-            n2[b] += 1;
-            n2[c] += 1;
-            n3[c] += 1;
-            const auto at = [&](const Vec3i& n) { return double(solidPhi(n.x(), n.y(), n.z())); };
-            double open = openAreaFraction({at(face), at(n1), at(n2), at(n3)});
-            open = std::min(open, 1.0);
-            f(i, j, k) = open < kMinOpenFraction ? 0.0f : static_cast<float>(open);
-          }
+    forEachSample(f.dims(), [&](const Vec3i& face) {
+      const bool atLow = face[a] == 0 && boundary[2 * a] == Boundary::Wall;
+      const bool atHigh = face[a] == g.cells[a] && boundary[2 * a + 1] == Boundary::Wall;
+      if (atLow || atHigh) return;
+      // The face square's corners counter-clockwise in its (b, c) plane.
+      Vec3i n1 = face, n2 = face, n3 = face;
+      n1[b] += 1;
+      n2[b] += 1;
+      n2[c] += 1;
+      n3[c] += 1;
+      const auto at = [&](const Vec3i& n) { return double(solidPhi(n.x(), n.y(), n.z())); };
+      const double open = std::min(openAreaFraction({at(face), at(n1), at(n2), at(n3)}), 1.0);
+      f(face.x(), face.y(), face.z()) = open < kMinOpenFraction ? 0.0f : static_cast<float>(open);
     });
   }
 }

@@ -1,5 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <limits>
+
+#include <tbb/global_control.h>
+
 #include <Eigen/SparseCholesky>
 
 #include "PressureFixture.h"
@@ -82,6 +86,29 @@ TEST(PoissonSystem, PcgIsIndependentOfTheStartVector) {
   EXPECT_LT(relativeDifference(a, b), 1e-7);
 }
 
+TEST(PoissonSystem, PcgResultDoesNotDependOnThreadCount) {
+  // 24^3 with liquid below y = 0.8: ~11000 rows, several reduction leaves of 4096.
+  PressureScene s(Vec3i(24, 24, 24), 1.0 / 24, true);
+  s.setLiquid([](const Vec3d& x) { return x.y() - 0.8; });
+  s.setSolid([](const Vec3d& x) { return sphereSdf(x, Vec3d(0.4, 0.3, 0.6), 0.2); });
+  s.randomVelocity(21);
+  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+  ASSERT_GT(sys.size(), 2u * 4096u);
+  PressureSettings settings;
+  settings.tolerance = 1e-9;
+  const auto solveWith = [&](int threads) {
+    const tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    std::vector<double> x(sys.size(), 0.0);
+    const PcgResult r = solvePcg(sys, x, settings);
+    return std::pair{r, x};
+  };
+  const auto [r1, x1] = solveWith(1);
+  const auto [r4, x4] = solveWith(4);
+  EXPECT_EQ(r1.iterations, r4.iterations);
+  EXPECT_EQ(r1.residual, r4.residual);
+  EXPECT_EQ(x1, x4);  // bit for bit: the reductions split the same way on any thread count
+}
+
 TEST(PoissonSystem, RejectsBadInput) {
   PressureScene s(Vec3i(4, 4, 4), 0.25, true);
   s.setLiquid([](const Vec3d& x) { return x.y() - 0.5; });
@@ -91,8 +118,18 @@ TEST(PoissonSystem, RejectsBadInput) {
   MacGrid wrong(GridGeometry{Vec3i(4, 5, 4), 0.25, Vec3d::Zero()});
   EXPECT_THROW(assemblePoisson(wrong, s.input()), std::runtime_error);
 
+  s.open[0](2, 1, 1) = 1.5f;
+  EXPECT_THROW(assemblePoisson(s.velocity, s.input()), std::runtime_error);
+  s.open[0](2, 1, 1) = 1.0f;
+
+  s.velocity.v()(1, 1, 1) = std::numeric_limits<float>::quiet_NaN();
+  const PoissonSystem nan = assemblePoisson(s.velocity, s.input());
+  std::vector<double> x(nan.size(), 0.0);
+  EXPECT_THROW(solvePcg(nan, x, s.settings), std::runtime_error);
+  s.velocity.v()(1, 1, 1) = 0.0f;
+
   const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
-  std::vector<double> x(sys.size() + 1, 0.0);
+  x.assign(sys.size() + 1, 0.0);
   EXPECT_THROW(solvePcg(sys, x, s.settings), std::runtime_error);
   x.assign(sys.size(), 0.0);
   PressureSettings mg;
