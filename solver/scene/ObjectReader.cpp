@@ -119,7 +119,8 @@ std::optional<std::string> closestMatch(std::string_view word,
     // Two slips at most, and fewer than the candidate's length so "a" never suggests "t". A
     // clipped key ("rotate" for "rotate_deg") counts as two slips.
     const bool clipped = w.size() >= 3 && lc.starts_with(w);
-    const std::size_t d = clipped ? 2 : editDistance(w, lc);
+    const std::size_t d =
+        std::min(editDistance(w, lc), clipped ? std::size_t{2} : w.size() + lc.size());
     if (d <= 2 && d < c.size() && (!best || d < bestDistance)) {
       best = c;
       bestDistance = d;

@@ -256,6 +256,8 @@ TEST(SceneJson, BadEnumValuesListTheChoices) {
   expectOnlyError(with(minimalDoc(), "/solver/method", "nbfilp"), "/solver/method",
                   "must be one of \"pic\", \"flip\", \"apic\" or \"nbflip\", got \"nbfilp\" (did "
                   "you mean \"nbflip\"?)");
+  expectOnlyError(with(minimalDoc(), "/solver/method", "NBFLIP"), "/solver/method",
+                  "got \"NBFLIP\" (did you mean \"nbflip\"?)");
   expectOnlyError(with(minimalDoc(), "/solver/pressure/preconditioner", "ilu"),
                   "/solver/pressure/preconditioner",
                   "must be one of \"mic0\", \"multigrid\" or \"none\", got \"ilu\"");
@@ -530,6 +532,13 @@ TEST(SceneJson, DuplicateKeysInTheTextAreErrors) {
   EXPECT_EQ(r.errors[1].pointer, "/fluids/1/radius");
 }
 
+template <class T, class Same>
+void sameEach(const std::vector<T>& a, const std::vector<T>& b, Same same) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i)
+    same(a[i], b[i]);
+}
+
 /// Field-by-field equality, so a field toJson forgot is caught: comparing documents alone would
 /// not see it (the parser would fill the same default into both).
 void expectSameScene(const Scene& a, const Scene& b) {
@@ -569,31 +578,27 @@ void expectSameScene(const Scene& a, const Scene& b) {
     EXPECT_EQ(x.type, y.type);
     EXPECT_EQ(x.velocity, y.velocity);
     EXPECT_EQ(x.angularVelocityDeg, y.angularVelocityDeg);
-    ASSERT_EQ(x.keys.size(), y.keys.size());
-    for (std::size_t i = 0; i < x.keys.size(); ++i) {
-      EXPECT_EQ(x.keys[i].t, y.keys[i].t);
-      EXPECT_EQ(x.keys[i].translate, y.keys[i].translate);
-      EXPECT_EQ(x.keys[i].rotateDeg, y.keys[i].rotateDeg);
-    }
+    sameEach(x.keys, y.keys, [](const Keyframe& p, const Keyframe& q) {
+      EXPECT_EQ(p.t, q.t);
+      EXPECT_EQ(p.translate, q.translate);
+      EXPECT_EQ(p.rotateDeg, q.rotateDeg);
+    });
   };
-  ASSERT_EQ(a.fluids.size(), b.fluids.size());
-  for (std::size_t i = 0; i < a.fluids.size(); ++i) {
-    sameShape(a.fluids[i].shape, b.fluids[i].shape);
-    EXPECT_EQ(a.fluids[i].velocity, b.fluids[i].velocity);
-  }
-  ASSERT_EQ(a.emitters.size(), b.emitters.size());
-  for (std::size_t i = 0; i < a.emitters.size(); ++i) {
-    sameShape(a.emitters[i].shape, b.emitters[i].shape);
-    sameMotion(a.emitters[i].motion, b.emitters[i].motion);
-    EXPECT_EQ(a.emitters[i].velocity, b.emitters[i].velocity);
-    EXPECT_EQ(a.emitters[i].start, b.emitters[i].start);
-    EXPECT_EQ(a.emitters[i].end, b.emitters[i].end);
-  }
-  ASSERT_EQ(a.obstacles.size(), b.obstacles.size());
-  for (std::size_t i = 0; i < a.obstacles.size(); ++i) {
-    sameShape(a.obstacles[i].shape, b.obstacles[i].shape);
-    sameMotion(a.obstacles[i].motion, b.obstacles[i].motion);
-  }
+  sameEach(a.fluids, b.fluids, [&](const FluidSettings& x, const FluidSettings& y) {
+    sameShape(x.shape, y.shape);
+    EXPECT_EQ(x.velocity, y.velocity);
+  });
+  sameEach(a.emitters, b.emitters, [&](const EmitterSettings& x, const EmitterSettings& y) {
+    sameShape(x.shape, y.shape);
+    sameMotion(x.motion, y.motion);
+    EXPECT_EQ(x.velocity, y.velocity);
+    EXPECT_EQ(x.start, y.start);
+    EXPECT_EQ(x.end, y.end);
+  });
+  sameEach(a.obstacles, b.obstacles, [&](const ObstacleSettings& x, const ObstacleSettings& y) {
+    sameShape(x.shape, y.shape);
+    sameMotion(x.motion, y.motion);
+  });
   const OutputSettings &o = a.output, &p = b.output;
   EXPECT_EQ(o.every, p.every);
   EXPECT_EQ(o.surfaceVdb, p.surfaceVdb);

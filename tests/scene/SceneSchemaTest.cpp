@@ -1,0 +1,227 @@
+// api/scene.schema.json against the parser: the same keys at the same places, keys closed the
+// same way, and the same defaults, so the schema users' editors check with cannot drift from
+// what nbflip accepts.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <functional>
+#include <map>
+#include <set>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include "solver/scene/AcceptedKeys.h"
+#include "solver/scene/SceneJson.h"
+
+namespace nbflip {
+namespace {
+
+using Json = nlohmann::json;
+
+Json loadSchema() {
+  const std::string path = std::string(NBFLIP_SOURCE_DIR) + "/api/scene.schema.json";
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot open " + path);
+  return Json::parse(in);
+}
+
+/// RFC 6901 escaping of one key.
+std::string escapeKey(const std::string& key) {
+  std::string out;
+  for (char c : key) {
+    if (c == '~') {
+      out += "~0";
+    } else if (c == '/') {
+      out += "~1";
+    } else {
+      out += c;
+    }
+  }
+  return out;
+}
+
+/// Walks the schema from node: every property it allows (not those set to `false`), as a pointer
+/// pattern with "*" for array items, and the default of those that have one. Follows $ref and the
+/// combinators; an "if" only tests, so it is not followed.
+void walkSchema(const Json& schema, const Json& node, const std::string& at,
+                std::set<std::string>& keys, std::map<std::string, Json>& defaults) {
+  if (!node.is_object()) return;
+  if (node.contains("default")) defaults[at] = node["default"];
+  if (const auto ref = node.find("$ref"); ref != node.end()) {
+    const std::string target = ref->get<std::string>();
+    ASSERT_EQ(target.rfind("#/", 0), 0u) << "only local references: " << target;
+    walkSchema(schema, schema.at(Json::json_pointer(target.substr(1))), at, keys, defaults);
+  }
+  if (const auto props = node.find("properties"); props != node.end()) {
+    for (const auto& [key, sub] : props->items()) {
+      if (sub.is_boolean() && !sub.get<bool>()) continue;
+      const std::string child = at + "/" + escapeKey(key);
+      keys.insert(child);
+      walkSchema(schema, sub, child, keys, defaults);
+    }
+  }
+  if (const auto items = node.find("items"); items != node.end()) {
+    walkSchema(schema, *items, at + "/*", keys, defaults);
+  }
+  for (const char* combinator : {"allOf", "anyOf", "oneOf"}) {
+    if (const auto list = node.find(combinator); list != node.end()) {
+      for (const auto& sub : *list)
+        walkSchema(schema, sub, at, keys, defaults);
+    }
+  }
+  for (const char* branch : {"then", "else"}) {
+    if (const auto sub = node.find(branch); sub != node.end()) {
+      walkSchema(schema, *sub, at, keys, defaults);
+    }
+  }
+}
+
+struct SchemaFacts {
+  std::set<std::string> keys;
+  std::map<std::string, Json> defaults;
+};
+
+SchemaFacts schemaFacts() {
+  const Json schema = loadSchema();
+  SchemaFacts facts;
+  walkSchema(schema, schema, "", facts.keys, facts.defaults);
+  return facts;
+}
+
+/// A valid scene that uses every variant: each shape kind in each list, each motion type on
+/// emitters and obstacles, and every nested object. The parser asks for an object's keys whether
+/// they are present or not, so empty objects are enough.
+Json everyVariantDoc() {
+  Json doc = {{"domain", {{"min", {0, 0, 0}}, {"max", {1, 1, 1}}, {"boundary", Json::object()}}},
+              {"time", {{"duration", 1}}},
+              {"solver", {{"narrow_band", Json::object()}, {"pressure", Json::object()}}},
+              {"output", Json::object()}};
+  const Json shapes =
+      Json::array({{{"shape", "box"},
+                    {"min", {0, 0, 0}},
+                    {"max", {0.5, 0.5, 0.5}},
+                    {"transform", Json::object()}},
+                   {{"shape", "sphere"},
+                    {"center", {0.5, 0.5, 0.5}},
+                    {"radius", 0.1},
+                    {"transform", Json::object()}},
+                   {{"shape", "mesh"}, {"mesh", "builtin:bunny"}, {"transform", Json::object()}}});
+  const Json motions = Json::array({{{"type", "linear"}, {"velocity", {1, 0, 0}}},
+                                    {{"type", "keyframes"}, {"keys", Json::array({{{"t", 0}}})}}});
+  doc["fluids"] = shapes;
+  for (const char* list : {"emitters", "obstacles"}) {
+    doc[list] = shapes;
+    doc[list][0]["motion"] = motions[0];
+    doc[list][1]["motion"] = motions[1];
+  }
+  return doc;
+}
+
+TEST(SceneSchema, IsDraft2020_12) {
+  const Json schema = loadSchema();
+  EXPECT_EQ(schema.at("$schema"), "https://json-schema.org/draft/2020-12/schema");
+  EXPECT_EQ(schema.at("type"), "object");
+}
+
+TEST(SceneSchema, AllowsExactlyTheKeysTheParserAccepts) {
+  const Json doc = everyVariantDoc();
+  const SceneParseResult parsed = parseScene(doc);
+  ASSERT_TRUE(parsed.ok()) << parsed.errors.front().pointer << ": " << parsed.errors.front().reason;
+  const std::set<std::string> parser = acceptedSceneKeys(doc);
+  const std::set<std::string> schema = schemaFacts().keys;
+  for (const auto& k : parser)
+    EXPECT_TRUE(schema.count(k)) << k << " is accepted but not in the schema";
+  for (const auto& k : schema)
+    EXPECT_TRUE(parser.count(k)) << k << " is in the schema but not accepted";
+  // The format has about 80 key places; a walk that found only a few would prove nothing.
+  EXPECT_GT(parser.size(), 70u);
+}
+
+TEST(SceneSchema, EveryObjectRejectsUnknownKeys) {
+  // Like the parser, an editor must flag a typo, so no object schema may stay open.
+  std::size_t objects = 0;
+  const std::function<void(const Json&, const std::string&)> visit = [&](const Json& node,
+                                                                         const std::string& at) {
+    if (node.is_object()) {
+      const auto type = node.find("type");
+      if (type != node.end() && *type == "object") {
+        ++objects;
+        const bool closed = node.value("additionalProperties", true) == false ||
+                            node.value("unevaluatedProperties", true) == false;
+        EXPECT_TRUE(closed) << "schema at " << at << " allows unknown keys";
+      }
+      for (const auto& [key, sub] : node.items())
+        visit(sub, at + "/" + escapeKey(key));
+    } else if (node.is_array()) {
+      for (std::size_t i = 0; i < node.size(); ++i)
+        visit(node[i], at + "/" + std::to_string(i));
+    }
+  };
+  visit(loadSchema(), "");
+  EXPECT_GE(objects, 12u);
+}
+
+/// The values at pattern ("*" = every array element) in doc, with their concrete pointers.
+void expand(const Json& node, const std::vector<std::string>& tokens, std::size_t i,
+            const std::string& at, std::vector<std::pair<std::string, Json>>& out) {
+  if (i == tokens.size()) {
+    out.emplace_back(at, node);
+    return;
+  }
+  if (tokens[i] == "*") {
+    if (!node.is_array()) return;
+    for (std::size_t k = 0; k < node.size(); ++k) {
+      expand(node[k], tokens, i + 1, at + "/" + std::to_string(k), out);
+    }
+  } else if (node.is_object()) {
+    const std::string key = Json::json_pointer("/" + tokens[i]).back();
+    if (node.contains(key)) expand(node[key], tokens, i + 1, at + "/" + tokens[i], out);
+  }
+}
+
+std::vector<std::string> split(const std::string& pattern) {
+  std::vector<std::string> tokens;
+  std::size_t start = 1;
+  while (start <= pattern.size()) {
+    const std::size_t end = std::min(pattern.find('/', start), pattern.size());
+    tokens.push_back(pattern.substr(start, end - start));
+    start = end + 1;
+  }
+  return tokens;
+}
+
+TEST(SceneSchema, DefaultsAreTheParsersDefaults) {
+  // Each document leaves settings out; the normalised document then shows the parser's default,
+  // which must be the schema's. Three documents, so every default is left out by one of them.
+  Json emittersOnly = everyVariantDoc();
+  emittersOnly.erase("fluids");
+  Json minimal = everyVariantDoc();
+  minimal.erase("emitters");
+  minimal.erase("obstacles");
+  const std::vector<Json> sparse = {everyVariantDoc(), emittersOnly, minimal};
+
+  const SchemaFacts facts = schemaFacts();
+  std::map<std::string, int> compared;
+  for (const Json& doc : sparse) {
+    const SceneParseResult r = parseScene(doc);
+    ASSERT_TRUE(r.ok()) << r.errors.front().pointer << ": " << r.errors.front().reason;
+    const Json normalised = toJson(*r.scene);
+    for (const auto& [pattern, value] : facts.defaults) {
+      std::vector<std::pair<std::string, Json>> places;
+      expand(normalised, split(pattern), 0, "", places);
+      for (const auto& [pointer, actual] : places) {
+        if (doc.contains(Json::json_pointer(pointer))) continue;  // given, not defaulted
+        EXPECT_EQ(actual, value) << "default of " << pointer;
+        ++compared[pattern];
+      }
+    }
+  }
+  for (const auto& [pattern, value] : facts.defaults) {
+    EXPECT_GT(compared[pattern], 0) << "the default of " << pattern << " was never compared";
+  }
+  EXPECT_GT(facts.defaults.size(), 30u);
+}
+
+}  // namespace
+}  // namespace nbflip
