@@ -3,8 +3,10 @@
 // what nbflip accepts.
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <map>
 #include <set>
 #include <stdexcept>
@@ -41,51 +43,50 @@ std::string escapeKey(const std::string& key) {
   return out;
 }
 
+struct SchemaFacts {
+  std::set<std::string> keys;                      ///< every allowed property, "*" for array items
+  std::map<std::string, Json> defaults;            ///< by key
+  std::map<std::string, std::vector<Json>> nodes;  ///< the schemas that apply at each place
+};
+
 /// Walks the schema from node: every property it allows (not those set to `false`), as a pointer
-/// pattern with "*" for array items, and the default of those that have one. Follows $ref and the
+/// pattern with "*" for array items, and the schemas that apply there. Follows $ref and the
 /// combinators; an "if" only tests, so it is not followed.
-void walkSchema(const Json& schema, const Json& node, const std::string& at,
-                std::set<std::string>& keys, std::map<std::string, Json>& defaults) {
+void walkSchema(const Json& schema, const Json& node, const std::string& at, SchemaFacts& facts) {
   if (!node.is_object()) return;
-  if (node.contains("default")) defaults[at] = node["default"];
+  facts.nodes[at].push_back(node);
+  if (node.contains("default")) facts.defaults[at] = node["default"];
   if (const auto ref = node.find("$ref"); ref != node.end()) {
     const std::string target = ref->get<std::string>();
     ASSERT_EQ(target.rfind("#/", 0), 0u) << "only local references: " << target;
-    walkSchema(schema, schema.at(Json::json_pointer(target.substr(1))), at, keys, defaults);
+    walkSchema(schema, schema.at(Json::json_pointer(target.substr(1))), at, facts);
   }
   if (const auto props = node.find("properties"); props != node.end()) {
     for (const auto& [key, sub] : props->items()) {
       if (sub.is_boolean() && !sub.get<bool>()) continue;
       const std::string child = at + "/" + escapeKey(key);
-      keys.insert(child);
-      walkSchema(schema, sub, child, keys, defaults);
+      facts.keys.insert(child);
+      walkSchema(schema, sub, child, facts);
     }
   }
   if (const auto items = node.find("items"); items != node.end()) {
-    walkSchema(schema, *items, at + "/*", keys, defaults);
+    walkSchema(schema, *items, at + "/*", facts);
   }
   for (const char* combinator : {"allOf", "anyOf", "oneOf"}) {
     if (const auto list = node.find(combinator); list != node.end()) {
       for (const auto& sub : *list)
-        walkSchema(schema, sub, at, keys, defaults);
+        walkSchema(schema, sub, at, facts);
     }
   }
   for (const char* branch : {"then", "else"}) {
-    if (const auto sub = node.find(branch); sub != node.end()) {
-      walkSchema(schema, *sub, at, keys, defaults);
-    }
+    if (const auto sub = node.find(branch); sub != node.end()) walkSchema(schema, *sub, at, facts);
   }
 }
-
-struct SchemaFacts {
-  std::set<std::string> keys;
-  std::map<std::string, Json> defaults;
-};
 
 SchemaFacts schemaFacts() {
   const Json schema = loadSchema();
   SchemaFacts facts;
-  walkSchema(schema, schema, "", facts.keys, facts.defaults);
+  walkSchema(schema, schema, "", facts);
   return facts;
 }
 
@@ -221,6 +222,99 @@ TEST(SceneSchema, DefaultsAreTheParsersDefaults) {
     EXPECT_GT(compared[pattern], 0) << "the default of " << pattern << " was never compared";
   }
   EXPECT_GT(facts.defaults.size(), 30u);
+}
+
+/// Concrete pointers for pattern in doc: "*" runs over the elements present, and the last key
+/// may be absent.
+std::vector<std::string> placesFor(const Json& doc, const std::string& pattern) {
+  const std::size_t cut = pattern.rfind('/');
+  std::vector<std::pair<std::string, Json>> parents;
+  if (cut == 0) {
+    parents.emplace_back("", doc);
+  } else {
+    expand(doc, split(pattern.substr(0, cut)), 0, "", parents);
+  }
+  std::vector<std::string> out;
+  for (const auto& [pointer, node] : parents) {
+    if (node.is_object()) out.push_back(pointer + pattern.substr(cut));
+  }
+  return out;
+}
+
+/// How many places for pattern in base give a valid scene with value there; a shape- or
+/// motion-specific key is valid only in an element of its own kind.
+int validPlaces(const Json& base, const std::string& pattern, const Json& value,
+                const SceneLimits& limits) {
+  int valid = 0;
+  for (const auto& place : placesFor(base, pattern)) {
+    Json doc = base;
+    doc[Json::json_pointer(place)] = value;
+    valid += parseScene(doc, limits).ok() ? 1 : 0;
+  }
+  return valid;
+}
+
+TEST(SceneSchema, BoundsAndEnumsAreTheParsers) {
+  // A base where no other rule binds first: duration 1000 s at 1000 fps leaves at least one
+  // frame at both ends of either; width 20 and combination 1 let each band reach its bounds.
+  Json base = everyVariantDoc();
+  base["time"] = {{"duration", 1000}, {"fps", 1000}};
+  base["solver"]["narrow_band"] = {{"width", 20}, {"combination", 1}};
+  SceneLimits roomy;
+  roomy.maxCells = 1e30;
+  roomy.maxFrames = std::numeric_limits<int>::max();
+  ASSERT_TRUE(parseScene(base, roomy).ok());
+
+  const SchemaFacts facts = schemaFacts();
+  int probes = 0;
+  const auto probe = [&](const std::string& pattern, const Json& inside, const Json& outside) {
+    EXPECT_GT(validPlaces(base, pattern, inside, roomy), 0)
+        << pattern << " = " << inside.dump() << " is valid by the schema but refused";
+    EXPECT_EQ(validPlaces(base, pattern, outside, roomy), 0)
+        << pattern << " = " << outside.dump() << " is invalid by the schema but accepted";
+    ++probes;
+  };
+  for (const auto& [pattern, nodes] : facts.nodes) {
+    if (facts.keys.count(pattern) == 0) continue;  // array items belong to their key
+    bool integer = false;
+    for (const auto& node : nodes)
+      integer = integer || node.value("type", "") == "integer";
+    const double step = integer ? 1.0 : 1e-3;
+    const auto number = [integer](double x) {
+      return integer ? Json(static_cast<std::int64_t>(x)) : Json(x);
+    };
+    for (const auto& node : nodes) {
+      if (node.contains("minimum")) {
+        const double m = node["minimum"];
+        probe(pattern, number(m), number(m - step));
+      }
+      if (node.contains("exclusiveMinimum")) {
+        const double m = node["exclusiveMinimum"];
+        probe(pattern, number(m + step), number(m));
+      }
+      if (node.contains("maximum")) {
+        const double m = node["maximum"];
+        probe(pattern, number(m), number(m + step));
+      }
+      if (node.contains("exclusiveMaximum")) {
+        const double m = node["exclusiveMaximum"];
+        probe(pattern, number(m - step), number(m));
+      }
+      if (node.contains("minLength")) {
+        const std::size_t n = node["minLength"];
+        probe(pattern, std::string(n, 'a'), std::string(n - 1, 'a'));
+      }
+      if (node.contains("maxLength")) {
+        const std::size_t n = node["maxLength"];
+        probe(pattern, std::string(n, 'a'), std::string(n + 1, 'a'));
+      }
+      if (node.contains("enum")) {
+        for (const auto& value : node["enum"])
+          probe(pattern, value, "x" + value.get<std::string>());
+      }
+    }
+  }
+  EXPECT_GT(probes, 40);
 }
 
 }  // namespace
