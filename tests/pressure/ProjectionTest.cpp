@@ -53,49 +53,88 @@ double divergenceBound(const PressureScene& s, const DivergenceReport& d, double
   return s.settings.tolerance * d.normBefore + storage;
 }
 
+constexpr double kGravity = 9.81;
+
+/// One explicit gravity step on still liquid: v = -g dt on every y-face with liquid on a side.
+void applyGravityStep(PressureScene& s) {
+  const Vec3i d = s.velocity.v().dims();
+  for (int k = 0; k < d.z(); ++k)
+    for (int j = 0; j < d.y(); ++j)
+      for (int i = 0; i < d.x(); ++i) {
+        const bool liquidBelow = j > 0 && s.phi(i, j - 1, k) < 0.0f;
+        const bool liquidAbove = j < s.g.cells.y() && s.phi(i, j, k) < 0.0f;
+        if (liquidBelow || liquidAbove)
+          s.velocity.v()(i, j, k) = static_cast<float>(-kGravity * s.dt);
+      }
+}
+
+struct HydrostaticErrors {
+  double worstRelative = 0.0;  ///< max |p - rho g (d - y)| / (rho g (d - y)) over unknowns
+  double maxSpeed = 0.0;       ///< max |u| over the faces the projection made valid
+};
+
+/// Compares with p = rho g (depth - y) on every unknown (2% each, as gtest failures) and checks
+/// p = 0 on every other cell.
+HydrostaticErrors hydrostaticErrors(const PressureScene& s, const Projected& p, double depth) {
+  const PoissonSystem sys = assemblePoisson(p.before, s.input());
+  HydrostaticErrors e;
+  for (int k = 0; k < s.g.cells.z(); ++k)
+    for (int j = 0; j < s.g.cells.y(); ++j)
+      for (int i = 0; i < s.g.cells.x(); ++i) {
+        if (sys.unknownOfCell[s.phi.index(i, j, k)] < 0) {
+          EXPECT_EQ(p.pressure(i, j, k), 0.0f);
+          continue;
+        }
+        const double want = s.density * kGravity * (depth - s.g.cellCenter(i, j, k).y());
+        EXPECT_NEAR(p.pressure(i, j, k), want, 0.02 * want) << i << " " << j << " " << k;
+        e.worstRelative = std::max(e.worstRelative, std::fabs(p.pressure(i, j, k) - want) / want);
+      }
+  for (int a = 0; a < 3; ++a)
+    for (std::size_t n = 0; n < s.velocity[a].size(); ++n)
+      if (p.valid[a][n]) e.maxSpeed = std::max(e.maxSpeed, double(std::fabs(s.velocity[a][n])));
+  return e;
+}
+
 TEST(Projection, HydrostaticTankHasRhoGDepthPressureAndNoVelocity) {
   // 8 x 16 x 8 cells of h = 1/16 m, walls but the top; still water of depth d after one gravity
   // step. Ghost fluid reproduces a linear pressure exactly, so the answer is p = rho g (d - y).
   PressureScene s(Vec3i(8, 16, 8), 1.0 / 16, true);
-  const double g = 9.81;
   const double depth = 0.5 + 0.2 / 16;  // surface 0.7 cells above the top liquid centre
   s.setLiquid([&](const Vec3d& x) { return x.y() - depth; });
   // Tight tolerance: the initial velocity is g dt ~ 0.1 m/s and the check below is 1e-6 m/s,
   // so the solver error must sit well under 1e-5 of the input; floats carry 6e-9 m/s of it.
   s.settings.tolerance = 1e-10;
-  for (int k = 0; k < 8; ++k)
-    for (int j = 0; j <= 16; ++j)
-      for (int i = 0; i < 8; ++i) {
-        const bool liquidBelow = j > 0 && s.phi(i, j - 1, k) < 0.0f;
-        const bool liquidAbove = j < 16 && s.phi(i, j, k) < 0.0f;
-        if (liquidBelow || liquidAbove) s.velocity.v()(i, j, k) = static_cast<float>(-g * s.dt);
-      }
+  applyGravityStep(s);
   const Projected p = project(s);
   ASSERT_TRUE(p.result.converged);
   EXPECT_EQ(p.result.unknowns, 8u * 8u * 8u);
-
-  double worst = 0.0;
-  for (int k = 0; k < 8; ++k)
-    for (int j = 0; j < 16; ++j)
-      for (int i = 0; i < 8; ++i) {
-        const double y = s.g.cellCenter(i, j, k).y();
-        if (y < depth) {
-          const double want = s.density * g * (depth - y);
-          EXPECT_NEAR(p.pressure(i, j, k), want, 0.02 * want) << i << " " << j << " " << k;
-          worst = std::max(worst, std::fabs(p.pressure(i, j, k) - want) / want);
-        } else {
-          EXPECT_EQ(p.pressure(i, j, k), 0.0f);
-        }
-      }
+  const HydrostaticErrors e = hydrostaticErrors(s, p, depth);
   // Bottom centre: 1000 * 9.81 * (0.5125 - 0.03125) = 4721.0625 Pa.
   EXPECT_NEAR(p.pressure(3, 0, 3), 4721.0625, 0.01);
-  EXPECT_LT(worst, 1e-5);
+  EXPECT_LT(e.worstRelative, 1e-5);
+  EXPECT_LT(e.maxSpeed, 1e-6);
+}
 
-  double maxSpeed = 0.0;
-  for (int a = 0; a < 3; ++a)
-    for (std::size_t n = 0; n < s.velocity[a].size(); ++n)
-      if (p.valid[a][n]) maxSpeed = std::max(maxSpeed, double(std::fabs(s.velocity[a][n])));
-  EXPECT_LT(maxSpeed, 1e-6);
+TEST(Projection, HydrostaticAroundObstaclesStaysAtRest) {
+  // Still water around a submerged sphere and one piercing the surface. With the solid's (zero)
+  // velocity on the covered part of each face, the linear pressure is still the exact discrete
+  // solution, so fractional faces create no spurious currents. (Putting the liquid's velocity on
+  // the whole of a partly covered face instead would leave a divergence there and fail this.)
+  PressureScene s(Vec3i(8, 16, 8), 1.0 / 16, true);
+  const double depth = 0.5 + 0.2 / 16;
+  s.setLiquid([&](const Vec3d& x) { return x.y() - depth; });
+  s.setSolid([](const Vec3d& x) {
+    return std::min(sphereSdf(x, Vec3d(0.23, 0.21, 0.27), 0.13),
+                    sphereSdf(x, Vec3d(0.31, 0.52, 0.26), 0.11));
+  });
+  s.settings.tolerance = 1e-10;
+  applyGravityStep(s);
+  const Projected p = project(s);
+  ASSERT_TRUE(p.result.converged);
+  EXPECT_LT(p.result.unknowns, 8u * 8u * 8u);
+  const HydrostaticErrors e = hydrostaticErrors(s, p, depth);
+  EXPECT_LT(e.worstRelative, 1e-5);
+  EXPECT_LT(e.maxSpeed, 1e-6);
 }
 
 TEST(Projection, RandomFieldAroundStaticSphereBecomesDivergenceFree) {
