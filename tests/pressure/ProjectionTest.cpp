@@ -95,20 +95,27 @@ HydrostaticErrors hydrostaticErrors(const PressureScene& s, const Projected& p, 
   return e;
 }
 
-TEST(Projection, HydrostaticTankHasRhoGDepthPressureAndNoVelocity) {
-  // 8 x 16 x 8 cells of h = 1/16 m, walls but the top; still water of depth d after one gravity
-  // step. Ghost fluid reproduces a linear pressure exactly, so the answer is p = rho g (d - y).
+constexpr double kTankDepth = 0.5 + 0.2 / 16;  // surface 0.7 cells above the top liquid centre
+
+/// 8 x 16 x 8 cells of h = 1/16 m, walls but the top, still water kTankDepth deep. Tight
+/// tolerance: the gravity step's velocity is g dt ~ 0.1 m/s and the checks are 1e-6 m/s, so the
+/// solver error must sit well under 1e-5 of the input; floats carry 6e-9 m/s of it.
+PressureScene stillTank() {
   PressureScene s(Vec3i(8, 16, 8), 1.0 / 16, true);
-  const double depth = 0.5 + 0.2 / 16;  // surface 0.7 cells above the top liquid centre
-  s.setLiquid([&](const Vec3d& x) { return x.y() - depth; });
-  // Tight tolerance: the initial velocity is g dt ~ 0.1 m/s and the check below is 1e-6 m/s,
-  // so the solver error must sit well under 1e-5 of the input; floats carry 6e-9 m/s of it.
+  s.setLiquid([](const Vec3d& x) { return x.y() - kTankDepth; });
   s.settings.tolerance = 1e-10;
+  return s;
+}
+
+TEST(Projection, HydrostaticTankHasRhoGDepthPressureAndNoVelocity) {
+  // After one gravity step; ghost fluid reproduces a linear pressure exactly, so the answer is
+  // p = rho g (d - y).
+  PressureScene s = stillTank();
   applyGravityStep(s);
   const Projected p = project(s);
   ASSERT_TRUE(p.result.converged);
   EXPECT_EQ(p.result.unknowns, 8u * 8u * 8u);
-  const HydrostaticErrors e = hydrostaticErrors(s, p, depth);
+  const HydrostaticErrors e = hydrostaticErrors(s, p, kTankDepth);
   // Bottom centre: 1000 * 9.81 * (0.5125 - 0.03125) = 4721.0625 Pa.
   EXPECT_NEAR(p.pressure(3, 0, 3), 4721.0625, 0.01);
   EXPECT_LT(e.worstRelative, 1e-5);
@@ -120,19 +127,16 @@ TEST(Projection, HydrostaticAroundObstaclesStaysAtRest) {
   // velocity on the covered part of each face, the linear pressure is still the exact discrete
   // solution, so fractional faces create no spurious currents. (Putting the liquid's velocity on
   // the whole of a partly covered face instead would leave a divergence there and fail this.)
-  PressureScene s(Vec3i(8, 16, 8), 1.0 / 16, true);
-  const double depth = 0.5 + 0.2 / 16;
-  s.setLiquid([&](const Vec3d& x) { return x.y() - depth; });
+  PressureScene s = stillTank();
   s.setSolid([](const Vec3d& x) {
     return std::min(sphereSdf(x, Vec3d(0.23, 0.21, 0.27), 0.13),
                     sphereSdf(x, Vec3d(0.31, 0.52, 0.26), 0.11));
   });
-  s.settings.tolerance = 1e-10;
   applyGravityStep(s);
   const Projected p = project(s);
   ASSERT_TRUE(p.result.converged);
   EXPECT_LT(p.result.unknowns, 8u * 8u * 8u);
-  const HydrostaticErrors e = hydrostaticErrors(s, p, depth);
+  const HydrostaticErrors e = hydrostaticErrors(s, p, kTankDepth);
   EXPECT_LT(e.worstRelative, 1e-5);
   EXPECT_LT(e.maxSpeed, 1e-6);
 }
