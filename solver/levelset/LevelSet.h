@@ -1,6 +1,8 @@
 #pragma once
 // Level-set tools on cell-centred signed distance fields (negative in liquid): the particle level
 // set, redistancing and extrapolation of values into the cells and faces where they are unknown.
+#include <cstddef>
+
 #include "solver/grid/MacGrid.h"
 #include "solver/particles/Particles.h"
 
@@ -8,12 +10,24 @@ namespace nbflip {
 
 /// Particle level set: phi(x) = min_p |x - x_p| - radius over particles within a few cells
 /// (Zhu & Bridson 2005 style union of spheres); cells with no particle near get `farValue`.
+/// `radius` is the sphere radius in metres. With 8 particles per cell on a jittered h/2 lattice
+/// every point of the liquid lies within sqrt(3)/4 h = 0.433 h of a particle, so a radius of
+/// 0.5-0.6 h leaves no holes inside the liquid. Values are exact (to float round-off) at cells
+/// whose nearest particle is within radius + 2h of the cell centre; other cells get farValue.
+/// Throws on a cell field that is not cell-centred, a radius <= 0 or a non-finite particle.
 void particleLevelSet(const Particles& particles, double radius, float farValue, CellField& phi);
+
+/// What redistance did.
+struct RedistanceResult {
+  std::size_t interfaceCells = 0;  ///< cells next to a sign change, fixed from the crossing
+  std::size_t solvedCells = 0;     ///< other band cells, given their distance to the surface
+  int sweeps = 0;                  ///< closest-point propagation sweeps until nothing changed
+};
 
 /// Redistances phi to |grad phi| = 1 within `bandCells` cells of the zero crossing, keeping the
 /// crossing in place (sub-cell accurate); values beyond the band are clamped to +-bandCells*h
-/// with their sign kept.
-void redistance(CellField& phi, int bandCells);
+/// with their sign kept. No cell changes sign. Throws on NaN or bandCells < 1.
+RedistanceResult redistance(CellField& phi, int bandCells);
 
 /// Extrapolates `field` from samples with valid != 0 into invalid ones, `layers` rings outward
 /// (each new value = mean of its valid face-neighbours). Marks the filled samples valid.

@@ -1,0 +1,97 @@
+// Extrapolation of sampled values into the samples where they are unknown, one ring of face
+// neighbours at a time (the breadth-first extension of Bridson 2015, sec. 4.4, used for the
+// velocity outside the liquid before advection).
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
+#include "solver/levelset/GridLoops.h"
+#include "solver/levelset/LevelSet.h"
+
+namespace nbflip {
+namespace {
+
+// Calls visit(m) for the linear index m of every in-grid face neighbour of sample n, in a fixed
+// order (-x, +x, -y, +y, -z, +z) so that sums over them are reproducible.
+template <class Visit>
+void forEachNeighbour(std::size_t n, const Vec3i& dims, const Visit& visit) {
+  const Vec3i q = unflatten(n, dims);
+  const std::size_t stride[3] = {1, static_cast<std::size_t>(dims.x()),
+                                 static_cast<std::size_t>(dims.x()) * dims.y()};
+  for (int a = 0; a < 3; ++a) {
+    if (q[a] > 0) visit(n - stride[a]);
+    if (q[a] + 1 < dims[a]) visit(n + stride[a]);
+  }
+}
+
+}  // namespace
+
+void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers) {
+  if (layers < 0)
+    throw std::runtime_error("extrapolate: layers must be >= 0, got " + std::to_string(layers));
+  if (valid.dims() != field.dims())
+    throw std::runtime_error("extrapolate: the valid mask and the field have different sizes");
+  if (layers == 0) return;
+  const Vec3i dims = field.dims();
+
+  // Each ring reads only values valid before it, so the result is independent of visiting order.
+  std::vector<std::size_t> front = gatherSamples(dims, [&](int, int, int, std::size_t n) {
+    if (valid[n]) return false;
+    bool touches = false;
+    forEachNeighbour(n, dims, [&](std::size_t m) { touches = touches || valid[m] != 0; });
+    return touches;
+  });
+  std::vector<float> value;
+  for (int layer = 0; layer < layers && !front.empty(); ++layer) {
+    value.resize(front.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        for (std::size_t f = r.begin(); f < r.end(); ++f) {
+                          double sum = 0.0;
+                          int count = 0;
+                          forEachNeighbour(front[f], dims, [&](std::size_t m) {
+                            if (!valid[m]) return;
+                            sum += field[m];
+                            ++count;
+                          });
+                          value[f] = static_cast<float>(sum / count);
+                        }
+                      });
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        for (std::size_t f = r.begin(); f < r.end(); ++f) {
+                          field[front[f]] = value[f];
+                          valid[front[f]] = 1;
+                        }
+                      });
+    if (layer + 1 == layers) break;
+    // The next ring: the still-invalid neighbours of this one, each once.
+    constexpr std::size_t kNone = static_cast<std::size_t>(-1);
+    std::vector<std::size_t> ring(6 * front.size(), kNone);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        for (std::size_t f = r.begin(); f < r.end(); ++f) {
+                          std::size_t slot = 6 * f;
+                          forEachNeighbour(front[f], dims, [&](std::size_t m) {
+                            if (!valid[m]) ring[slot++] = m;
+                          });
+                        }
+                      });
+    tbb::parallel_sort(ring.begin(), ring.end());
+    ring.erase(std::unique(ring.begin(), ring.end()), ring.end());
+    if (!ring.empty() && ring.back() == kNone) ring.pop_back();
+    front = std::move(ring);
+  }
+}
+
+void extrapolate(MacGrid& velocity, FaceMask& valid, int layers) {
+  for (int a = 0; a < 3; ++a)
+    extrapolate(velocity[a], valid[a], layers);
+}
+
+}  // namespace nbflip

@@ -1,0 +1,59 @@
+#pragma once
+// Parallel loops over the samples of a dense grid and order-preserving gathers of sample indices,
+// shared by the level-set tools. Rows (fixed j, k) are the unit of work so that the inner loop
+// runs along x, the fastest storage axis.
+#include <algorithm>
+#include <cstddef>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "solver/grid/Vec.h"
+
+namespace nbflip {
+
+/// Calls body(j, k) for every row of a grid of `dims` samples, rows in parallel.
+template <class Body>
+void parallelForRows(const Vec3i& dims, const Body& body) {
+  const int ny = dims.y();
+  tbb::parallel_for(tbb::blocked_range<int>(0, ny * dims.z()),
+                    [&](const tbb::blocked_range<int>& r) {
+                      for (int row = r.begin(); row < r.end(); ++row)
+                        body(row % ny, row / ny);
+                    });
+}
+
+/// The linear indices n (x fastest) for which pick(i, j, k, n) is true, in increasing order
+/// whatever the thread count: rows are gathered in parallel, then concatenated in row order.
+template <class Pick>
+std::vector<std::size_t> gatherSamples(const Vec3i& dims, const Pick& pick) {
+  const int ny = dims.y(), rows = dims.y() * dims.z();
+  const std::size_t nx = static_cast<std::size_t>(dims.x());
+  std::vector<std::vector<std::size_t>> perRow(rows);
+  parallelForRows(dims, [&](int j, int k) {
+    const std::size_t base = nx * static_cast<std::size_t>(j + ny * k);
+    auto& out = perRow[j + ny * k];
+    for (int i = 0; i < dims.x(); ++i)
+      if (pick(i, j, k, base + i)) out.push_back(base + i);
+  });
+  std::vector<std::size_t> offset(rows + 1, 0);
+  for (int r = 0; r < rows; ++r)
+    offset[r + 1] = offset[r] + perRow[r].size();
+  std::vector<std::size_t> all(offset[rows]);
+  tbb::parallel_for(tbb::blocked_range<int>(0, rows), [&](const tbb::blocked_range<int>& r) {
+    for (int row = r.begin(); row < r.end(); ++row)
+      std::copy(perRow[row].begin(), perRow[row].end(), all.begin() + offset[row]);
+  });
+  return all;
+}
+
+/// (i, j, k) of linear index n on a grid of `dims` samples.
+inline Vec3i unflatten(std::size_t n, const Vec3i& dims) {
+  const std::size_t nx = static_cast<std::size_t>(dims.x());
+  const std::size_t row = n / nx;
+  return Vec3i(static_cast<int>(n - row * nx), static_cast<int>(row % dims.y()),
+               static_cast<int>(row / dims.y()));
+}
+
+}  // namespace nbflip

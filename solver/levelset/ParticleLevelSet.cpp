@@ -1,0 +1,145 @@
+// The particle level set phi^p of NB-FLIP (Ferstl et al. 2016, sec. 4): the union of spheres of
+// the liquid particles, evaluated at cell centres by a nearest-particle search over a cell binning.
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include "solver/levelset/GridLoops.h"
+#include "solver/levelset/LevelSet.h"
+#include "solver/levelset/MaskDilation.h"
+
+namespace nbflip {
+namespace {
+
+struct Offset {
+  Vec3i d;
+  double boxDistance2;  ///< squared distance from a cell centre to the box of the cell at +d, h=1
+};
+
+// The neighbour cells whose box comes within `reach` (in cells) of a cell centre, nearest box
+// first, so that the search can stop once the next box is farther than the best particle so far.
+std::vector<Offset> searchOffsets(double reach, int& extent) {
+  extent = static_cast<int>(std::ceil(reach + 0.5));
+  std::vector<Offset> offsets;
+  for (int k = -extent; k <= extent; ++k)
+    for (int j = -extent; j <= extent; ++j)
+      for (int i = -extent; i <= extent; ++i) {
+        const Vec3d gap = (Vec3i(i, j, k).cwiseAbs().cast<double>().array() - 0.5).cwiseMax(0.0);
+        const double d2 = gap.squaredNorm();
+        if (d2 < reach * reach) offsets.push_back({Vec3i(i, j, k), d2});
+      }
+  std::stable_sort(offsets.begin(), offsets.end(), [](const Offset& a, const Offset& b) {
+    return a.boxDistance2 < b.boxDistance2;
+  });
+  return offsets;
+}
+
+}  // namespace
+
+void particleLevelSet(const Particles& particles, double radius, float farValue, CellField& phi) {
+  if (phi.location() != Location::CellCenter)
+    throw std::runtime_error("particleLevelSet: phi must be a cell-centred field");
+  if (!(radius > 0.0) || !std::isfinite(radius))
+    throw std::runtime_error("particleLevelSet: radius must be finite and > 0, got " +
+                             std::to_string(radius));
+  const GridGeometry& g = phi.geometry();
+  const Vec3i n = phi.dims();
+  const std::size_t cellCount = phi.size();
+  const std::size_t count = particles.size();
+  const double h = g.h;
+  if (cellCount >= std::numeric_limits<std::uint32_t>::max() ||
+      count >= std::numeric_limits<std::uint32_t>::max())
+    throw std::runtime_error("particleLevelSet: more than 2^32 cells or particles");
+
+  // A particle with a non-finite position has no cell; report the first such one.
+  const std::size_t firstBad = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, count), count,
+      [&](const tbb::blocked_range<std::size_t>& r, std::size_t best) {
+        for (std::size_t p = r.begin(); p < r.end() && p < best; ++p)
+          if (!particles.position[p].allFinite()) return p;
+        return best;
+      },
+      [](std::size_t a, std::size_t b) { return std::min(a, b); });
+  if (firstBad < count)
+    throw std::runtime_error("particleLevelSet: particle " + std::to_string(firstBad) +
+                             " has a non-finite position");
+
+  // Counting sort of the particles by cell. Particles outside the grid go to the nearest border
+  // cell: a cell centre lies inside the grid, so its distance to such a border cell's box is still
+  // a lower bound on its distance to the particle, and the early exit below stays exact.
+  std::vector<std::uint32_t> cellOf(count);
+  std::vector<std::atomic<std::uint32_t>> fill(cellCount);
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, count), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t p = r.begin(); p < r.end(); ++p) {
+          const Vec3d q = g.toIndexSpace(particles.position[p].cast<double>());
+          Vec3i c;
+          for (int a = 0; a < 3; ++a)
+            c[a] =
+                static_cast<int>(std::clamp(std::floor(q[a]), 0.0, static_cast<double>(n[a] - 1)));
+          const std::size_t cell = phi.index(c.x(), c.y(), c.z());
+          cellOf[p] = static_cast<std::uint32_t>(cell);
+          fill[cell].fetch_add(1, std::memory_order_relaxed);
+        }
+      });
+  std::vector<std::uint32_t> start(cellCount + 1, 0);
+  for (std::size_t c = 0; c < cellCount; ++c)
+    start[c + 1] = start[c] + fill[c].load(std::memory_order_relaxed);
+  Array3<unsigned char> near(n, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cellCount),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t c = r.begin(); c < r.end(); ++c) {
+                        near[c] = start[c + 1] > start[c] ? 1 : 0;
+                        fill[c].store(start[c], std::memory_order_relaxed);
+                      }
+                    });
+  // The order within a cell depends on the threads, the result does not: it is a minimum.
+  std::vector<Vec3f> binned(count);
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, count), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t p = r.begin(); p < r.end(); ++p)
+          binned[fill[cellOf[p]].fetch_add(1, std::memory_order_relaxed)] = particles.position[p];
+      });
+
+  // Distances are exact up to `reach` = radius + 2h from the cell centre; that covers the
+  // combination band phi^p is used in (phi = min(phi^0 + h, phi^p)), farther cells get farValue.
+  const double reach = radius / h + 2.0;
+  int extent = 0;
+  const std::vector<Offset> offsets = searchOffsets(reach, extent);
+  dilateBox(near, extent);
+  const double reach2 = reach * reach * h * h;
+  const double h2 = h * h;
+
+  parallelForRows(n, [&](int j, int k) {
+    for (int i = 0; i < n.x(); ++i) {
+      const std::size_t cell = phi.index(i, j, k);
+      if (!near[cell]) {
+        phi[cell] = farValue;
+        continue;
+      }
+      const Vec3f x = g.cellCenter(i, j, k).cast<float>();
+      double best2 = reach2;
+      for (const Offset& o : offsets) {
+        if (o.boxDistance2 * h2 >= best2) break;
+        const Vec3i c = Vec3i(i, j, k) + o.d;
+        if (!phi.inBounds(c.x(), c.y(), c.z())) continue;
+        const std::size_t b = phi.index(c.x(), c.y(), c.z());
+        for (std::uint32_t p = start[b]; p < start[b + 1]; ++p)
+          best2 = std::min(best2, static_cast<double>((binned[p] - x).squaredNorm()));
+      }
+      phi[cell] = best2 < reach2 ? static_cast<float>(std::sqrt(best2) - radius) : farValue;
+    }
+  });
+}
+
+}  // namespace nbflip

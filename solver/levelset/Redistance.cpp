@@ -1,0 +1,282 @@
+// Redistancing of a level set to a signed distance within a narrow band, by closest-point
+// propagation (Tsai 2002, "Rapid and accurate computation of the distance function using grids";
+// Bridson 2015, sec. 4.3). Cells next to a sign change get the closest point and normal of the
+// linearised zero crossing. Every other band cell adopts, among the interface points its 26
+// neighbours carry, the nearest one, and measures its distance to that point's tangent plane.
+// Unlike a first-order eikonal solver the error does not grow away from the interface.
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+#include <tbb/parallel_sort.h>
+
+#include "solver/levelset/GridLoops.h"
+#include "solver/levelset/LevelSet.h"
+#include "solver/levelset/MaskDilation.h"
+
+namespace nbflip {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+bool inside(float v) {
+  return v < 0.0f;
+}
+
+bool hasSignChange(const CellField& phi, int i, int j, int k) {
+  const bool in = inside(phi(i, j, k));
+  const Vec3i c(i, j, k);
+  for (int axis = 0; axis < 3; ++axis)
+    for (int s = -1; s <= 1; s += 2) {
+      Vec3i q = c;
+      q[axis] += s;
+      if (phi.inBounds(q.x(), q.y(), q.z()) && inside(phi(q.x(), q.y(), q.z())) != in) return true;
+    }
+  return phi(i, j, k) == 0.0f;
+}
+
+// Closest point (in cell units, cell (i,j,k) centred at (i,j,k) + 1/2) of an interface cell on
+// the zero crossing. Two estimates, both exact for a plane: along -phi grad phi / |grad phi|^2
+// (central differences), accurate for smooth phi of any slope; and the foot on the plane through
+// the linear-interpolation crossings found along the axes, which stays sane where the gradient
+// vanishes (thin sheets, kinks). The nearer one wins: each is an upper bound for a plane.
+struct SurfacePoint {
+  Vec3f x;       ///< closest point, cell units
+  Vec3f normal;  ///< unit normal there (towards phi > 0), zero if unknown
+};
+
+SurfacePoint interfacePoint(const CellField& phi, int i, int j, int k) {
+  const Vec3d centre = Vec3d(i, j, k).array() + 0.5;
+  const double a = phi(i, j, k);
+  const double h = phi.geometry().h;
+  Vec3d toPlane = Vec3d::Zero();  // sum_a sigma_a / t_a e_a over axes with a crossing
+  Vec3d grad = Vec3d::Zero();     // per cell
+  const Vec3i c(i, j, k);
+  for (int axis = 0; axis < 3; ++axis) {
+    double side[2] = {a, a}, span = 0.0, nearest = kInf;
+    int dir = 0;
+    for (int s = 0; s < 2; ++s) {
+      Vec3i q = c;
+      q[axis] += s == 0 ? -1 : 1;
+      if (!phi.inBounds(q.x(), q.y(), q.z())) continue;
+      const double b = phi(q.x(), q.y(), q.z());
+      side[s] = b;
+      span += 1.0;
+      if (inside(static_cast<float>(a)) != inside(static_cast<float>(b))) {
+        const double t = a / (a - b);
+        if (t < nearest) {
+          nearest = t;
+          dir = s == 0 ? -1 : 1;
+        }
+      }
+    }
+    if (dir != 0) toPlane[axis] = dir / nearest;
+    if (span > 0.0) grad[axis] = (side[1] - side[0]) / (span * h);
+  }
+  const double g2 = grad.squaredNorm();
+  const Vec3d gradNormal = g2 > 0.0 ? Vec3d(grad / std::sqrt(g2)) : Vec3d::Zero();
+  if (a == 0.0) return {centre.cast<float>(), gradNormal.cast<float>()};
+  // toPlane points from the centre to the crossing plane, i.e. towards the other sign.
+  const double p2 = toPlane.squaredNorm();
+  const Vec3d planeNormal = (a > 0.0 ? -1.0 : 1.0) * toPlane / std::sqrt(p2);
+  const double byPlane = 1.0 / std::sqrt(p2);
+  const double byGradient = g2 > 0.0 ? std::fabs(a) / (h * std::sqrt(g2)) : kInf;
+  // The plane through the axis crossings misses the normal components of the axes without a
+  // crossing; the gradient has them all, unless it disagrees with the plane (a kink or a sheet
+  // thinner than a cell, where central differences average opposite slopes).
+  const Vec3d nrm = gradNormal.dot(planeNormal) > 0.5 ? gradNormal : planeNormal;
+  const double d = std::min(byPlane, byGradient);
+  return {(centre - (a > 0.0 ? d : -d) * nrm).cast<float>(), nrm.cast<float>()};
+}
+
+// Distance (cell units) from x to the surface near interface point p: to p's tangent plane,
+// exact for a plane and off by (lateral offset)^2 / 2R on a sphere of radius R, while the
+// distance to p itself would be off by (lateral offset)^2 / 2d. Past kLateral cells of lateral
+// offset (farther than the interface points' own spacing) the tangent plane no longer stands for
+// the nearest surface (an edge or a corner does), and the offset beyond it counts in full.
+constexpr float kLateral = 0.75f;
+
+float surfaceDistance(const Vec3f& x, const SurfacePoint& p) {
+  const Vec3f r = x - p.x;
+  const float t = std::fabs(r.dot(p.normal));
+  const float lateral = std::sqrt(std::max(0.0f, r.squaredNorm() - t * t));
+  const float excess = std::max(0.0f, lateral - kLateral);
+  return std::sqrt(t * t + excess * excess);
+}
+
+Vec3f cellCentre(const Vec3i& q) {
+  return (q.cast<float>().array() + 0.5f).matrix();
+}
+
+// Calls visit(m, d) for every in-grid 26-neighbour m (offset d) of cell q, linear index c.
+template <class Visit>
+void forEach26(const Vec3i& q, std::size_t c, const Vec3i& n, const Visit& visit) {
+  const std::ptrdiff_t sy = n.x(), sz = static_cast<std::ptrdiff_t>(n.x()) * n.y();
+  for (int dk = -1; dk <= 1; ++dk) {
+    if (q.z() + dk < 0 || q.z() + dk >= n.z()) continue;
+    for (int dj = -1; dj <= 1; ++dj) {
+      if (q.y() + dj < 0 || q.y() + dj >= n.y()) continue;
+      for (int di = -1; di <= 1; ++di) {
+        if ((di | dj | dk) == 0 || q.x() + di < 0 || q.x() + di >= n.x()) continue;
+        visit(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + di + sy * dj + sz * dk));
+      }
+    }
+  }
+}
+
+// The interface point nearest to cell c among its own and its 26 neighbours' (ties: the lower
+// index, so that the choice is unique).
+std::int32_t nearestSource(std::size_t c, const Vec3i& n, const std::vector<SurfacePoint>& points,
+                           const std::vector<std::int32_t>& source) {
+  const Vec3i q = unflatten(c, n);
+  const Vec3f x = cellCentre(q);
+  std::int32_t best = source[c];
+  float best2 =
+      best >= 0 ? (points[best].x - x).squaredNorm() : std::numeric_limits<float>::infinity();
+  forEach26(q, c, n, [&](std::size_t m) {
+    const std::int32_t s = source[m];
+    if (s < 0 || s == best) return;
+    const float d2 = (points[s].x - x).squaredNorm();
+    if (d2 < best2 || (d2 == best2 && s < best)) {
+      best2 = d2;
+      best = s;
+    }
+  });
+  return best;
+}
+
+// The band cells (not on the interface) next to any of `cells`, each once, sorted. Cells are
+// claimed by an atomic exchange of their stamp, so the set is exact whatever the threads.
+std::vector<std::size_t> bandNeighbours(const std::vector<std::size_t>& cells, const Vec3i& n,
+                                        const Array3<unsigned char>& band,
+                                        std::vector<std::int32_t>& stamp, std::int32_t now) {
+  tbb::enumerable_thread_specific<std::vector<std::size_t>> claimed;
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, cells.size()),
+      [&](const tbb::blocked_range<std::size_t>& r) {
+        auto& mine = claimed.local();
+        for (std::size_t f = r.begin(); f < r.end(); ++f)
+          forEach26(unflatten(cells[f], n), cells[f], n, [&](std::size_t m) {
+            if (band[m] != 1) return;
+            std::atomic_ref<std::int32_t> s(stamp[m]);
+            std::int32_t seen = s.load(std::memory_order_relaxed);
+            if (seen != now && s.compare_exchange_strong(seen, now, std::memory_order_relaxed))
+              mine.push_back(m);
+          });
+      });
+  std::vector<std::size_t> all;
+  for (const auto& mine : claimed)
+    all.insert(all.end(), mine.begin(), mine.end());
+  tbb::parallel_sort(all.begin(), all.end());
+  return all;
+}
+
+}  // namespace
+
+RedistanceResult redistance(CellField& phi, int bandCells) {
+  if (phi.location() != Location::CellCenter)
+    throw std::runtime_error("redistance: phi must be a cell-centred field");
+  if (bandCells < 1)
+    throw std::runtime_error("redistance: bandCells must be >= 1, got " +
+                             std::to_string(bandCells));
+  const Vec3i n = phi.dims();
+  const std::size_t cellCount = phi.size();
+  const double h = phi.geometry().h;
+  const float limit = static_cast<float>(bandCells * h);
+  if (cellCount >= static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
+    throw std::runtime_error("redistance: more than 2^31 cells");
+  RedistanceResult result;
+
+  const std::vector<std::size_t> bad =
+      gatherSamples(n, [&](int, int, int, std::size_t c) { return std::isnan(phi[c]); });
+  if (!bad.empty()) {
+    const Vec3i c = unflatten(bad.front(), n);
+    throw std::runtime_error("redistance: phi is NaN at cell (" + std::to_string(c.x()) + ", " +
+                             std::to_string(c.y()) + ", " + std::to_string(c.z()) + ")");
+  }
+
+  // band: 2 on the interface, 1 within bandCells cells (L-infinity) of it, 0 beyond.
+  Array3<unsigned char> band(n, 0);
+  const std::vector<std::size_t> surface = gatherSamples(
+      n, [&](int i, int j, int k, std::size_t) { return hasSignChange(phi, i, j, k); });
+  std::vector<SurfacePoint> points(surface.size());
+  std::vector<std::int32_t> source(cellCount, -1);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, surface.size()),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t m = r.begin(); m < r.end(); ++m) {
+                        const Vec3i q = unflatten(surface[m], n);
+                        points[m] = interfacePoint(phi, q.x(), q.y(), q.z());
+                        source[surface[m]] = static_cast<std::int32_t>(m);
+                        band[surface[m]] = 1;
+                      }
+                    });
+  dilateBox(band, bandCells);
+  for (std::size_t c : surface)
+    band[c] = 2;
+  result.interfaceCells = surface.size();
+
+  // Jacobi sweeps: each computes the new sources of the active cells from the old ones, so the
+  // result does not depend on the order or the threads. Only cells next to a change are active:
+  // first the front growing one cell per sweep, then the few cells still finding nearer points.
+  std::vector<std::int32_t> stamp(cellCount, -1);
+  std::vector<std::size_t> active = bandNeighbours(surface, n, band, stamp, 0);
+  std::vector<std::int32_t> updated;
+  tbb::enumerable_thread_specific<std::vector<std::size_t>> changedParts;
+  while (!active.empty()) {
+    ++result.sweeps;
+    updated.resize(active.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        for (std::size_t f = r.begin(); f < r.end(); ++f)
+                          updated[f] = nearestSource(active[f], n, points, source);
+                      });
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        auto& mine = changedParts.local();
+                        for (std::size_t f = r.begin(); f < r.end(); ++f)
+                          if (updated[f] != source[active[f]]) {
+                            source[active[f]] = updated[f];
+                            mine.push_back(active[f]);
+                          }
+                      });
+    std::vector<std::size_t> changed;
+    for (auto& mine : changedParts) {
+      changed.insert(changed.end(), mine.begin(), mine.end());
+      mine.clear();
+    }
+    active = bandNeighbours(changed, n, band, stamp, result.sweeps);
+  }
+
+  result.solvedCells = tbb::parallel_reduce(
+      tbb::blocked_range<int>(0, n.y() * n.z()), std::size_t{0},
+      [&](const tbb::blocked_range<int>& rows, std::size_t count) {
+        for (int row = rows.begin(); row < rows.end(); ++row) {
+          const int j = row % n.y(), k = row / n.y();
+          for (int i = 0; i < n.x(); ++i) {
+            const std::size_t c = phi.index(i, j, k);
+            float d = limit;
+            if (source[c] >= 0) {
+              d = std::min(limit, static_cast<float>(h * surfaceDistance(cellCentre(Vec3i(i, j, k)),
+                                                                         points[source[c]])));
+              count += band[c] == 1;
+            }
+            phi[c] = inside(phi[c]) ? -d : d;
+          }
+        }
+        return count;
+      },
+      [](std::size_t a, std::size_t b) { return a + b; });
+  return result;
+}
+
+}  // namespace nbflip

@@ -1,0 +1,136 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+#include "LevelSetTestUtil.h"
+#include "solver/levelset/Advection.h"
+
+namespace nbflip {
+namespace {
+
+using testing::cubeGrid;
+using testing::withThreads;
+
+template <class F>
+void setField(Field3<float>& f, const F& value) {
+  for (int k = 0; k < f.dims().z(); ++k)
+    for (int j = 0; j < f.dims().y(); ++j)
+      for (int i = 0; i < f.dims().x(); ++i)
+        f(i, j, k) = static_cast<float>(value(f.position(i, j, k)));
+}
+
+MacGrid constantVelocity(const GridGeometry& g, const Vec3d& u) {
+  MacGrid vel(g);
+  for (int a = 0; a < 3; ++a)
+    vel[a].fill(static_cast<float>(u[a]));
+  return vel;
+}
+
+bool interiorSample(const Field3<float>& f, const Vec3d& world) {
+  const Vec3d q = f.toSampleSpace(world);
+  for (int a = 0; a < 3; ++a)
+    if (q[a] < 0.0 || q[a] > f.dims()[a] - 1) return false;
+  return true;
+}
+
+double linear(const Vec3d& x) {
+  return 1.0 + 2.0 * x.x() - x.y() + 0.5 * x.z();
+}
+
+TEST(Advection, LinearScalarByConstantVelocityIsExact) {
+  const GridGeometry g = cubeGrid(16, 0.1);
+  const Vec3d u(0.3, -0.2, 0.1);
+  const double dt = 0.25;
+  const MacGrid vel = constantVelocity(g, u);
+  CellField src = makeCellField(g), dst = makeCellField(g);
+  setField(src, linear);
+  advectScalar(src, vel, dt, dst);
+  int checked = 0;
+  for (int k = 0; k < 16; ++k)
+    for (int j = 0; j < 16; ++j)
+      for (int i = 0; i < 16; ++i) {
+        const Vec3d from = dst.position(i, j, k) - dt * u;
+        if (!interiorSample(src, from)) continue;
+        EXPECT_NEAR(dst(i, j, k), linear(from), 2e-6) << i << " " << j << " " << k;
+        ++checked;
+      }
+  EXPECT_GT(checked, 3000);
+}
+
+TEST(Advection, VelocityComponentsAdvectAtTheirOwnFaces) {
+  const GridGeometry g = cubeGrid(12, 0.1);
+  const Vec3d u(-0.25, 0.15, 0.3);
+  const double dt = 0.2;
+  const MacGrid vel = constantVelocity(g, u);
+  MacGrid src(g), dst;
+  for (int a = 0; a < 3; ++a)
+    setField(src[a], [a](const Vec3d& x) { return linear(x) + a * x.y(); });
+  advectVelocity(src, vel, dt, dst);
+  for (int a = 0; a < 3; ++a) {
+    ASSERT_EQ(dst[a].location(), faceLocation(a));
+    for (int k = 0; k < dst[a].dims().z(); ++k)
+      for (int j = 0; j < dst[a].dims().y(); ++j)
+        for (int i = 0; i < dst[a].dims().x(); ++i) {
+          const Vec3d from = dst[a].position(i, j, k) - dt * u;
+          if (!interiorSample(src[a], from)) continue;
+          EXPECT_NEAR(dst[a](i, j, k), linear(from) + a * from.y(), 2e-6);
+        }
+  }
+}
+
+// Rigid rotation about the z axis through c: trilinear interpolation of a linear field is exact,
+// so what remains is the RK3 truncation error, O(dt^3) globally.
+double rotationError(int steps) {
+  const GridGeometry g = cubeGrid(20, 0.1);
+  const Vec3d c(1.0, 1.0, 1.0);
+  const double omega = 1.3;
+  MacGrid vel(g);
+  setField(vel.u(), [&](const Vec3d& x) { return -omega * (x.y() - c.y()); });
+  setField(vel.v(), [&](const Vec3d& x) { return omega * (x.x() - c.x()); });
+  const double quarter = 0.5 * std::numbers::pi / omega;
+  const Vec3d start = c + Vec3d(0.6, 0.0, 0.05);
+  Vec3d x = start;
+  for (int s = 0; s < steps; ++s)
+    x = backtrace(vel, x, quarter / steps);
+  // Tracing back a quarter turn of a counter-clockwise rotation ends a quarter turn clockwise.
+  const Vec3d expected = c + Vec3d(0.0, -0.6, 0.05);
+  return (x - expected).norm() / g.h;
+}
+
+TEST(Advection, RotationBacktraceIsThirdOrder) {
+  const double e8 = rotationError(8), e16 = rotationError(16), e32 = rotationError(32);
+  EXPECT_LT(e16, 1e-3);
+  EXPECT_GT(e8 / e16, 6.0);
+  EXPECT_LT(e8 / e16, 10.0);
+  EXPECT_GT(e16 / e32, 6.0);
+  EXPECT_LT(e16 / e32, 10.0);
+  RecordProperty("error_over_h_8_16_32",
+                 std::to_string(e8) + " " + std::to_string(e16) + " " + std::to_string(e32));
+}
+
+TEST(Advection, SameResultOnOneAndTwoThreads) {
+  const GridGeometry g = cubeGrid(20, 0.05);
+  MacGrid vel(g);
+  setField(vel.u(), [](const Vec3d& x) { return std::sin(4 * x.y()); });
+  setField(vel.v(), [](const Vec3d& x) { return std::cos(3 * x.z()) - x.x(); });
+  setField(vel.w(), [](const Vec3d& x) { return x.x() * x.y(); });
+  CellField src = makeCellField(g);
+  setField(src, [](const Vec3d& x) { return std::sin(5 * x.x()) * x.z(); });
+  CellField one, two;
+  withThreads(1, [&] { advectScalar(src, vel, 0.07, one); });
+  withThreads(2, [&] { advectScalar(src, vel, 0.07, two); });
+  EXPECT_EQ(one.array().values(), two.array().values());
+}
+
+TEST(Advection, RejectsBadInput) {
+  const GridGeometry g = cubeGrid(4, 0.25);
+  const MacGrid vel(g);
+  CellField f = makeCellField(g), out;
+  EXPECT_THROW(advectScalar(f, vel, std::nan(""), out), std::runtime_error);
+  EXPECT_THROW(advectScalar(f, vel, 0.1, f), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace nbflip

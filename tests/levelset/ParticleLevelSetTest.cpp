@@ -1,0 +1,131 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "LevelSetTestUtil.h"
+#include "solver/levelset/LevelSet.h"
+
+namespace nbflip {
+namespace {
+
+using testing::cubeGrid;
+using testing::withThreads;
+
+constexpr float kFar = 1.0e3f;
+
+// 8 particles per cell on the h/2 sub-lattice, kept inside a sphere.
+Particles sphereOfParticles(const GridGeometry& g, const Vec3d& c, double r) {
+  Particles p;
+  for (int k = 0; k < 2 * g.cells.z(); ++k)
+    for (int j = 0; j < 2 * g.cells.y(); ++j)
+      for (int i = 0; i < 2 * g.cells.x(); ++i) {
+        const Vec3d x = g.origin + 0.5 * g.h * Vec3d(i + 0.5, j + 0.5, k + 0.5);
+        if ((x - c).norm() < r) p.add(x.cast<float>(), Vec3f::Zero());
+      }
+  return p;
+}
+
+TEST(ParticleLevelSet, SingleParticleIsASphereWithinReach) {
+  const GridGeometry g = cubeGrid(8, 0.1);
+  Particles p;
+  p.add(Vec3f(0.43f, 0.41f, 0.47f), Vec3f::Zero());
+  CellField phi = makeCellField(g);
+  particleLevelSet(p, 0.05, kFar, phi);
+  // Cell (4,4,4) is centred at (0.45,0.45,0.45): |(0.02,0.04,-0.02)| = sqrt(0.0024).
+  EXPECT_NEAR(phi(4, 4, 4), std::sqrt(0.0024) - 0.05, 1e-6);
+  const double reach = 0.05 + 2 * 0.1;
+  int exact = 0, far = 0;
+  for (int k = 0; k < 8; ++k)
+    for (int j = 0; j < 8; ++j)
+      for (int i = 0; i < 8; ++i) {
+        const double d = (g.cellCenter(i, j, k) - p.position[0].cast<double>()).norm();
+        if (d < reach - 1e-6) {
+          EXPECT_NEAR(phi(i, j, k), d - 0.05, 1e-6);
+          ++exact;
+        } else if (d > reach + 1e-6) {
+          EXPECT_EQ(phi(i, j, k), kFar);
+          ++far;
+        }
+      }
+  EXPECT_GT(exact, 30);
+  EXPECT_GT(far, 300);
+}
+
+TEST(ParticleLevelSet, DenseSphereMatchesBruteForceAndTheSphere) {
+  const GridGeometry g = cubeGrid(16, 1.0 / 16);
+  const Vec3d c(0.51, 0.48, 0.5);
+  const double R = 0.3, h = g.h, radius = 0.5 * h;
+  const Particles p = sphereOfParticles(g, c, R);
+  CellField phi = makeCellField(g);
+  particleLevelSet(p, radius, kFar, phi);
+  const double reach = radius + 2 * h;
+  double worstSurface = 0.0;
+  for (int k = 0; k < 16; ++k)
+    for (int j = 0; j < 16; ++j)
+      for (int i = 0; i < 16; ++i) {
+        const Vec3d x = g.cellCenter(i, j, k);
+        double nearest = std::numeric_limits<double>::infinity();
+        for (const Vec3f& q : p.position)
+          nearest = std::min(nearest, (x - q.cast<double>()).norm());
+        if (nearest < reach - 1e-6) {
+          ASSERT_NEAR(phi(i, j, k), nearest - radius, 1e-6) << i << " " << j << " " << k;
+        } else if (nearest > reach + 1e-6) {
+          ASSERT_EQ(phi(i, j, k), kFar);
+        }
+        const double sphere = (x - c).norm() - R;
+        if (sphere > -0.5 * h && sphere < 2 * h)
+          worstSurface = std::max(worstSurface, std::fabs(phi(i, j, k) - sphere));
+      }
+  // The outer particles sit 0..h/2 inside the sphere and the union adds radius = h/2.
+  EXPECT_LT(worstSurface, 0.5 * h);
+}
+
+TEST(ParticleLevelSet, ParticlesOutsideTheGridStillCount) {
+  const GridGeometry g = cubeGrid(6, 0.1);
+  Particles p;
+  p.add(Vec3f(-0.05f, 0.25f, 0.25f), Vec3f::Zero());
+  CellField phi = makeCellField(g);
+  particleLevelSet(p, 0.04, kFar, phi);
+  // Cell (0,2,2) is centred at (0.05,0.25,0.25), 0.1 from the particle; (1,2,2) 0.2 from it.
+  EXPECT_NEAR(phi(0, 2, 2), 0.1 - 0.04, 1e-6);
+  EXPECT_NEAR(phi(1, 2, 2), 0.2 - 0.04, 1e-6);
+  EXPECT_EQ(phi(5, 2, 2), kFar);
+}
+
+TEST(ParticleLevelSet, NoParticlesGivesFarValueEverywhere) {
+  CellField phi = makeCellField(cubeGrid(4, 0.25), 7.0f);
+  particleLevelSet(Particles(), 0.1, kFar, phi);
+  for (std::size_t n = 0; n < phi.size(); ++n)
+    ASSERT_EQ(phi[n], kFar);
+}
+
+TEST(ParticleLevelSet, SameResultOnOneAndTwoThreads) {
+  const GridGeometry g = cubeGrid(20, 0.05);
+  const Particles p = sphereOfParticles(g, Vec3d(0.47, 0.52, 0.5), 0.33);
+  CellField one = makeCellField(g), two = makeCellField(g);
+  withThreads(1, [&] { particleLevelSet(p, 0.03, kFar, one); });
+  withThreads(2, [&] { particleLevelSet(p, 0.03, kFar, two); });
+  EXPECT_EQ(one.array().values(), two.array().values());
+}
+
+TEST(ParticleLevelSet, RejectsBadInput) {
+  CellField phi = makeCellField(cubeGrid(4, 0.25));
+  Particles p;
+  p.add(Vec3f(0.5f, 0.5f, 0.5f), Vec3f::Zero());
+  EXPECT_THROW(particleLevelSet(p, 0.0, kFar, phi), std::runtime_error);
+  EXPECT_THROW(particleLevelSet(p, std::nan(""), kFar, phi), std::runtime_error);
+  p.add(Vec3f(std::nanf(""), 0.5f, 0.5f), Vec3f::Zero());
+  try {
+    particleLevelSet(p, 0.1, kFar, phi);
+    FAIL() << "expected a throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("particle 1"), std::string::npos) << e.what();
+  }
+  CellField faces(cubeGrid(4, 0.25), Location::FaceX);
+  EXPECT_THROW(particleLevelSet(Particles(), 0.1, kFar, faces), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace nbflip

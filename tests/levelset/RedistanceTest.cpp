@@ -1,0 +1,179 @@
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <stdexcept>
+
+#include "LevelSetTestUtil.h"
+#include "solver/levelset/LevelSet.h"
+
+namespace nbflip {
+namespace {
+
+using testing::cubeGrid;
+using testing::withThreads;
+
+CellField sample(const GridGeometry& g, const std::function<double(const Vec3d&)>& f) {
+  CellField phi = makeCellField(g);
+  for (int k = 0; k < g.cells.z(); ++k)
+    for (int j = 0; j < g.cells.y(); ++j)
+      for (int i = 0; i < g.cells.x(); ++i)
+        phi(i, j, k) = static_cast<float>(f(g.cellCenter(i, j, k)));
+  return phi;
+}
+
+struct Errors {
+  double band = 0.0;      ///< max |phi - exact| where |exact| < (bandCells - 1) h
+  double crossing = 0.0;  ///< max shift of a linear zero crossing between neighbours, in metres
+  int clampViolations = 0;
+  int signChanges = 0;
+};
+
+// `where` limits the band error check to cells whose nearest surface point the grid holds.
+Errors compare(
+    const CellField& before, const CellField& after,
+    const std::function<double(const Vec3d&)>& exact, int bandCells,
+    const std::function<bool(const Vec3d&)>& where = [](const Vec3d&) { return true; }) {
+  const GridGeometry& g = before.geometry();
+  const double h = g.h, limit = bandCells * h;
+  Errors e;
+  for (int k = 0; k < g.cells.z(); ++k)
+    for (int j = 0; j < g.cells.y(); ++j)
+      for (int i = 0; i < g.cells.x(); ++i) {
+        const double d = exact(g.cellCenter(i, j, k));
+        const float a = after(i, j, k);
+        if ((before(i, j, k) < 0) != (a < 0)) ++e.signChanges;
+        if (std::fabs(d) < limit - h && where(g.cellCenter(i, j, k)))
+          e.band = std::max(e.band, std::fabs(a - d));
+        if (std::fabs(d) > limit + h && std::fabs(a) != static_cast<float>(limit))
+          ++e.clampViolations;
+        for (int axis = 0; axis < 3; ++axis) {
+          Vec3i q(i, j, k);
+          q[axis] += 1;
+          if (!before.inBounds(q.x(), q.y(), q.z())) continue;
+          const double b0 = before(i, j, k), b1 = before(q.x(), q.y(), q.z());
+          if ((b0 < 0) == (b1 < 0)) continue;
+          const double a1 = after(q.x(), q.y(), q.z());
+          e.crossing = std::max(e.crossing, h * std::fabs(b0 / (b0 - b1) - a / (a - a1)));
+        }
+      }
+  return e;
+}
+
+const Vec3d kCentre(0.503, 0.49, 0.512);
+
+double sphereDistance(const Vec3d& x, double r) {
+  return (x - kCentre).norm() - r;
+}
+
+TEST(Redistance, SteepSphereBecomesItsDistance) {
+  const GridGeometry g = cubeGrid(32, 1.0 / 32);
+  const double r = 0.3, h = g.h;
+  auto exact = [&](const Vec3d& x) { return sphereDistance(x, r); };
+  CellField phi = sample(g, [&](const Vec3d& x) { return 3.0 * exact(x); });
+  const CellField before = phi;
+  const RedistanceResult res = redistance(phi, 6);
+  EXPECT_GT(res.interfaceCells, 1000u);
+  const Errors e = compare(before, phi, exact, 6);
+  EXPECT_LT(e.band, 0.1 * h);
+  EXPECT_LT(e.crossing, 0.05 * h);
+  EXPECT_EQ(e.clampViolations, 0);
+  EXPECT_EQ(e.signChanges, 0);
+  RecordProperty("band_error_over_h", std::to_string(e.band / h));
+  RecordProperty("crossing_shift_over_h", std::to_string(e.crossing / h));
+}
+
+TEST(Redistance, ObliquePlaneIsExact) {
+  const GridGeometry g = cubeGrid(24, 0.05);
+  const Vec3d nrm = Vec3d(0.3, 0.8, -0.52).normalized();
+  const double h = g.h;
+  auto exact = [&](const Vec3d& x) { return nrm.dot(x - Vec3d(0.6, 0.55, 0.6)); };
+  CellField phi = sample(g, [&](const Vec3d& x) { return 0.4 * exact(x); });
+  const CellField before = phi;
+  redistance(phi, 5);
+  const Errors e = compare(before, phi, exact, 5, [&](const Vec3d& x) {
+    const Vec3d foot = x - exact(x) * nrm;
+    return (foot.array() > 2 * h).all() && (foot.array() < 1.2 - 2 * h).all();
+  });
+  EXPECT_LT(e.band, 1e-3 * h);
+  EXPECT_LT(e.crossing, 1e-3 * h);
+  EXPECT_EQ(e.clampViolations, 0);
+  EXPECT_EQ(e.signChanges, 0);
+}
+
+TEST(Redistance, ExactDistanceIsAlmostAFixedPoint) {
+  const GridGeometry g = cubeGrid(32, 1.0 / 32);
+  const double r = 0.25, h = g.h;
+  auto exact = [&](const Vec3d& x) { return sphereDistance(x, r); };
+  CellField phi = sample(g, exact);
+  const CellField sdf = phi;
+  redistance(phi, 6);
+  const Errors e = compare(sdf, phi, exact, 6);
+  EXPECT_LT(e.band, 0.1 * h);
+  CellField twice = phi;
+  redistance(twice, 6);
+  double drift = 0.0;
+  for (std::size_t n = 0; n < phi.size(); ++n)
+    drift = std::max(drift, static_cast<double>(std::fabs(twice[n] - phi[n])));
+  EXPECT_LT(drift, 0.08 * h);  // measured 0.058 h: nearby cells may pick another source
+  RecordProperty("second_pass_drift_over_h", std::to_string(drift / h));
+}
+
+TEST(Redistance, NoInterfaceClampsEverything) {
+  const GridGeometry g = cubeGrid(6, 0.5);
+  CellField phi = sample(g, [](const Vec3d& x) { return -1.0 - x.x(); });
+  const RedistanceResult res = redistance(phi, 2);
+  EXPECT_EQ(res.interfaceCells, 0u);
+  for (std::size_t n = 0; n < phi.size(); ++n)
+    ASSERT_EQ(phi[n], -1.0f);
+}
+
+TEST(Redistance, SameResultOnOneAndTwoThreads) {
+  const GridGeometry g = cubeGrid(40, 0.025);
+  CellField one = sample(g, [](const Vec3d& x) {
+    return std::min(2.0 * sphereDistance(x, 0.2), 0.5 * (x.y() - 0.3 + 0.1 * std::sin(9 * x.x())));
+  });
+  CellField two = one;
+  withThreads(1, [&] { redistance(one, 8); });
+  withThreads(2, [&] { redistance(two, 8); });
+  EXPECT_EQ(one.array().values(), two.array().values());
+}
+
+TEST(Redistance, RejectsBadInput) {
+  CellField phi = makeCellField(cubeGrid(4, 0.25), 1.0f);
+  EXPECT_THROW(redistance(phi, 0), std::runtime_error);
+  phi(1, 2, 3) = std::nanf("");
+  try {
+    redistance(phi, 3);
+    FAIL() << "expected a throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("(1, 2, 3)"), std::string::npos) << e.what();
+  }
+}
+
+// Speed and accuracy on the grids the solver runs (R/h + cfl + 2 = 8 band cells).
+TEST(Redistance, SphereAt64And128) {
+  for (int cells : {64, 128}) {
+    const GridGeometry g = cubeGrid(cells, 1.0 / cells);
+    const double r = 0.3, h = g.h;
+    auto exact = [&](const Vec3d& x) { return sphereDistance(x, r); };
+    CellField phi = sample(g, [&](const Vec3d& x) { return 3.0 * exact(x); });
+    const CellField before = phi;
+    const auto t0 = std::chrono::steady_clock::now();
+    const RedistanceResult res = redistance(phi, 8);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const Errors e = compare(before, phi, exact, 8);
+    EXPECT_LT(e.band, 0.1 * h);
+    EXPECT_LT(e.crossing, 0.05 * h);
+    const std::string tag = std::to_string(cells);
+    RecordProperty("seconds_" + tag, std::to_string(seconds));
+    RecordProperty("band_error_over_h_" + tag, std::to_string(e.band / h));
+    std::printf("redistance %d^3 sphere, band 8: %.4f s, %zu+%zu cells, err %.4f h\n", cells,
+                seconds, res.interfaceCells, res.solvedCells, e.band / h);
+  }
+}
+
+}  // namespace
+}  // namespace nbflip
