@@ -90,7 +90,7 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
   for (int a = 0; a < 3; ++a) {
     Field3<float>& u = velocity[a];
     Field3<unsigned char>& mask = valid[a];
-    forEachSample(u.dims(), [&](const Vec3i& face) {
+    forEachIndexInParallel(u.dims(), [&](const Vec3i& face) {
       const int i = face.x(), j = face.y(), k = face.z();
       if (st.open(a, face) <= 0.0) {
         u(i, j, k) = in.solidVelocity[a](i, j, k);
@@ -138,7 +138,7 @@ void computeFaceOpenFractions(const NodeField& solidPhi, const std::array<Bounda
     const int b = (a + 1) % 3;
     const int c = (a + 2) % 3;
     Field3<float>& f = faceOpen[a];
-    forEachSample(f.dims(), [&](const Vec3i& face) {
+    forEachIndexInParallel(f.dims(), [&](const Vec3i& face) {
       const bool atLow = face[a] == 0 && boundary[2 * a] == Boundary::Wall;
       const bool atHigh = face[a] == g.cells[a] && boundary[2 * a + 1] == Boundary::Wall;
       if (atLow || atHigh) return;

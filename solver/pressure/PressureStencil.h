@@ -16,7 +16,7 @@ namespace nbflip {
 /// Calls f(Vec3i(i, j, k)) for every sample of a `dims` box, z-slabs in parallel; f must write
 /// only to sample (i, j, k), so the result does not depend on the thread count.
 template <class F>
-void forEachSample(const Vec3i& dims, const F& f) {
+void forEachIndexInParallel(const Vec3i& dims, const F& f) {
   tbb::parallel_for(tbb::blocked_range<int>(0, dims.z()), [&](const tbb::blocked_range<int>& r) {
     for (int k = r.begin(); k < r.end(); ++k)
       for (int j = 0; j < dims.y(); ++j)
