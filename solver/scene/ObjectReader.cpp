@@ -54,6 +54,17 @@ std::string lowercase(std::string_view s) {
   return out;
 }
 
+/// At most 40 bytes of a submitted string, cut at a character boundary: a reason echoes what
+/// was sent, and must stay short and valid UTF-8 (nlohmann refuses to dump invalid UTF-8).
+std::string excerpt(const std::string& s) {
+  constexpr std::size_t kMax = 40;
+  if (s.size() <= kMax) return s;
+  std::size_t cut = kMax;
+  while (cut > 0 && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80)
+    --cut;
+  return s.substr(0, cut) + "...";
+}
+
 }  // namespace
 
 void Diagnostics::fail(const Pointer& at, std::string reason) {
@@ -282,7 +293,7 @@ bool ObjectReader::chooseName(std::string_view key, const std::vector<std::strin
   const auto& s = v->get_ref<const std::string&>();
   const auto it = std::find(names.begin(), names.end(), s);
   if (it == names.end()) {
-    std::string reason = expected + ", got \"" + s + "\"";
+    std::string reason = expected + ", got \"" + excerpt(s) + "\"";
     if (const auto guess = closestMatch(s, names)) reason += " (did you mean \"" + *guess + "\"?)";
     diag_->fail(at(key), reason);
     return false;

@@ -258,6 +258,12 @@ TEST(SceneJson, BadEnumValuesListTheChoices) {
                   "you mean \"nbflip\"?)");
   expectOnlyError(with(minimalDoc(), "/solver/method", "NBFLIP"), "/solver/method",
                   "got \"NBFLIP\" (did you mean \"nbflip\"?)");
+  // A long value is echoed shortened, at a character boundary (39 'a' then a 2-byte letter).
+  const std::string longValue = std::string(39, 'a') + "\xc3\xa9" + std::string(1000, 'b');
+  const SceneParseResult r = parseScene(with(minimalDoc(), "/solver/method", longValue));
+  ASSERT_EQ(r.errors.size(), 1u);
+  EXPECT_THAT(r.errors[0].reason, HasSubstr("got \"" + std::string(39, 'a') + "...\""));
+  EXPECT_NO_THROW(Json(r.errors[0].reason).dump());
   expectOnlyError(with(minimalDoc(), "/solver/pressure/preconditioner", "ilu"),
                   "/solver/pressure/preconditioner",
                   "must be one of \"mic0\", \"multigrid\" or \"none\", got \"ilu\"");
