@@ -160,17 +160,22 @@ PoissonSystem assemblePoisson(const MacGrid& velocity, const PressureInput& in) 
   PoissonSystem sys;
   sys.cells = n;
   sys.unknownOfCell.assign(cellCount, -1);
-  // Rows follow the cell order (x fastest): the MIC(0) sweeps and lowerRow() rely on it.
-  for (std::size_t c = 0; c < cellCount; ++c) {
-    const Vec3i ijk = cellCoords(c, n);
-    if (!(st.phi(ijk) < 0.0)) continue;
+  // Which cells are unknowns: liquid with some open face (in parallel; the test is the costly
+  // part). Rows then follow the cell order (x fastest), which the MIC(0) sweeps and lowerRow()
+  // rely on.
+  std::vector<char> isUnknown(cellCount, 0);
+  forEachIndexInParallel(n, [&](const Vec3i& ijk) {
+    if (!(st.phi(ijk) < 0.0)) return;
     bool anyOpen = false;
     for (int a = 0; a < 3 && !anyOpen; ++a) {
       Vec3i up = ijk;
       up[a] += 1;
       anyOpen = st.open(a, ijk) > 0.0 || st.open(a, up) > 0.0;
     }
-    if (!anyOpen) continue;
+    isUnknown[in.liquidPhi.index(ijk.x(), ijk.y(), ijk.z())] = anyOpen ? 1 : 0;
+  });
+  for (std::size_t c = 0; c < cellCount; ++c) {
+    if (!isUnknown[c]) continue;
     sys.unknownOfCell[c] = static_cast<std::int32_t>(sys.cellOfUnknown.size());
     sys.cellOfUnknown.push_back(static_cast<std::int32_t>(c));
   }

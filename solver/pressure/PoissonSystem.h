@@ -1,6 +1,7 @@
 #pragma once
-// The assembled pressure system in 7-point form (symmetric positive definite on liquid cells),
-// exposed so tests and benchmarks can compare solvers on the very same matrix.
+// The assembled pressure system in 7-point form (symmetric; positive definite on every connected
+// liquid region touching air, semi-definite on sealed full ones), exposed so tests and benchmarks
+// can compare solvers on the very same matrix. Rows follow the cell order (x fastest).
 #include <cstddef>
 #include <cstdint>
 #include <vector>
