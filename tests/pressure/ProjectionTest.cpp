@@ -141,6 +141,22 @@ TEST(Projection, HydrostaticAroundObstaclesStaysAtRest) {
   EXPECT_LT(e.maxSpeed, 1e-6);
 }
 
+TEST(Projection, BrimFullTankHasZeroPressureOnItsOpenTop) {
+  // Liquid up to the open domain side: p = 0 sits on the boundary face, half a cell above the top
+  // centres, so p = rho g (1 m - y) and the boundary face itself comes to rest.
+  PressureScene s(Vec3i(4, 8, 4), 0.125, true);
+  s.setLiquid([](const Vec3d&) { return -1.0; });
+  s.settings.tolerance = 1e-10;
+  applyGravityStep(s);
+  const Projected p = project(s);
+  ASSERT_TRUE(p.result.converged);
+  const HydrostaticErrors e = hydrostaticErrors(s, p, 1.0);
+  EXPECT_NEAR(p.pressure(1, 7, 2), 1000.0 * kGravity * 0.0625, 1e-3);  // 613.125 Pa
+  EXPECT_LT(e.worstRelative, 1e-5);
+  EXPECT_LT(e.maxSpeed, 1e-6);
+  EXPECT_TRUE(p.valid[1](1, 8, 2));
+}
+
 TEST(Projection, RandomFieldAroundStaticSphereBecomesDivergenceFree) {
   PressureScene s(Vec3i(20, 20, 20), 1.0 / 20, true);
   s.setLiquid([](const Vec3d& x) { return x.y() - 0.67; });
