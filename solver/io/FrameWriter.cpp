@@ -3,6 +3,9 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "solver/io/AtomicFile.h"
+#include "solver/io/H5Files.h"
+#include "solver/io/PreviewImage.h"
 #include "solver/io/SurfaceMesh.h"
 #include "solver/io/VdbFiles.h"
 
@@ -42,6 +45,22 @@ std::vector<WrittenFile> writeFrameFiles(const std::filesystem::path& framesDir,
                                     output.surfaceMesh == MeshFormat::Ply ? "ply" : "obj");
     record(path, writeSurfaceMesh(path, extractSurfaceMesh(data.liquidPhi, data.bandWidth),
                                   output.surfaceMesh));
+  }
+  if (output.fieldsH5) {
+    const auto path = frameFilePath(framesDir, "fields", info.frame, "h5");
+    record(path, writeAtomically(path, [&](const std::filesystem::path& tmp) {
+             writeFieldsH5(tmp, info, data);
+           }));
+  }
+  if (output.particlesH5) {
+    const auto path = frameFilePath(framesDir, "particles", info.frame, "h5");
+    record(path, writeAtomically(path, [&](const std::filesystem::path& tmp) {
+             writeParticlesH5(tmp, info, data.particles);
+           }));
+  }
+  if (output.previewPng) {
+    const auto path = frameFilePath(framesDir, "preview", info.frame, "png");
+    record(path, writePreviewPng(path, renderPreview(data.liquidPhi, data.solidPhi)));
   }
   return written;
 }

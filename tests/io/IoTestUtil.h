@@ -7,6 +7,7 @@
 
 #include "solver/grid/Field3.h"
 #include "solver/grid/MacGrid.h"
+#include "solver/scene/Scene.h"
 
 namespace nbflip::testing {
 
@@ -69,6 +70,14 @@ inline MacGrid linearVelocity(const GridGeometry& g, const Vec3d& gain) {
           f(i, j, k) = static_cast<float>(gain[a] * f.position(i, j, k)[a]);
   }
   return vel;
+}
+
+/// Every frame output switched on (OBJ mesh) or off.
+inline OutputSettings allOutputs(bool on) {
+  OutputSettings out;
+  out.surfaceVdb = out.velocityVdb = out.fieldsH5 = out.particlesH5 = out.previewPng = on;
+  out.surfaceMesh = on ? MeshFormat::Obj : MeshFormat::None;
+  return out;
 }
 
 /// A liquid sphere of radius 8h about the centre of a 32^3 unit cube, band 3h, in a scratch dir.

@@ -108,13 +108,9 @@ TEST_F(SphereVdb, VelocityGridIsCellCentredAverage) {
 }
 
 TEST_F(SphereVdb, FrameFilesFollowOutputSwitches) {
-  OutputSettings out;
+  OutputSettings out = testing::allOutputs(false);
   out.surfaceVdb = true;
   out.velocityVdb = true;
-  out.surfaceMesh = MeshFormat::None;
-  out.fieldsH5 = false;
-  out.particlesH5 = false;
-  out.previewPng = false;
   const MacGrid vel(g);
   const CellField pressure = makeCellField(g);
   const NodeField solid = makeNodeField(g, 1e6f);
