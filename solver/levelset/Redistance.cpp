@@ -18,11 +18,9 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
-#include <tbb/parallel_sort.h>
 
 #include "solver/levelset/GridLoops.h"
 #include "solver/levelset/LevelSet.h"
-#include "solver/levelset/MaskDilation.h"
 
 namespace nbflip {
 namespace {
@@ -34,15 +32,15 @@ bool inside(float v) {
 }
 
 bool hasSignChange(const CellField& phi, int i, int j, int k) {
-  const bool in = inside(phi(i, j, k));
-  const Vec3i c(i, j, k);
-  for (int axis = 0; axis < 3; ++axis)
-    for (int s = -1; s <= 1; s += 2) {
-      Vec3i q = c;
-      q[axis] += s;
-      if (phi.inBounds(q.x(), q.y(), q.z()) && inside(phi(q.x(), q.y(), q.z())) != in) return true;
-    }
-  return phi(i, j, k) == 0.0f;
+  const float v = phi(i, j, k);
+  const bool in = inside(v);
+  const Vec3i& n = phi.dims();
+  const std::size_t c = phi.index(i, j, k);
+  const std::size_t sy = static_cast<std::size_t>(n.x()), sz = sy * n.y();
+  return (i > 0 && inside(phi[c - 1]) != in) || (i + 1 < n.x() && inside(phi[c + 1]) != in) ||
+         (j > 0 && inside(phi[c - sy]) != in) || (j + 1 < n.y() && inside(phi[c + sy]) != in) ||
+         (k > 0 && inside(phi[c - sz]) != in) || (k + 1 < n.z() && inside(phi[c + sz]) != in) ||
+         v == 0.0f;
 }
 
 // Closest point (in cell units, cell (i,j,k) centred at (i,j,k) + 1/2) of an interface cell on
@@ -118,7 +116,8 @@ Vec3f cellCentre(const Vec3i& q) {
   return (q.cast<float>().array() + 0.5f).matrix();
 }
 
-// Calls visit(m, d) for every in-grid 26-neighbour m (offset d) of cell q, linear index c.
+// Calls visit(m, x) for every in-grid 26-neighbour of cell q (linear index c): its linear
+// index m and its centre x.
 template <class Visit>
 void forEach26(const Vec3i& q, std::size_t c, const Vec3i& n, const Visit& visit) {
   const std::ptrdiff_t sy = n.x(), sz = static_cast<std::ptrdiff_t>(n.x()) * n.y();
@@ -128,56 +127,74 @@ void forEach26(const Vec3i& q, std::size_t c, const Vec3i& n, const Visit& visit
       if (q.y() + dj < 0 || q.y() + dj >= n.y()) continue;
       for (int di = -1; di <= 1; ++di) {
         if ((di | dj | dk) == 0 || q.x() + di < 0 || q.x() + di >= n.x()) continue;
-        visit(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + di + sy * dj + sz * dk));
+        visit(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + di + sy * dj + sz * dk),
+              cellCentre(Vec3i(q.x() + di, q.y() + dj, q.z() + dk)));
       }
     }
   }
 }
 
+// Closest-point propagation state per cell: the interface point it adopted and its squared
+// distance to it in cells (-1 on the interface, whose points are fixed; +inf before any arrives).
+struct Adoption {
+  std::vector<std::int32_t> source;
+  std::vector<float> reach2;
+};
+
+struct Choice {
+  std::int32_t source;
+  float reach2;
+};
+
 // The interface point nearest to cell c among its own and its 26 neighbours' (ties: the lower
 // index, so that the choice is unique).
-std::int32_t nearestSource(std::size_t c, const Vec3i& n, const std::vector<SurfacePoint>& points,
-                           const std::vector<std::int32_t>& source) {
+Choice nearestSource(std::size_t c, const Vec3i& n, const std::vector<SurfacePoint>& points,
+                     const Adoption& state) {
   const Vec3i q = unflatten(c, n);
-  const Vec3f x = cellCentre(q);
-  std::int32_t best = source[c];
-  float best2 =
-      best >= 0 ? (points[best].x - x).squaredNorm() : std::numeric_limits<float>::infinity();
-  forEach26(q, c, n, [&](std::size_t m) {
-    const std::int32_t s = source[m];
-    if (s < 0 || s == best) return;
-    const float d2 = (points[s].x - x).squaredNorm();
-    if (d2 < best2 || (d2 == best2 && s < best)) {
-      best2 = d2;
-      best = s;
-    }
+  Choice best{state.source[c], state.reach2[c]};
+  forEach26(q, c, n, [&](std::size_t m, const Vec3f&) {
+    const std::int32_t s = state.source[m];
+    if (s < 0 || s == best.source) return;
+    const float d2 = (points[s].x - cellCentre(q)).squaredNorm();
+    if (d2 < best.reach2 || (d2 == best.reach2 && s < best.source)) best = {s, d2};
   });
   return best;
 }
 
-// The band cells (not on the interface) next to any of `cells`, each once, sorted. Cells are
-// claimed by an atomic exchange of their stamp, so the set is exact whatever the threads.
-std::vector<std::size_t> bandNeighbours(const std::vector<std::size_t>& cells, const Vec3i& n,
-                                        const Array3<unsigned char>& band,
-                                        std::vector<std::int32_t>& stamp, std::int32_t now) {
+// The cells next to any of `cells` to which that neighbour's point is nearer than their own:
+// the cells the next sweep can improve, each once. Propagation reaches ring L (L-infinity
+// distance from the interface) at sweep L, so a cell no point reached yet is claimed only while
+// now < rings. Cells are claimed by an atomic exchange of their stamp, so the set is exact
+// whatever the threads; its order does not matter.
+std::vector<std::size_t> improvable(const std::vector<std::size_t>& cells, const Vec3i& n,
+                                    const std::vector<SurfacePoint>& points, const Adoption& state,
+                                    int rings, std::vector<std::int32_t>& stamp, std::int32_t now) {
   tbb::enumerable_thread_specific<std::vector<std::size_t>> claimed;
+  const bool growing = now < rings;
   tbb::parallel_for(
       tbb::blocked_range<std::size_t>(0, cells.size()),
       [&](const tbb::blocked_range<std::size_t>& r) {
         auto& mine = claimed.local();
-        for (std::size_t f = r.begin(); f < r.end(); ++f)
-          forEach26(unflatten(cells[f], n), cells[f], n, [&](std::size_t m) {
-            if (band[m] != 1) return;
+        for (std::size_t f = r.begin(); f < r.end(); ++f) {
+          const std::int32_t offered = state.source[cells[f]];
+          const Vec3f& p = points[offered].x;
+          forEach26(unflatten(cells[f], n), cells[f], n, [&](std::size_t m, const Vec3f& x) {
+            const float own2 = state.reach2[m];
+            if (own2 < 0.0f || (!growing && own2 == kInf)) return;
+            if (own2 != kInf) {
+              const float new2 = (p - x).squaredNorm();
+              if (new2 > own2 || (new2 == own2 && offered >= state.source[m])) return;
+            }
             std::atomic_ref<std::int32_t> s(stamp[m]);
             std::int32_t seen = s.load(std::memory_order_relaxed);
             if (seen != now && s.compare_exchange_strong(seen, now, std::memory_order_relaxed))
               mine.push_back(m);
           });
+        }
       });
   std::vector<std::size_t> all;
   for (const auto& mine : claimed)
     all.insert(all.end(), mine.begin(), mine.end());
-  tbb::parallel_sort(all.begin(), all.end());
   return all;
 }
 
@@ -205,32 +222,28 @@ RedistanceResult redistance(CellField& phi, int bandCells) {
                              std::to_string(c.y()) + ", " + std::to_string(c.z()) + ")");
   }
 
-  // band: 2 on the interface, 1 within bandCells cells (L-infinity) of it, 0 beyond.
-  Array3<unsigned char> band(n, 0);
   const std::vector<std::size_t> surface = gatherSamples(
       n, [&](int i, int j, int k, std::size_t) { return hasSignChange(phi, i, j, k); });
   std::vector<SurfacePoint> points(surface.size());
-  std::vector<std::int32_t> source(cellCount, -1);
+  Adoption state{std::vector<std::int32_t>(cellCount, -1), std::vector<float>(cellCount, kInf)};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, surface.size()),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t m = r.begin(); m < r.end(); ++m) {
                         const Vec3i q = unflatten(surface[m], n);
                         points[m] = interfacePoint(phi, q.x(), q.y(), q.z());
-                        source[surface[m]] = static_cast<std::int32_t>(m);
-                        band[surface[m]] = 1;
+                        state.source[surface[m]] = static_cast<std::int32_t>(m);
+                        state.reach2[surface[m]] = -1.0f;
                       }
                     });
-  dilateBox(band, bandCells);
-  for (std::size_t c : surface)
-    band[c] = 2;
   result.interfaceCells = surface.size();
 
-  // Jacobi sweeps: each computes the new sources of the active cells from the old ones, so the
-  // result does not depend on the order or the threads. Only cells next to a change are active:
-  // first the front growing one cell per sweep, then the few cells still finding nearer points.
+  // Jacobi sweeps: each computes the new choices of the active cells from the old ones, so the
+  // result does not depend on the order or the threads. Only cells a change can improve are
+  // active: first the front growing one cell per sweep, then the cells still finding nearer
+  // points.
   std::vector<std::int32_t> stamp(cellCount, -1);
-  std::vector<std::size_t> active = bandNeighbours(surface, n, band, stamp, 0);
-  std::vector<std::int32_t> updated;
+  std::vector<std::size_t> active = improvable(surface, n, points, state, bandCells, stamp, 0);
+  std::vector<Choice> updated;
   tbb::enumerable_thread_specific<std::vector<std::size_t>> changedParts;
   while (!active.empty()) {
     ++result.sweeps;
@@ -238,23 +251,25 @@ RedistanceResult redistance(CellField& phi, int bandCells) {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t f = r.begin(); f < r.end(); ++f)
-                          updated[f] = nearestSource(active[f], n, points, source);
+                          updated[f] = nearestSource(active[f], n, points, state);
                       });
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         auto& mine = changedParts.local();
-                        for (std::size_t f = r.begin(); f < r.end(); ++f)
-                          if (updated[f] != source[active[f]]) {
-                            source[active[f]] = updated[f];
-                            mine.push_back(active[f]);
-                          }
+                        for (std::size_t f = r.begin(); f < r.end(); ++f) {
+                          const std::size_t c = active[f];
+                          if (updated[f].source == state.source[c]) continue;
+                          state.source[c] = updated[f].source;
+                          state.reach2[c] = updated[f].reach2;
+                          mine.push_back(c);
+                        }
                       });
     std::vector<std::size_t> changed;
     for (auto& mine : changedParts) {
       changed.insert(changed.end(), mine.begin(), mine.end());
       mine.clear();
     }
-    active = bandNeighbours(changed, n, band, stamp, result.sweeps);
+    active = improvable(changed, n, points, state, bandCells, stamp, result.sweeps);
   }
 
   result.solvedCells = tbb::parallel_reduce(
@@ -265,10 +280,11 @@ RedistanceResult redistance(CellField& phi, int bandCells) {
           for (int i = 0; i < n.x(); ++i) {
             const std::size_t c = phi.index(i, j, k);
             float d = limit;
-            if (source[c] >= 0) {
-              d = std::min(limit, static_cast<float>(h * surfaceDistance(cellCentre(Vec3i(i, j, k)),
-                                                                         points[source[c]])));
-              count += band[c] == 1;
+            const std::int32_t s = state.source[c];
+            if (s >= 0) {
+              d = std::min(limit, static_cast<float>(
+                                      h * surfaceDistance(cellCentre(Vec3i(i, j, k)), points[s])));
+              count += state.reach2[c] >= 0.0f;
             }
             phi[c] = inside(phi[c]) ? -d : d;
           }
