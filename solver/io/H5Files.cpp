@@ -112,13 +112,17 @@ H5::DataSet writeDataset(H5::Group& parent, const std::string& name,
   H5::DSetCreatPropList props;
   const bool empty = std::any_of(dims.begin(), dims.end(), [](hsize_t d) { return d == 0; });
   if (!empty) {
-    // Chunks of at most 16 x 64 x 64 values (256 KiB of float32): big enough to compress well,
-    // small enough that a reader slicing one plane does not inflate the whole volume.
+    // Chunks of about 64 Ki values (256 KiB of float32; 16 x 64 x 64 for a grid): big enough to
+    // compress well, small enough that a reader slicing one plane or a range of particles does
+    // not inflate the whole dataset. Inner axes are capped at 64, the slowest takes the rest.
+    constexpr hsize_t kChunkValues = 65536;
     std::array<hsize_t, Rank> chunk;
-    for (std::size_t a = 0; a < Rank; ++a) {
-      const hsize_t cap = (a == 0 && Rank > 2) ? 16 : (Rank == 2 && a == 0 ? 16384 : 64);
-      chunk[a] = std::min<hsize_t>(dims[a], cap);
+    hsize_t inner = 1;
+    for (std::size_t a = Rank - 1; a > 0; --a) {
+      chunk[a] = std::min<hsize_t>(dims[a], 64);
+      inner *= chunk[a];
     }
+    chunk[0] = std::min<hsize_t>(dims[0], std::max<hsize_t>(1, kChunkValues / inner));
     props.setChunk(static_cast<int>(Rank), chunk.data());
     props.setShuffle();
     props.setDeflate(4);
@@ -292,6 +296,67 @@ std::string readBytes(const H5::Group& parent, const std::string& name) {
 constexpr const char* kCheckpointFormat = "nbflip checkpoint";
 constexpr int kCheckpointVersion = 1;
 
+/// The checkpoint layout of an open file; throws on anything missing or of the wrong shape.
+CheckpointData readCheckpointLayout(const H5::H5File& h5) {
+  const H5::StrType type = stringType();
+  if (!h5.attrExists("format")) throw std::runtime_error("not an nbflip checkpoint");
+  std::string format;
+  h5.openAttribute("format").read(type, format);
+  if (format != kCheckpointFormat) throw std::runtime_error("not an nbflip checkpoint");
+  const int version = readScalarAttribute<int>(h5, "version");
+  if (version != kCheckpointVersion) {
+    throw std::runtime_error("checkpoint version " + std::to_string(version) +
+                             " is not supported (this build reads version " +
+                             std::to_string(kCheckpointVersion) + ")");
+  }
+  CheckpointData data;
+  data.frame = readScalarAttribute<int>(h5, "frame");
+  data.time = readScalarAttribute<double>(h5, "time");
+  data.substepCount = readScalarAttribute<std::uint64_t>(h5, "substep_count");
+  data.rngState = readBytes(h5, "rng_state");
+  data.sceneJson = readBytes(h5, "scene_json");
+  data.emitterCarry = readVector<double>(h5, "emitter_carry");
+
+  if (!h5.nameExists("grid")) throw std::runtime_error("group 'grid' is missing");
+  const H5::Group grid = h5.openGroup("grid");
+  const auto cells = readArrayAttribute<int, 3>(grid, "cells");
+  const auto origin = readArrayAttribute<double, 3>(grid, "origin");
+  data.geometry.cells = Vec3i(cells[0], cells[1], cells[2]);
+  data.geometry.h = readScalarAttribute<double>(grid, "cell_size");
+  data.geometry.origin = Vec3d(origin[0], origin[1], origin[2]);
+  if ((data.geometry.cells.array() < 1).any() || !(data.geometry.h > 0.0)) {
+    throw std::runtime_error("grid has no cells or a non-positive cell size");
+  }
+  data.liquidPhi = makeCellField(data.geometry);
+  data.pressure = makeCellField(data.geometry);
+  data.velocity = MacGrid(data.geometry);
+  readField(grid, "liquid_phi", data.liquidPhi);
+  readField(grid, "pressure", data.pressure);
+  const char* names[3] = {"u", "v", "w"};
+  for (int a = 0; a < 3; ++a)
+    readField(grid, names[a], data.velocity[a]);
+
+  if (!h5.nameExists("particles")) throw std::runtime_error("group 'particles' is missing");
+  const H5::Group particles = h5.openGroup("particles");
+  const std::vector<hsize_t> shape = datasetShape(openDataset<float>(particles, "position"));
+  if (shape.size() != 2 || shape[1] != 3) {
+    throw std::runtime_error("dataset 'position' has shape " + shapeText(shape) +
+                             ", expected (N, 3)");
+  }
+  const hsize_t n = shape[0];
+  Particles& p = data.particles;
+  p.position.resize(n);
+  p.velocity.resize(n);
+  readExact(particles, "position", {n, 3}, p.position.empty() ? nullptr : p.position[0].data());
+  readExact(particles, "velocity", {n, 3}, p.velocity.empty() ? nullptr : p.velocity[0].data());
+  p.withAffine = readScalarAttribute<int>(particles, "with_affine") != 0;
+  if (p.withAffine) {
+    p.affine.resize(n);
+    readExact(particles, "affine", {n, 3, 3}, p.affine.empty() ? nullptr : p.affine[0].data());
+  }
+  return data;
+}
+
 }  // namespace
 
 void writeFieldsH5(const std::filesystem::path& path, const FrameInfo& info,
@@ -383,64 +448,13 @@ void writeCheckpointH5(const std::filesystem::path& file, const CheckpointData& 
 CheckpointData readCheckpointH5(const std::filesystem::path& path) {
   return withHdf5("cannot read checkpoint", path, [&] {
     if (!H5::H5File::isHdf5(path.string())) throw std::runtime_error("not an HDF5 file");
-    H5::H5File h5(path.string(), H5F_ACC_RDONLY);
-    const H5::StrType type = stringType();
-    if (!h5.attrExists("format")) throw std::runtime_error("not an nbflip checkpoint");
-    std::string format;
-    h5.openAttribute("format").read(type, format);
-    if (format != kCheckpointFormat) throw std::runtime_error("not an nbflip checkpoint");
-    const int version = readScalarAttribute<int>(h5, "version");
-    if (version != kCheckpointVersion) {
-      throw std::runtime_error("checkpoint version " + std::to_string(version) +
-                               " is not supported (this build reads version " +
-                               std::to_string(kCheckpointVersion) + ")");
+    try {
+      return readCheckpointLayout(H5::H5File(path.string(), H5F_ACC_RDONLY));
+    } catch (const H5::Exception& e) {
+      // A file that starts like HDF5 but fails inside the library was cut short or damaged.
+      throw std::runtime_error("corrupt or truncated HDF5 file (" + e.getFuncName() + ": " +
+                               e.getDetailMsg() + ")");
     }
-    CheckpointData data;
-    data.frame = readScalarAttribute<int>(h5, "frame");
-    data.time = readScalarAttribute<double>(h5, "time");
-    data.substepCount = readScalarAttribute<std::uint64_t>(h5, "substep_count");
-    data.rngState = readBytes(h5, "rng_state");
-    data.sceneJson = readBytes(h5, "scene_json");
-    data.emitterCarry = readVector<double>(h5, "emitter_carry");
-
-    if (!h5.nameExists("grid")) throw std::runtime_error("group 'grid' is missing");
-    const H5::Group grid = h5.openGroup("grid");
-    const auto cells = readArrayAttribute<int, 3>(grid, "cells");
-    const auto origin = readArrayAttribute<double, 3>(grid, "origin");
-    data.geometry.cells = Vec3i(cells[0], cells[1], cells[2]);
-    data.geometry.h = readScalarAttribute<double>(grid, "cell_size");
-    data.geometry.origin = Vec3d(origin[0], origin[1], origin[2]);
-    if ((data.geometry.cells.array() < 1).any() || !(data.geometry.h > 0.0)) {
-      throw std::runtime_error("grid has no cells or a non-positive cell size");
-    }
-    data.liquidPhi = makeCellField(data.geometry);
-    data.pressure = makeCellField(data.geometry);
-    data.velocity = MacGrid(data.geometry);
-    readField(grid, "liquid_phi", data.liquidPhi);
-    readField(grid, "pressure", data.pressure);
-    const char* names[3] = {"u", "v", "w"};
-    for (int a = 0; a < 3; ++a)
-      readField(grid, names[a], data.velocity[a]);
-
-    if (!h5.nameExists("particles")) throw std::runtime_error("group 'particles' is missing");
-    const H5::Group particles = h5.openGroup("particles");
-    const std::vector<hsize_t> shape = datasetShape(openDataset<float>(particles, "position"));
-    if (shape.size() != 2 || shape[1] != 3) {
-      throw std::runtime_error("dataset 'position' has shape " + shapeText(shape) +
-                               ", expected (N, 3)");
-    }
-    const hsize_t n = shape[0];
-    Particles& p = data.particles;
-    p.position.resize(n);
-    p.velocity.resize(n);
-    readExact(particles, "position", {n, 3}, p.position.empty() ? nullptr : p.position[0].data());
-    readExact(particles, "velocity", {n, 3}, p.velocity.empty() ? nullptr : p.velocity[0].data());
-    p.withAffine = readScalarAttribute<int>(particles, "with_affine") != 0;
-    if (p.withAffine) {
-      p.affine.resize(n);
-      readExact(particles, "affine", {n, 3, 3}, p.affine.empty() ? nullptr : p.affine[0].data());
-    }
-    return data;
   });
 }
 

@@ -144,6 +144,7 @@ TEST(Checkpoint, MissingCorruptAndTruncatedFilesAreClearErrors) {
   const std::string cut = errorOf(dir / "cut.h5");
   EXPECT_NE(cut.find("cannot read checkpoint"), std::string::npos) << cut;
   EXPECT_NE(cut.find("cut.h5"), std::string::npos) << cut;
+  EXPECT_NE(cut.find("corrupt or truncated"), std::string::npos) << cut;
 
   // A valid HDF5 file that is not a checkpoint.
   { H5::H5File other((dir / "other.h5").string(), H5F_ACC_TRUNC); }

@@ -65,8 +65,8 @@ TEST_F(Preview, DecodesToDefaultSizeWithLiquidInTheMiddle) {
   ASSERT_EQ(img.width, 512);
   ASSERT_EQ(img.height, 384);
   const Census c = census(img);
-  // The camera looks at the box centre, where the sphere is; it covers a good part of the image
-  // (radius 0.25 seen from ~2.8 m with a 35 degree field: ~17% of the height, ~7000 pixels).
+  // The box fills ~90% of the frame, so the sphere (diameter half the box side) projects near the
+  // image centre as a disc of ~55 px radius: ~9500 liquid pixels measured, bounds kept loose.
   const auto centre = img.pixel(256, 192);
   EXPECT_GT(centre[2], centre[0] + 60)
       << int(centre[0]) << "," << int(centre[1]) << "," << int(centre[2]);
