@@ -26,6 +26,7 @@ namespace nbflip {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr double kHuge = 1e30;
 
 bool inside(float v) {
   return v < 0.0f;
@@ -55,7 +56,12 @@ struct SurfacePoint {
 
 SurfacePoint interfacePoint(const CellField& phi, int i, int j, int k) {
   const Vec3d centre = Vec3d(i, j, k).array() + 0.5;
-  const double a = phi(i, j, k);
+  // Infinite values (an unknown "far" side) act as very large ones: a crossing next to them
+  // sits at the finite cell.
+  auto value = [&](int x, int y, int z) {
+    return std::clamp(static_cast<double>(phi(x, y, z)), -kHuge, kHuge);
+  };
+  const double a = value(i, j, k);
   const double h = phi.geometry().h;
   Vec3d toPlane = Vec3d::Zero();  // sum_a sigma_a / t_a e_a over axes with a crossing
   Vec3d grad = Vec3d::Zero();     // per cell
@@ -67,7 +73,7 @@ SurfacePoint interfacePoint(const CellField& phi, int i, int j, int k) {
       Vec3i q = c;
       q[axis] += s == 0 ? -1 : 1;
       if (!phi.inBounds(q.x(), q.y(), q.z())) continue;
-      const double b = phi(q.x(), q.y(), q.z());
+      const double b = value(q.x(), q.y(), q.z());
       side[s] = b;
       span += 1.0;
       if (inside(static_cast<float>(a)) != inside(static_cast<float>(b))) {

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <stdexcept>
 
 #include "LevelSetTestUtil.h"
@@ -127,6 +128,24 @@ TEST(Redistance, NoInterfaceClampsEverything) {
   EXPECT_EQ(res.interfaceCells, 0u);
   for (std::size_t n = 0; n < phi.size(); ++n)
     ASSERT_EQ(phi[n], -1.0f);
+}
+
+TEST(Redistance, InfiniteFarValuesAreClamped) {
+  const GridGeometry g = cubeGrid(12, 0.1);
+  // A slab 0.35 < x < 0.75 with "unknown" far values on the x+ side.
+  CellField phi = sample(g, [](const Vec3d& x) {
+    return x.x() > 0.75 ? std::numeric_limits<double>::infinity() : 0.35 - x.x();
+  });
+  redistance(phi, 3);
+  for (int k = 0; k < 12; ++k)
+    for (int j = 0; j < 12; ++j) {
+      EXPECT_NEAR(phi(3, j, k), 0.0, 1e-6);   // centre 0.35: on the plane
+      EXPECT_NEAR(phi(0, j, k), 0.3, 1e-6);   // clamped at 3h
+      EXPECT_NEAR(phi(5, j, k), -0.2, 1e-6);  // 0.2 from both crossings
+      EXPECT_NEAR(phi(7, j, k), -0.0, 1e-6);  // the last finite cell sits on the crossing
+      EXPECT_NEAR(phi(8, j, k), 0.1, 1e-6);
+      EXPECT_NEAR(phi(11, j, k), 0.3, 1e-6);
+    }
 }
 
 TEST(Redistance, SameResultOnOneAndTwoThreads) {
