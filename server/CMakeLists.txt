@@ -1,0 +1,15 @@
+# nbflipd: the REST daemon. Everything but main.cpp is the library nbflip_server, so the tests
+# drive a real daemon in-process on an ephemeral loopback port.
+find_package(OpenSSL REQUIRED)
+
+file(GLOB server_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
+list(REMOVE_ITEM server_sources "${CMAKE_CURRENT_SOURCE_DIR}/main.cpp")
+add_library(nbflip_server STATIC ${server_sources})
+target_include_directories(nbflip_server PUBLIC "${CMAKE_SOURCE_DIR}")
+target_compile_options(nbflip_server PRIVATE ${NBFLIP_WARNINGS})
+target_link_libraries(nbflip_server PUBLIC nbflip_solver PkgConfig::HTTPLIB SQLite::SQLite3
+                      OpenSSL::Crypto nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
+
+add_executable(nbflipd main.cpp)
+target_compile_options(nbflipd PRIVATE ${NBFLIP_WARNINGS})
+target_link_libraries(nbflipd PRIVATE nbflip_server)

@@ -1,0 +1,96 @@
+#include "server/Daemon.h"
+
+#include <sys/socket.h>
+
+#include <httplib.h>
+
+#include <cerrno>
+#include <cstring>
+
+#include "server/Log.h"
+
+namespace nbflip::server {
+
+namespace {
+
+/// cpp-httplib 0.11.4 listens with a backlog of 5, too few for hundreds of clients connecting
+/// at once (the rest wait for SYN retries, seconds each). Listening again on the bound socket
+/// only raises the backlog; the subclass exists to reach the library's socket.
+class Server : public httplib::Server {
+ public:
+  void raiseBacklog(int backlog) { ::listen(svr_sock_, backlog); }
+};
+
+}  // namespace
+
+Daemon::Daemon(DaemonConfig config) : config_(std::move(config)) {}
+
+Daemon::~Daemon() {
+  shutdown();
+}
+
+int Daemon::start() {
+  const std::filesystem::path jobsDir = config_.dataDir / "jobs";
+  std::filesystem::create_directories(jobsDir);
+  store_ = std::make_unique<JobStore>(config_.dataDir / "nbflipd.sqlite");
+  const RecoveryReport recovered = store_->recover();
+  for (const std::string& id : recovered.purgedIds) {
+    std::error_code ec;
+    std::filesystem::remove_all(jobsDir / id, ec);
+  }
+  workers_ = std::make_unique<WorkerPool>(
+      *store_, metrics_, WorkerOptions{jobsDir, config_.workers, config_.effectiveThreadsPerJob()});
+  context_ = std::make_unique<ApiContext>(
+      ApiContext{config_, *store_, *workers_, metrics_, jobsDir, stopping_});
+
+  auto server = std::make_unique<Server>();
+  const int httpThreads = config_.httpThreads;
+  server->new_task_queue = [httpThreads] { return new httplib::ThreadPool(httpThreads); };
+  server->set_payload_max_length(config_.maxBodyBytes);
+  server->set_read_timeout(10, 0);
+  server->set_write_timeout(10, 0);
+  installApi(*server, *context_);
+
+  if (config_.port == 0) {
+    port_ = server->bind_to_any_port(config_.host);
+    if (port_ <= 0) port_ = -1;
+  } else {
+    port_ = server->bind_to_port(config_.host, config_.port) ? config_.port : -1;
+  }
+  if (port_ < 0)
+    throw std::runtime_error("cannot listen on " + config_.host + ":" +
+                             std::to_string(config_.port) + ": " + std::strerror(errno));
+  server->raiseBacklog(1024);
+  httplib::Server* raw = server.get();
+  http_ = std::move(server);
+  httpThread_ = std::thread([raw] { raw->listen_after_bind(); });
+  // stop() before the accept loop runs would leave join() blocked (BUILD-NOTES).
+  while (!http_->is_running())
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+
+  logLine("info", "listening",
+          {{"host", config_.host},
+           {"port", port_},
+           {"data_dir", config_.dataDir.string()},
+           {"workers", config_.workers},
+           {"threads_per_job", config_.effectiveThreadsPerJob()},
+           {"auth", config_.token.empty() ? "none" : "bearer"},
+           {"requeued", recovered.requeued},
+           {"cancelled", recovered.cancelled}});
+  workers_->start();
+  return port_;
+}
+
+void Daemon::shutdown() {
+  if (stopped_ || !http_) return;
+  stopped_ = true;
+  stopping_ = true;
+  logLine("info", "shutting down", {{"running", workers_->runningCount()}});
+  store_->wakeAll();
+  workers_->suspendAndStop();
+  http_->stop();
+  if (httpThread_.joinable()) httpThread_.join();
+  logLine("info", "stopped");
+}
+
+}  // namespace nbflip::server

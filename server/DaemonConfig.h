@@ -1,0 +1,44 @@
+#pragma once
+// nbflipd's settings, one field per command-line flag, with the documented defaults.
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace nbflip::server {
+
+struct DaemonConfig {
+  std::string host = "127.0.0.1";  ///< loopback unless told otherwise: no token is the default
+  int port = 8080;                 ///< 0 = an ephemeral port (logged at startup)
+  std::filesystem::path dataDir = "nbflipd-data";
+  int workers = 1;        ///< jobs run concurrently (FIFO queue)
+  int threadsPerJob = 0;  ///< solver threads per job; 0 = cores / workers
+  int httpThreads = 256;  ///< each open event stream holds one of these
+  std::string token;      ///< empty = no authentication (from --token-file or NBFLIP_TOKEN)
+  std::size_t maxBodyBytes = 64u << 20;
+  std::size_t maxMeshTriangles = 2'000'000;
+  double maxCells = 16.8e6;  ///< cells per job (256^3)
+  int maxResolution = 512;
+  int maxFrames = 10'000;
+  int maxQueued = 10'000;     ///< queued jobs before POST answers 429
+  int maxEventStreams = 0;    ///< 0 = httpThreads - 32, so plain requests always find a thread
+  int keepAliveSeconds = 15;  ///< SSE comment interval
+
+  int effectiveThreadsPerJob() const;
+  int effectiveMaxEventStreams() const;
+};
+
+struct DaemonArgs {
+  std::optional<DaemonConfig> config;  ///< set when the arguments are valid and --help is absent
+  std::vector<std::string> errors;
+  bool help = false;
+};
+
+/// Parses argv (without argv[0]); `envToken` is NBFLIP_TOKEN (nullptr when unset). A token file
+/// that cannot be read or is empty is an error, never a silently open server.
+DaemonArgs parseDaemonArgs(const std::vector<std::string>& args, const char* envToken);
+std::string daemonUsage();
+
+}  // namespace nbflip::server

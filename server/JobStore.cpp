@@ -1,0 +1,550 @@
+#include "server/JobStore.h"
+
+#include <sqlite3.h>
+
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include "server/Log.h"
+
+namespace nbflip::server {
+
+const char* toString(JobStatus s) {
+  switch (s) {
+    case JobStatus::Queued:
+      return "queued";
+    case JobStatus::Running:
+      return "running";
+    case JobStatus::Succeeded:
+      return "succeeded";
+    case JobStatus::Failed:
+      return "failed";
+    case JobStatus::Cancelled:
+      return "cancelled";
+  }
+  return "unknown";
+}
+
+std::optional<JobStatus> parseJobStatus(std::string_view s) {
+  for (JobStatus v : {JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded,
+                      JobStatus::Failed, JobStatus::Cancelled}) {
+    if (s == toString(v)) return v;
+  }
+  return std::nullopt;
+}
+
+namespace {
+
+class Statement {
+ public:
+  Statement(sqlite3* db, const char* sql) : db_(db) {
+    if (sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr) != SQLITE_OK)
+      throw std::runtime_error(std::string("job store: cannot prepare statement: ") +
+                               sqlite3_errmsg(db));
+  }
+  ~Statement() { sqlite3_finalize(stmt_); }
+  Statement(const Statement&) = delete;
+  Statement& operator=(const Statement&) = delete;
+
+  Statement& bind(int i, const std::string& v) {
+    sqlite3_bind_text(stmt_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+    return *this;
+  }
+  Statement& bind(int i, std::int64_t v) {
+    sqlite3_bind_int64(stmt_, i, v);
+    return *this;
+  }
+  Statement& bind(int i, int v) { return bind(i, static_cast<std::int64_t>(v)); }
+  Statement& bind(int i, double v) {
+    sqlite3_bind_double(stmt_, i, v);
+    return *this;
+  }
+  Statement& bind(int i, const std::optional<double>& v) {
+    if (v) return bind(i, *v);
+    sqlite3_bind_null(stmt_, i);
+    return *this;
+  }
+  Statement& bindOptionalText(int i, const std::string& v) {
+    if (!v.empty()) return bind(i, v);
+    sqlite3_bind_null(stmt_, i);
+    return *this;
+  }
+
+  /// True while a row is available.
+  bool step() {
+    const int rc = sqlite3_step(stmt_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    throw std::runtime_error(std::string("job store: ") + sqlite3_errmsg(db_));
+  }
+  void run() {
+    while (step()) {
+    }
+  }
+
+  std::string text(int c) const {
+    const auto* p = reinterpret_cast<const char*>(sqlite3_column_text(stmt_, c));
+    return p ? std::string(p, static_cast<std::size_t>(sqlite3_column_bytes(stmt_, c))) : "";
+  }
+  std::int64_t integer(int c) const { return sqlite3_column_int64(stmt_, c); }
+  double real(int c) const { return sqlite3_column_double(stmt_, c); }
+  std::optional<double> optionalReal(int c) const {
+    if (sqlite3_column_type(stmt_, c) == SQLITE_NULL) return std::nullopt;
+    return real(c);
+  }
+
+ private:
+  sqlite3* db_;
+  sqlite3_stmt* stmt_ = nullptr;
+};
+
+/// BEGIN IMMEDIATE takes the write lock up front, so read-then-write sequences cannot interleave
+/// with another process opening the same file (a second daemon started by mistake).
+class Transaction {
+ public:
+  explicit Transaction(sqlite3* db) : db_(db) { Statement(db, "BEGIN IMMEDIATE").run(); }
+  ~Transaction() {
+    if (!done_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+  }
+  void commit() {
+    Statement(db_, "COMMIT").run();
+    done_ = true;
+  }
+
+ private:
+  sqlite3* db_;
+  bool done_ = false;
+};
+
+constexpr const char* kJobColumns =
+    "id, name, status, scene, meshes, created_at, started_at, finished_at, frame, frames, "
+    "sim_time, duration, eta, error, cancel_requested, attempts";
+
+JobRecord readJob(const Statement& s) {
+  JobRecord j;
+  j.id = s.text(0);
+  j.name = s.text(1);
+  j.status = parseJobStatus(s.text(2)).value_or(JobStatus::Failed);
+  j.sceneJson = s.text(3);
+  j.meshesJson = s.text(4);
+  j.createdAt = s.real(5);
+  j.startedAt = s.optionalReal(6);
+  j.finishedAt = s.optionalReal(7);
+  j.progress.frame = static_cast<int>(s.integer(8));
+  j.progress.frames = static_cast<int>(s.integer(9));
+  j.progress.simTime = s.real(10);
+  j.progress.duration = s.real(11);
+  j.progress.etaSeconds = s.optionalReal(12);
+  j.error = s.text(13);
+  j.cancelRequested = s.integer(14) != 0;
+  j.attempts = static_cast<int>(s.integer(15));
+  return j;
+}
+
+std::string statusEvent(JobStatus status, const std::string& error = "") {
+  nlohmann::json data = {{"status", toString(status)}};
+  if (!error.empty()) data["error"] = error;
+  return data.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+}  // namespace
+
+JobStore::JobStore(const std::filesystem::path& dbFile) : file_(dbFile) {
+  if (sqlite3_open_v2(dbFile.c_str(), &db_,
+                      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+                      nullptr) != SQLITE_OK) {
+    const std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    throw std::runtime_error("job store '" + dbFile.string() + "': " + why);
+  }
+  sqlite3_busy_timeout(db_, 5000);
+  // WAL: readers never block the writer. synchronous=FULL: a commit survives power loss too,
+  // not only a killed process (the write volume is a few rows per frame).
+  exec("PRAGMA journal_mode=WAL");
+  exec("PRAGMA synchronous=FULL");
+  exec("PRAGMA foreign_keys=ON");
+  exec(R"(CREATE TABLE IF NOT EXISTS jobs (
+            id TEXT PRIMARY KEY,
+            name TEXT NOT NULL,
+            status TEXT NOT NULL,
+            scene TEXT NOT NULL,
+            meshes TEXT NOT NULL,
+            queue_pos INTEGER NOT NULL,
+            created_at REAL NOT NULL,
+            started_at REAL,
+            finished_at REAL,
+            frame INTEGER NOT NULL DEFAULT -1,
+            frames INTEGER NOT NULL,
+            sim_time REAL NOT NULL DEFAULT 0,
+            duration REAL NOT NULL,
+            eta REAL,
+            error TEXT,
+            cancel_requested INTEGER NOT NULL DEFAULT 0,
+            deleted INTEGER NOT NULL DEFAULT 0,
+            attempts INTEGER NOT NULL DEFAULT 0,
+            idem_key TEXT UNIQUE,
+            body_hash TEXT))");
+  exec("CREATE INDEX IF NOT EXISTS jobs_queue ON jobs(status, queue_pos)");
+  exec(R"(CREATE TABLE IF NOT EXISTS events (
+            job_id TEXT NOT NULL REFERENCES jobs(id) ON DELETE CASCADE,
+            seq INTEGER NOT NULL,
+            type TEXT NOT NULL,
+            frame INTEGER,
+            data TEXT NOT NULL,
+            PRIMARY KEY (job_id, seq)) WITHOUT ROWID)");
+  // A frame re-run after a hard kill (resumed from an older checkpoint) is announced once.
+  exec(
+      "CREATE UNIQUE INDEX IF NOT EXISTS events_frame ON events(job_id, frame) "
+      "WHERE type = 'frame'");
+}
+
+JobStore::~JobStore() {
+  sqlite3_close(db_);
+}
+
+void JobStore::exec(const char* sql) {
+  char* message = nullptr;
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, &message) != SQLITE_OK) {
+    const std::string why = message ? message : "unknown error";
+    sqlite3_free(message);
+    throw std::runtime_error("job store '" + file_.string() + "': " + why);
+  }
+}
+
+void JobStore::changed() {
+  {
+    const std::lock_guard lock(changeMutex_);
+    ++changes_;
+  }
+  changeCv_.notify_all();
+}
+
+std::uint64_t JobStore::changeCount() {
+  const std::lock_guard lock(changeMutex_);
+  return changes_;
+}
+
+void JobStore::waitForChange(std::uint64_t seen, std::chrono::milliseconds timeout) {
+  std::unique_lock lock(changeMutex_);
+  changeCv_.wait_for(lock, timeout, [&] { return changes_ != seen; });
+}
+
+void JobStore::wakeAll() {
+  changed();
+}
+
+std::int64_t JobStore::appendEventLocked(const std::string& id, std::string_view type,
+                                         const std::string& data, std::optional<int> frame) {
+  Statement next(db_, "SELECT COALESCE(MAX(seq), 0) + 1 FROM events WHERE job_id = ?");
+  next.bind(1, id);
+  next.step();
+  const std::int64_t seq = next.integer(0);
+  Statement insert(db_,
+                   "INSERT OR IGNORE INTO events (job_id, seq, type, frame, data) "
+                   "VALUES (?, ?, ?, ?, ?)");
+  insert.bind(1, id).bind(2, seq).bind(3, std::string(type)).bind(5, data);
+  if (frame) insert.bind(4, *frame);
+  insert.run();
+  return sqlite3_changes(db_) > 0 ? seq : 0;
+}
+
+std::optional<JobRecord> JobStore::getLocked(const std::string& id) {
+  Statement s(
+      db_,
+      (std::string("SELECT ") + kJobColumns + " FROM jobs WHERE id = ? AND deleted = 0").c_str());
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return readJob(s);
+}
+
+RecoveryReport JobStore::recover() {
+  RecoveryReport report;
+  {
+    const std::lock_guard lock(mutex_);
+    Transaction t(db_);
+    Statement deleted(db_, "SELECT id FROM jobs WHERE deleted = 1");
+    while (deleted.step())
+      report.purgedIds.push_back(deleted.text(0));
+    Statement(db_, "DELETE FROM jobs WHERE deleted = 1").run();
+
+    std::vector<std::string> cancelled;
+    Statement pending(db_,
+                      "SELECT id FROM jobs WHERE cancel_requested = 1 AND "
+                      "status IN ('queued', 'running')");
+    while (pending.step())
+      cancelled.push_back(pending.text(0));
+    for (const std::string& id : cancelled) {
+      Statement u(db_,
+                  "UPDATE jobs SET status = 'cancelled', finished_at = ?, eta = NULL "
+                  "WHERE id = ?");
+      u.bind(1, nowSeconds()).bind(2, id).run();
+      appendEventLocked(id, "status", statusEvent(JobStatus::Cancelled), std::nullopt);
+    }
+    report.cancelled = static_cast<int>(cancelled.size());
+
+    // Running jobs go before every queued one, keeping their own relative order.
+    std::vector<std::string> running;
+    Statement r(db_, "SELECT id FROM jobs WHERE status = 'running' ORDER BY queue_pos DESC");
+    while (r.step())
+      running.push_back(r.text(0));
+    for (const std::string& id : running) {
+      Statement u(db_,
+                  "UPDATE jobs SET status = 'queued', eta = NULL, queue_pos = "
+                  "(SELECT COALESCE(MIN(queue_pos), 0) - 1 FROM jobs) WHERE id = ?");
+      u.bind(1, id).run();
+      appendEventLocked(id, "status", statusEvent(JobStatus::Queued), std::nullopt);
+    }
+    report.requeued = static_cast<int>(running.size());
+    t.commit();
+  }
+  changed();
+  return report;
+}
+
+CreateResult JobStore::create(const NewJob& job, int maxQueued) {
+  CreateResult result;
+  {
+    const std::lock_guard lock(mutex_);
+    Transaction t(db_);
+    if (!job.idempotencyKey.empty()) {
+      Statement s(db_, "SELECT id, body_hash, deleted FROM jobs WHERE idem_key = ?");
+      s.bind(1, job.idempotencyKey);
+      if (s.step()) {
+        if (s.text(1) != job.bodyHash) {
+          result.outcome = CreateResult::Outcome::KeyConflict;
+          return result;
+        }
+        const std::string existing = s.text(0);
+        if (s.integer(2) == 0) {
+          result.outcome = CreateResult::Outcome::Existing;
+          result.job = getLocked(existing);
+          return result;
+        }
+        // The earlier job was deleted: the key is free again.
+        Statement(db_, "UPDATE jobs SET idem_key = NULL WHERE id = ?").bind(1, existing).run();
+      }
+    }
+    Statement count(db_, "SELECT COUNT(*) FROM jobs WHERE status = 'queued' AND deleted = 0");
+    count.step();
+    if (count.integer(0) >= maxQueued) {
+      result.outcome = CreateResult::Outcome::QueueFull;
+      return result;
+    }
+    Statement insert(db_,
+                     "INSERT INTO jobs (id, name, status, scene, meshes, queue_pos, created_at, "
+                     "frames, duration, idem_key, body_hash) VALUES (?, ?, 'queued', ?, ?, "
+                     "(SELECT COALESCE(MAX(queue_pos), 0) + 1 FROM jobs), ?, ?, ?, ?, ?)");
+    insert.bind(1, job.id)
+        .bind(2, job.name)
+        .bind(3, job.sceneJson)
+        .bind(4, job.meshesJson)
+        .bind(5, nowSeconds())
+        .bind(6, job.frames)
+        .bind(7, job.duration)
+        .bindOptionalText(8, job.idempotencyKey)
+        .bind(9, job.bodyHash);
+    insert.run();
+    appendEventLocked(job.id, "status", statusEvent(JobStatus::Queued), std::nullopt);
+    result.job = getLocked(job.id);
+    t.commit();
+  }
+  changed();
+  return result;
+}
+
+std::optional<JobRecord> JobStore::get(const std::string& id) {
+  const std::lock_guard lock(mutex_);
+  return getLocked(id);
+}
+
+std::vector<JobRecord> JobStore::list(std::optional<JobStatus> status, int limit) {
+  const std::lock_guard lock(mutex_);
+  std::string sql = std::string("SELECT ") + kJobColumns + " FROM jobs WHERE deleted = 0";
+  if (status) sql += " AND status = ?2";
+  sql += " ORDER BY rowid DESC LIMIT ?1";
+  Statement s(db_, sql.c_str());
+  s.bind(1, limit);
+  if (status) s.bind(2, std::string(toString(*status)));
+  std::vector<JobRecord> jobs;
+  while (s.step())
+    jobs.push_back(readJob(s));
+  return jobs;
+}
+
+std::optional<JobRecord> JobStore::claimNext() {
+  std::optional<JobRecord> job;
+  {
+    const std::lock_guard lock(mutex_);
+    Transaction t(db_);
+    Statement s(db_,
+                "SELECT id FROM jobs WHERE status = 'queued' AND deleted = 0 "
+                "ORDER BY queue_pos LIMIT 1");
+    if (!s.step()) return std::nullopt;
+    const std::string id = s.text(0);
+    Statement u(db_,
+                "UPDATE jobs SET status = 'running', attempts = attempts + 1, "
+                "started_at = COALESCE(started_at, ?) WHERE id = ?");
+    u.bind(1, nowSeconds()).bind(2, id).run();
+    appendEventLocked(id, "status", statusEvent(JobStatus::Running), std::nullopt);
+    job = getLocked(id);
+    t.commit();
+  }
+  changed();
+  return job;
+}
+
+std::int64_t JobStore::recordProgress(const std::string& id, const JobProgress& p,
+                                      const std::string& eventJson) {
+  std::int64_t seq = 0;
+  {
+    const std::lock_guard lock(mutex_);
+    Transaction t(db_);
+    Statement u(db_, "UPDATE jobs SET frame = ?, sim_time = ?, eta = ? WHERE id = ?");
+    u.bind(1, p.frame).bind(2, p.simTime).bind(3, p.etaSeconds).bind(4, id).run();
+    seq = appendEventLocked(id, "progress", eventJson, std::nullopt);
+    t.commit();
+  }
+  changed();
+  return seq;
+}
+
+void JobStore::recordFrame(const std::string& id, const FrameRecord& f) {
+  {
+    const std::lock_guard lock(mutex_);
+    Transaction t(db_);
+    Statement u(db_, "UPDATE jobs SET frame = ?, sim_time = ?, eta = ? WHERE id = ?");
+    u.bind(1, f.progress.frame)
+        .bind(2, f.progress.simTime)
+        .bind(3, f.progress.etaSeconds)
+        .bind(4, id)
+        .run();
+    appendEventLocked(id, "frame", f.frameEventJson, f.frame);
+    appendEventLocked(id, "progress", f.progressEventJson, std::nullopt);
+    t.commit();
+  }
+  changed();
+}
+
+void JobStore::finish(const std::string& id, JobStatus status, const std::string& error) {
+  {
+    const std::lock_guard lock(mutex_);
+    Transaction t(db_);
+    Statement u(db_,
+                "UPDATE jobs SET status = ?, finished_at = ?, error = ?, eta = NULL "
+                "WHERE id = ?");
+    u.bind(1, std::string(toString(status)))
+        .bind(2, nowSeconds())
+        .bindOptionalText(3, error)
+        .bind(4, id)
+        .run();
+    appendEventLocked(id, "status", statusEvent(status, error), std::nullopt);
+    t.commit();
+  }
+  changed();
+}
+
+void JobStore::requeueFront(const std::string& id) {
+  {
+    const std::lock_guard lock(mutex_);
+    Transaction t(db_);
+    Statement u(db_,
+                "UPDATE jobs SET status = 'queued', eta = NULL, queue_pos = "
+                "(SELECT COALESCE(MIN(queue_pos), 0) - 1 FROM jobs) WHERE id = ?");
+    u.bind(1, id).run();
+    appendEventLocked(id, "status", statusEvent(JobStatus::Queued), std::nullopt);
+    t.commit();
+  }
+  changed();
+}
+
+std::optional<JobStatus> JobStore::requestCancel(const std::string& id) {
+  const std::lock_guard lock(mutex_);
+  Statement u(db_,
+              "UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND deleted = 0 AND "
+              "status IN ('queued', 'running')");
+  u.bind(1, id).run();
+  const auto job = getLocked(id);
+  if (!job) return std::nullopt;
+  return job->status;
+}
+
+bool JobStore::cancelIfQueued(const std::string& id) {
+  bool done = false;
+  {
+    const std::lock_guard lock(mutex_);
+    Transaction t(db_);
+    Statement u(db_,
+                "UPDATE jobs SET status = 'cancelled', finished_at = ? "
+                "WHERE id = ? AND status = 'queued'");
+    u.bind(1, nowSeconds()).bind(2, id).run();
+    done = sqlite3_changes(db_) > 0;
+    if (done) appendEventLocked(id, "status", statusEvent(JobStatus::Cancelled), std::nullopt);
+    t.commit();
+  }
+  if (done) changed();
+  return done;
+}
+
+std::optional<JobStatus> JobStore::markDeleted(const std::string& id) {
+  std::optional<JobStatus> status;
+  {
+    const std::lock_guard lock(mutex_);
+    Transaction t(db_);
+    const auto job = getLocked(id);
+    if (!job) return std::nullopt;
+    status = job->status;
+    Statement u(db_, "UPDATE jobs SET deleted = 1, cancel_requested = 1 WHERE id = ?");
+    u.bind(1, id).run();
+    t.commit();
+  }
+  changed();
+  return status;
+}
+
+void JobStore::purge(const std::string& id) {
+  {
+    const std::lock_guard lock(mutex_);
+    Statement(db_, "DELETE FROM jobs WHERE id = ?").bind(1, id).run();
+  }
+  changed();
+}
+
+std::vector<StoredEvent> JobStore::eventsAfter(const std::string& id, std::int64_t seq, int limit) {
+  const std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "SELECT seq, type, data FROM events WHERE job_id = ? AND seq > ? "
+              "ORDER BY seq LIMIT ?");
+  s.bind(1, id).bind(2, seq).bind(3, limit);
+  std::vector<StoredEvent> events;
+  while (s.step())
+    events.push_back({s.integer(0), s.text(1), s.text(2)});
+  return events;
+}
+
+std::vector<StoredEvent> JobStore::frameEvents(const std::string& id) {
+  const std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "SELECT seq, type, data FROM events WHERE job_id = ? AND type = 'frame' "
+              "ORDER BY frame");
+  s.bind(1, id);
+  std::vector<StoredEvent> events;
+  while (s.step())
+    events.push_back({s.integer(0), s.text(1), s.text(2)});
+  return events;
+}
+
+std::map<JobStatus, int> JobStore::countByStatus() {
+  const std::lock_guard lock(mutex_);
+  std::map<JobStatus, int> counts;
+  for (JobStatus v : {JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded,
+                      JobStatus::Failed, JobStatus::Cancelled})
+    counts[v] = 0;
+  Statement s(db_, "SELECT status, COUNT(*) FROM jobs WHERE deleted = 0 GROUP BY status");
+  while (s.step()) {
+    if (const auto st = parseJobStatus(s.text(0))) counts[*st] = static_cast<int>(s.integer(1));
+  }
+  return counts;
+}
+
+}  // namespace nbflip::server

@@ -1,0 +1,151 @@
+#pragma once
+// The embedded job store: one SQLite database (WAL journal) in the data dir holding the jobs and
+// the event log that /events replays. Every state change is one transaction, committed before the
+// HTTP answer or the worker moves on, so a hard kill loses nothing that was acknowledged.
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+struct sqlite3;
+
+namespace nbflip::server {
+
+enum class JobStatus { Queued, Running, Succeeded, Failed, Cancelled };
+const char* toString(JobStatus s);
+std::optional<JobStatus> parseJobStatus(std::string_view s);
+inline bool isTerminal(JobStatus s) {
+  return s == JobStatus::Succeeded || s == JobStatus::Failed || s == JobStatus::Cancelled;
+}
+
+struct JobProgress {
+  int frame = -1;  ///< last frame on disk; -1 before frame 0
+  int frames = 0;  ///< frames of the scene (frame 0 is the initial state, so frames+1 files)
+  double simTime = 0.0;
+  double duration = 0.0;
+  std::optional<double> etaSeconds;
+};
+
+struct JobRecord {
+  std::string id;
+  std::string name;
+  JobStatus status = JobStatus::Queued;
+  std::string sceneJson;   ///< the normalised scene
+  std::string meshesJson;  ///< {"name as in the scene": "stored file name"}
+  double createdAt = 0.0;
+  std::optional<double> startedAt;
+  std::optional<double> finishedAt;
+  JobProgress progress;
+  std::string error;
+  bool cancelRequested = false;
+  int attempts = 0;  ///< times a worker picked it up (more than 1 after a restart)
+};
+
+struct StoredEvent {
+  std::int64_t seq = 0;
+  std::string type;  ///< "status", "progress" or "frame"
+  std::string data;  ///< JSON text
+};
+
+struct NewJob {
+  std::string id;
+  std::string name;
+  std::string sceneJson;
+  std::string meshesJson = "{}";
+  int frames = 0;
+  double duration = 0.0;
+  std::string idempotencyKey;  ///< "" = none
+  std::string bodyHash;
+};
+
+struct CreateResult {
+  enum class Outcome { Created, Existing, KeyConflict, QueueFull };
+  Outcome outcome = Outcome::Created;
+  std::optional<JobRecord> job;  ///< the new or the existing job
+};
+
+struct RecoveryReport {
+  int requeued = 0;                    ///< running at the last stop, now first in the queue
+  int cancelled = 0;                   ///< a cancel was asked for before the stop
+  std::vector<std::string> purgedIds;  ///< deleted jobs whose directories must be removed
+};
+
+/// One frame finished: the row's progress, the frame event and a progress event, atomically.
+struct FrameRecord {
+  int frame = 0;
+  std::string frameEventJson;
+  std::string progressEventJson;
+  JobProgress progress;
+  double solverSeconds = 0.0;
+};
+
+class JobStore {
+ public:
+  /// Opens (creating if needed) the database file. Throws std::runtime_error naming the file.
+  explicit JobStore(const std::filesystem::path& dbFile);
+  ~JobStore();
+  JobStore(const JobStore&) = delete;
+  JobStore& operator=(const JobStore&) = delete;
+
+  /// After a stop or crash: running jobs go back to the front of the queue (their order kept),
+  /// pending cancels and deletes are completed.
+  RecoveryReport recover();
+
+  /// Inserts a queued job and its first status event, honouring the idempotency key and the
+  /// queue limit in the same transaction (so concurrent duplicates cannot both be created).
+  CreateResult create(const NewJob& job, int maxQueued);
+  std::optional<JobRecord> get(const std::string& id);
+  /// Newest first.
+  std::vector<JobRecord> list(std::optional<JobStatus> status, int limit);
+
+  /// The oldest queued job becomes running (FIFO by queue position), or nullopt.
+  std::optional<JobRecord> claimNext();
+  std::int64_t recordProgress(const std::string& id, const JobProgress& p,
+                              const std::string& eventJson);
+  void recordFrame(const std::string& id, const FrameRecord& f);
+  /// running -> terminal status with its event.
+  void finish(const std::string& id, JobStatus status, const std::string& error);
+  /// running -> queued at the front (daemon shutdown: it resumes first on the next start).
+  void requeueFront(const std::string& id);
+
+  /// Records that a cancel was asked for; returns the job's status, or nullopt if unknown.
+  std::optional<JobStatus> requestCancel(const std::string& id);
+  /// queued -> cancelled; false when the job was not queued any more.
+  bool cancelIfQueued(const std::string& id);
+  /// Hides the job from every query; returns its status at that moment, nullopt if unknown.
+  std::optional<JobStatus> markDeleted(const std::string& id);
+  /// Removes the rows of a job (deleted or not) and its events.
+  void purge(const std::string& id);
+
+  std::vector<StoredEvent> eventsAfter(const std::string& id, std::int64_t seq, int limit);
+  std::vector<StoredEvent> frameEvents(const std::string& id);
+  std::map<JobStatus, int> countByStatus();
+
+  /// Every appended event bumps this; event streams wait on it instead of polling the database.
+  std::uint64_t changeCount();
+  void waitForChange(std::uint64_t seen, std::chrono::milliseconds timeout);
+  /// Wakes every waiter (shutdown).
+  void wakeAll();
+
+ private:
+  void exec(const char* sql);
+  std::int64_t appendEventLocked(const std::string& id, std::string_view type,
+                                 const std::string& data, std::optional<int> frame);
+  std::optional<JobRecord> getLocked(const std::string& id);
+  void changed();
+
+  sqlite3* db_ = nullptr;
+  std::filesystem::path file_;
+  std::mutex mutex_;
+  std::mutex changeMutex_;
+  std::condition_variable changeCv_;
+  std::uint64_t changes_ = 0;
+};
+
+}  // namespace nbflip::server

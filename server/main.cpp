@@ -1,0 +1,47 @@
+// nbflipd: the REST daemon (DESIGN section 5). SIGTERM/SIGINT stop it gracefully: running jobs
+// checkpoint and resume on the next start.
+#include <pthread.h>
+#include <signal.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "server/Daemon.h"
+#include "server/Log.h"
+
+int main(int argc, char** argv) {
+  using namespace nbflip::server;
+  // Block the stop signals before any thread exists, so every thread inherits the mask and the
+  // signals arrive only at sigwait below (no async-signal-safety puzzles).
+  sigset_t stopSignals;
+  sigemptyset(&stopSignals);
+  sigaddset(&stopSignals, SIGTERM);
+  sigaddset(&stopSignals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stopSignals, nullptr);
+
+  const DaemonArgs args =
+      parseDaemonArgs(std::vector<std::string>(argv + 1, argv + argc), std::getenv("NBFLIP_TOKEN"));
+  if (args.help) {
+    std::fputs(daemonUsage().c_str(), stdout);
+    return 0;
+  }
+  if (!args.config) {
+    for (const std::string& e : args.errors)
+      std::fprintf(stderr, "nbflipd: %s\n", e.c_str());
+    return 2;
+  }
+  Daemon daemon(*args.config);
+  try {
+    daemon.start();
+  } catch (const std::exception& e) {
+    logLine("error", "cannot start", {{"error", e.what()}});
+    return 1;
+  }
+  int signal = 0;
+  sigwait(&stopSignals, &signal);
+  logLine("info", "signal received", {{"signal", signal == SIGTERM ? "SIGTERM" : "SIGINT"}});
+  daemon.shutdown();
+  return 0;
+}
