@@ -1,5 +1,5 @@
 // Semi-Lagrangian advection (Stam 1999) with Ralston's third-order Runge-Kutta backtrace
-// (Ralston 1962, the RK3 Bridson 2015 sec. 3.1 recommends for tracing through grid velocities).
+// (Ralston 1962, the RK3 Bridson 2015 ch. 3 recommends for tracing through grid velocities).
 #include "solver/levelset/Advection.h"
 
 #include <algorithm>

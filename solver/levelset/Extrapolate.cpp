@@ -1,5 +1,5 @@
 // Extrapolation of sampled values into the samples where they are unknown, one ring of face
-// neighbours at a time (the breadth-first extension of Bridson 2015, sec. 4.4, used for the
+// neighbours at a time (the breadth-first extension of Bridson 2015, ch. 4, used for the
 // velocity outside the liquid before advection).
 #include <algorithm>
 #include <stdexcept>

@@ -8,8 +8,10 @@
 
 namespace nbflip {
 
-/// Particle level set: phi(x) = min_p |x - x_p| - radius over particles within a few cells
-/// (Zhu & Bridson 2005 style union of spheres); cells with no particle near get `farValue`.
+/// Particle level set: phi(x) = min_p |x - x_p| - radius over particles within a few cells (the
+/// union of spheres, not Zhu & Bridson 2005's weighted-average surface: NB-FLIP uses phi^p only
+/// through phi = min(phi^0 + h, phi^p) followed by redistancing, and the union is exact, cheap and
+/// parameter-free); cells with no particle near get `farValue`.
 /// `radius` is the sphere radius in metres. With 8 particles per cell on a jittered h/2 lattice
 /// every point of the liquid lies within sqrt(3)/4 h = 0.433 h of a particle, so a radius of
 /// 0.5-0.6 h leaves no holes inside the liquid. Values are exact (to float round-off) at cells

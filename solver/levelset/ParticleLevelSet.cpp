@@ -1,11 +1,10 @@
-// The particle level set phi^p of NB-FLIP (Ferstl et al. 2016, sec. 4): the union of spheres of
+// The particle level set phi^p of NB-FLIP (Ferstl et al. 2016): the union of spheres of
 // the liquid particles, evaluated at cell centres by a nearest-particle search over a cell binning.
 #include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <numeric>
 #include <stdexcept>
 #include <string>
 #include <vector>

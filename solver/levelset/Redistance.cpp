@@ -1,6 +1,6 @@
 // Redistancing of a level set to a signed distance within a narrow band, by closest-point
 // propagation (Tsai 2002, "Rapid and accurate computation of the distance function using grids";
-// Bridson 2015, sec. 4.3). Cells next to a sign change get the closest point and normal of the
+// Bridson 2015, ch. 4). Cells next to a sign change get the closest point and normal of the
 // linearised zero crossing. Every other band cell adopts, among the interface points its 26
 // neighbours carry, the nearest one, and measures its distance to that point's tangent plane.
 // Unlike a first-order eikonal solver the error does not grow away from the interface.
@@ -11,7 +11,6 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -45,10 +44,10 @@ bool hasSignChange(const CellField& phi, int i, int j, int k) {
 }
 
 // Closest point (in cell units, cell (i,j,k) centred at (i,j,k) + 1/2) of an interface cell on
-// the zero crossing. Two estimates, both exact for a plane: along -phi grad phi / |grad phi|^2
-// (central differences), accurate for smooth phi of any slope; and the foot on the plane through
+// the zero crossing, from two distance estimates that are both exact for a plane whatever the
+// slope of phi: |phi| / |grad phi| (central differences), and the distance to the plane through
 // the linear-interpolation crossings found along the axes, which stays sane where the gradient
-// vanishes (thin sheets, kinks). The nearer one wins: each is an upper bound for a plane.
+// vanishes (thin sheets, kinks). Neither can undershoot a plane's distance, so the smaller wins.
 struct SurfacePoint {
   Vec3f x;       ///< closest point, cell units
   Vec3f normal;  ///< unit normal there (towards phi > 0), zero if unknown
@@ -157,11 +156,12 @@ struct Choice {
 Choice nearestSource(std::size_t c, const Vec3i& n, const std::vector<SurfacePoint>& points,
                      const Adoption& state) {
   const Vec3i q = unflatten(c, n);
+  const Vec3f x = cellCentre(q);
   Choice best{state.source[c], state.reach2[c]};
   forEach26(q, c, n, [&](std::size_t m, const Vec3f&) {
     const std::int32_t s = state.source[m];
     if (s < 0 || s == best.source) return;
-    const float d2 = (points[s].x - cellCentre(q)).squaredNorm();
+    const float d2 = (points[s].x - x).squaredNorm();
     if (d2 < best.reach2 || (d2 == best.reach2 && s < best.source)) best = {s, d2};
   });
   return best;
