@@ -6,6 +6,7 @@
 // Unlike a first-order eikonal solver the error does not grow away from the interface.
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -139,69 +140,62 @@ void forEach26(const Vec3i& q, std::size_t c, const Vec3i& n, const Visit& visit
   }
 }
 
-// Closest-point propagation state per cell: the interface point it adopted and its squared
-// distance to it in cells (-1 on the interface, whose points are fixed; +inf before any arrives).
-struct Adoption {
-  std::vector<std::int32_t> source;
-  std::vector<float> reach2;
-};
+// A band cell's choice packed so that the nearer point, then the lower index, compares smaller:
+// the squared distance (>= 0, whose float bits order like the values) above the point index.
+// Choosing the nearest is then an atomic minimum, which gives the same result in any order.
+using Choice = std::uint64_t;
+constexpr Choice kUnreached = ~Choice{0};
 
-struct Choice {
-  std::int32_t source;
-  float reach2;
-};
-
-// The interface point nearest to cell c among its own and its 26 neighbours' (ties: the lower
-// index, so that the choice is unique).
-Choice nearestSource(std::size_t c, const Vec3i& n, const std::vector<SurfacePoint>& points,
-                     const Adoption& state) {
-  const Vec3i q = unflatten(c, n);
-  const Vec3f x = cellCentre(q);
-  Choice best{state.source[c], state.reach2[c]};
-  forEach26(q, c, n, [&](std::size_t m, const Vec3f&) {
-    const std::int32_t s = state.source[m];
-    if (s < 0 || s == best.source) return;
-    const float d2 = (points[s].x - x).squaredNorm();
-    if (d2 < best.reach2 || (d2 == best.reach2 && s < best.source)) best = {s, d2};
-  });
-  return best;
+Choice makeChoice(float reach2, std::int32_t point) {
+  return (Choice{std::bit_cast<std::uint32_t>(reach2)} << 32) | static_cast<std::uint32_t>(point);
+}
+std::int32_t pointOf(Choice c) {
+  return static_cast<std::int32_t>(c & 0xffffffffu);
 }
 
-// The cells next to any of `cells` to which that neighbour's point is nearer than their own:
-// the cells the next sweep can improve, each once. Propagation reaches ring L (L-infinity
-// distance from the interface) at sweep L, so a cell no point reached yet is claimed only while
-// now < rings. Cells are claimed by an atomic exchange of their stamp, so the set is exact
-// whatever the threads; its order does not matter.
-std::vector<std::size_t> improvable(const std::vector<std::size_t>& cells, const Vec3i& n,
-                                    const std::vector<SurfacePoint>& points, const Adoption& state,
-                                    int rings, std::vector<std::int32_t>& stamp, std::int32_t now) {
+struct Offer {
+  std::size_t cell;
+  std::int32_t point;  ///< the point the cell holds since the last sweep
+};
+
+// One Jacobi sweep of closest-point propagation: every cell that changed in the previous sweep
+// offers its point to its 26 neighbours, which keep it if it is nearer than theirs. The offers
+// carry the points of the previous sweep, so the sweep reads only old choices. Returns the cells
+// whose choice changed, each once (claimed through `stamp`), with their new points. A cell no
+// point reached yet accepts one only while growing: propagation reaches ring L (L-infinity
+// distance L from the interface) at sweep L, so this bounds the band.
+std::vector<Offer> sweep(const std::vector<Offer>& offers, const Vec3i& n,
+                         const std::vector<SurfacePoint>& points,
+                         const std::vector<unsigned char>& fixed, std::vector<Choice>& choice,
+                         std::vector<std::int32_t>& stamp, std::int32_t now, bool growing) {
   tbb::enumerable_thread_specific<std::vector<std::size_t>> claimed;
-  const bool growing = now < rings;
   tbb::parallel_for(
-      tbb::blocked_range<std::size_t>(0, cells.size()),
+      tbb::blocked_range<std::size_t>(0, offers.size()),
       [&](const tbb::blocked_range<std::size_t>& r) {
         auto& mine = claimed.local();
         for (std::size_t f = r.begin(); f < r.end(); ++f) {
-          const std::int32_t offered = state.source[cells[f]];
-          const Vec3f& p = points[offered].x;
-          forEach26(unflatten(cells[f], n), cells[f], n, [&](std::size_t m, const Vec3f& x) {
-            const float own2 = state.reach2[m];
-            if (own2 < 0.0f || (!growing && own2 == kInf)) return;
-            if (own2 != kInf) {
-              const float new2 = (p - x).squaredNorm();
-              if (new2 > own2 || (new2 == own2 && offered >= state.source[m])) return;
-            }
-            std::atomic_ref<std::int32_t> s(stamp[m]);
-            std::int32_t seen = s.load(std::memory_order_relaxed);
-            if (seen != now && s.compare_exchange_strong(seen, now, std::memory_order_relaxed))
-              mine.push_back(m);
+          const Offer& o = offers[f];
+          const Vec3f& p = points[o.point].x;
+          forEach26(unflatten(o.cell, n), o.cell, n, [&](std::size_t m, const Vec3f& x) {
+            if (fixed[m]) return;
+            std::atomic_ref<Choice> held(choice[m]);
+            Choice current = held.load(std::memory_order_relaxed);
+            if (current == kUnreached && !growing) return;
+            const Choice offered = makeChoice((p - x).squaredNorm(), o.point);
+            while (offered < current)
+              if (held.compare_exchange_weak(current, offered, std::memory_order_relaxed)) {
+                std::atomic_ref<std::int32_t> s(stamp[m]);
+                if (s.exchange(now, std::memory_order_relaxed) != now) mine.push_back(m);
+                break;
+              }
           });
         }
       });
-  std::vector<std::size_t> all;
+  std::vector<Offer> changed;
   for (const auto& mine : claimed)
-    all.insert(all.end(), mine.begin(), mine.end());
-  return all;
+    for (std::size_t c : mine)
+      changed.push_back({c, pointOf(choice[c])});
+  return changed;
 }
 
 }  // namespace
@@ -231,51 +225,29 @@ RedistanceResult redistance(CellField& phi, int bandCells) {
   const std::vector<std::size_t> surface = gatherSamples(
       n, [&](int i, int j, int k, std::size_t) { return hasSignChange(phi, i, j, k); });
   std::vector<SurfacePoint> points(surface.size());
-  Adoption state{std::vector<std::int32_t>(cellCount, -1), std::vector<float>(cellCount, kInf)};
+  std::vector<Choice> choice(cellCount, kUnreached);
+  std::vector<unsigned char> fixed(cellCount, 0);
+  std::vector<Offer> offers(surface.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, surface.size()),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t m = r.begin(); m < r.end(); ++m) {
                         const Vec3i q = unflatten(surface[m], n);
+                        const auto id = static_cast<std::int32_t>(m);
                         points[m] = interfacePoint(phi, q.x(), q.y(), q.z());
-                        state.source[surface[m]] = static_cast<std::int32_t>(m);
-                        state.reach2[surface[m]] = -1.0f;
+                        choice[surface[m]] = makeChoice(0.0f, id);
+                        fixed[surface[m]] = 1;
+                        offers[m] = {surface[m], id};
                       }
                     });
   result.interfaceCells = surface.size();
 
-  // Jacobi sweeps: each computes the new choices of the active cells from the old ones, so the
-  // result does not depend on the order or the threads. Only cells a change can improve are
-  // active: first the front growing one cell per sweep, then the cells still finding nearer
-  // points.
-  std::vector<std::int32_t> stamp(cellCount, -1);
-  std::vector<std::size_t> active = improvable(surface, n, points, state, bandCells, stamp, 0);
-  std::vector<Choice> updated;
-  tbb::enumerable_thread_specific<std::vector<std::size_t>> changedParts;
-  while (!active.empty()) {
+  // Sweeps until no choice changes: first the front growing one ring per sweep, then the cells
+  // still finding nearer points. Only changed cells do work, so a cell costs a few visits.
+  std::vector<std::int32_t> stamp(cellCount, 0);
+  while (!offers.empty()) {
     ++result.sweeps;
-    updated.resize(active.size());
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                        for (std::size_t f = r.begin(); f < r.end(); ++f)
-                          updated[f] = nearestSource(active[f], n, points, state);
-                      });
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                        auto& mine = changedParts.local();
-                        for (std::size_t f = r.begin(); f < r.end(); ++f) {
-                          const std::size_t c = active[f];
-                          if (updated[f].source == state.source[c]) continue;
-                          state.source[c] = updated[f].source;
-                          state.reach2[c] = updated[f].reach2;
-                          mine.push_back(c);
-                        }
-                      });
-    std::vector<std::size_t> changed;
-    for (auto& mine : changedParts) {
-      changed.insert(changed.end(), mine.begin(), mine.end());
-      mine.clear();
-    }
-    active = improvable(changed, n, points, state, bandCells, stamp, result.sweeps);
+    offers =
+        sweep(offers, n, points, fixed, choice, stamp, result.sweeps, result.sweeps <= bandCells);
   }
 
   result.solvedCells = tbb::parallel_reduce(
@@ -286,11 +258,11 @@ RedistanceResult redistance(CellField& phi, int bandCells) {
           for (int i = 0; i < n.x(); ++i) {
             const std::size_t c = phi.index(i, j, k);
             float d = limit;
-            const std::int32_t s = state.source[c];
-            if (s >= 0) {
-              d = std::min(limit, static_cast<float>(
-                                      h * surfaceDistance(cellCentre(Vec3i(i, j, k)), points[s])));
-              count += state.reach2[c] >= 0.0f;
+            if (choice[c] != kUnreached) {
+              const SurfacePoint& p = points[pointOf(choice[c])];
+              d = std::min(limit,
+                           static_cast<float>(h * surfaceDistance(cellCentre(Vec3i(i, j, k)), p)));
+              count += !fixed[c];
             }
             phi[c] = inside(phi[c]) ? -d : d;
           }
