@@ -121,6 +121,39 @@ TEST(Redistance, ExactDistanceIsAlmostAFixedPoint) {
   RecordProperty("second_pass_drift_over_h", std::to_string(drift / h));
 }
 
+TEST(Redistance, SheetThinnerThanACellKeepsItsThickness) {
+  // |y - y0| < 0.3 h around the centres of row j = 5: one row of liquid cells, whose central
+  // differences see no gradient at all; the axis crossings still place both faces.
+  const GridGeometry g = cubeGrid(12, 0.1);
+  const double h = g.h, y0 = 0.55;
+  auto exact = [&](const Vec3d& x) { return std::fabs(x.y() - y0) - 0.3 * h; };
+  CellField phi = sample(g, [&](const Vec3d& x) { return 2.0 * exact(x); });
+  const CellField before = phi;
+  redistance(phi, 4);
+  const Errors e = compare(before, phi, exact, 4);
+  EXPECT_LT(e.band, 1e-4 * h);
+  EXPECT_EQ(e.signChanges, 0);
+  EXPECT_NEAR(phi(3, 5, 7), -0.3 * h, 1e-5);
+  EXPECT_NEAR(phi(3, 7, 7), 1.7 * h, 1e-5);
+}
+
+TEST(Redistance, UnionOfSpheresOutsideTheCrease) {
+  // Outside a union of two spheres the distance is the smaller of the two; near the circle where
+  // they meet the nearest surface point is on that edge, between the interface cells' points,
+  // so the distance there comes out up to ~0.2 h long (measured 0.19 h), the worst case seen.
+  const GridGeometry g = cubeGrid(32, 1.0 / 32);
+  const double h = g.h;
+  const Vec3d a(0.37, 0.5, 0.5), b(0.63, 0.52, 0.49);
+  auto exact = [&](const Vec3d& x) { return std::min((x - a).norm(), (x - b).norm()) - 0.2; };
+  CellField phi = sample(g, exact);
+  const CellField before = phi;
+  redistance(phi, 6);
+  const Errors e = compare(before, phi, exact, 6, [&](const Vec3d& x) { return exact(x) > 0; });
+  EXPECT_LT(e.band, 0.25 * h);
+  EXPECT_EQ(e.signChanges, 0);
+  RecordProperty("crease_band_error_over_h", std::to_string(e.band / h));
+}
+
 TEST(Redistance, NoInterfaceClampsEverything) {
   const GridGeometry g = cubeGrid(6, 0.5);
   CellField phi = sample(g, [](const Vec3d& x) { return -1.0 - x.x(); });
