@@ -7,6 +7,7 @@
 
 #include "solver/obstacles/BoxShape.h"
 #include "solver/obstacles/EllipsoidShape.h"
+#include "solver/obstacles/MeshSdf.h"
 
 namespace nbflip {
 
@@ -42,9 +43,7 @@ std::shared_ptr<const Shape> makeShape(const ShapeSettings& s, const ShapeBuildO
                                               (scale.array().abs() * s.radius).matrix());
     }
     case ShapeKind::Mesh:
-      (void)opt;
-      throw std::runtime_error("mesh shape '" + s.mesh +
-                               "': mesh obstacles are not in this build yet");
+      return makeMeshShape(s, opt);
   }
   throw std::runtime_error("shape: unknown shape kind");
 }

@@ -119,7 +119,9 @@ MeshReport cleanMesh(TriangleMesh& mesh, const std::string& name) {
   double volume = 0.0;
   for (const auto& t : mesh.triangles)
     volume += mesh.vertices[t[0]].dot(mesh.vertices[t[1]].cross(mesh.vertices[t[2]])) / 6.0;
-  if (closed && volume < 0.0) {
+  // Inside-out (negative volume): flip, so that winding numbers are +1 inside. For a mesh with
+  // holes the volume is still that of its nearly closed surface, so the test holds there too.
+  if (volume < 0.0) {
     for (auto& t : mesh.triangles)
       std::swap(t[1], t[2]);
     volume = -volume;
@@ -134,6 +136,7 @@ TriangleMesh loadTriangleMesh(const std::filesystem::path& file, std::size_t max
   const std::string name = file.string();
   std::error_code ec;
   if (!std::filesystem::is_regular_file(file, ec)) fail(name, "is not a readable file");
+  if (std::filesystem::file_size(file, ec) == 0) fail(name, "is empty (0 bytes)");
   Assimp::Importer importer;
   // No post-processing beyond triangulation: welding and degeneracy are ours to judge, and
   // assimp's own cleanup would silently hide the faults we must report.

@@ -7,6 +7,8 @@
 #include <limits>
 #include <vector>
 
+#include <Eigen/Geometry>  // cross products
+
 #include "solver/obstacles/Shape.h"
 
 namespace nbflip {
@@ -26,7 +28,7 @@ struct MeshReport {
   /// Every edge is shared by exactly two triangles traversing it in opposite directions, and no
   /// triangle repeats: the surface is closed and consistently oriented.
   bool closedOriented = false;
-  bool reoriented = false;  ///< closed but inward-facing: every triangle was flipped
+  bool reoriented = false;  ///< inward-facing (negative volume): every triangle was flipped
   double volume = 0.0;      ///< signed volume after reorienting (meaningful when closed)
 };
 
@@ -38,7 +40,7 @@ TriangleMesh loadTriangleMesh(const std::filesystem::path& file,
                               MeshReport* report = nullptr);
 
 /// Welds bit-identical vertices, drops degenerate triangles, checks closedness/orientation and
-/// flips an inside-out closed mesh. `name` goes into the error messages.
+/// flips an inside-out mesh. `name` goes into the error messages.
 MeshReport cleanMesh(TriangleMesh& mesh, const std::string& name);
 
 }  // namespace nbflip
