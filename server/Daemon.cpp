@@ -47,6 +47,9 @@ int Daemon::start() {
   const int httpThreads = config_.httpThreads;
   server->new_task_queue = [httpThreads] { return new httplib::ThreadPool(httpThreads); };
   server->set_payload_max_length(config_.maxBodyBytes);
+  // Headers and body go out in separate writes; with Nagle on, each small answer waits for the
+  // client's delayed ACK (40 ms on Linux).
+  server->set_tcp_nodelay(true);
   server->set_read_timeout(10, 0);
   server->set_write_timeout(10, 0);
   installApi(*server, *context_);

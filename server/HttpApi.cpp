@@ -494,7 +494,6 @@ void handleEvents(const ApiContext& ctx, const Request& req, Response& res) {
   }
   struct Stream {
     std::int64_t last = 0;
-    std::chrono::steady_clock::time_point lastWrite = std::chrono::steady_clock::now();
   };
   auto stream = std::make_shared<Stream>();
   stream->last = last;
@@ -508,7 +507,6 @@ void handleEvents(const ApiContext& ctx, const Request& req, Response& res) {
           sink.done();
           return true;
         }
-        const std::uint64_t seen = c->store.changeCount();
         const auto events = c->store.eventsAfter(id, stream->last, 256);
         if (!events.empty()) {
           std::string chunk;
@@ -517,7 +515,6 @@ void handleEvents(const ApiContext& ctx, const Request& req, Response& res) {
                      "\n\n";
             stream->last = e.seq;
           }
-          stream->lastWrite = std::chrono::steady_clock::now();
           return sink.write(chunk.data(), chunk.size());
         }
         // Nothing new: the stream ends once the job is terminal (its last event was sent) or gone.
@@ -526,10 +523,9 @@ void handleEvents(const ApiContext& ctx, const Request& req, Response& res) {
           sink.done();
           return true;
         }
-        c->store.waitForChange(seen, std::chrono::milliseconds(1000));
-        const auto now = std::chrono::steady_clock::now();
-        if (now - stream->lastWrite >= std::chrono::seconds(c->config.keepAliveSeconds)) {
-          stream->lastWrite = now;
+        // Only this job's events (or its deletion, or shutdown) wake the stream.
+        if (!c->store.waitForEvent(id, stream->last,
+                                   std::chrono::seconds(c->config.keepAliveSeconds))) {
           static const std::string comment = ": keep-alive\n\n";
           return sink.write(comment.data(), comment.size());
         }

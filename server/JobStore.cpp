@@ -2,6 +2,7 @@
 
 #include <sqlite3.h>
 
+#include <limits>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -150,21 +151,34 @@ std::string statusEvent(JobStatus status, const std::string& error = "") {
 
 }  // namespace
 
-JobStore::JobStore(const std::filesystem::path& dbFile) : file_(dbFile) {
-  if (sqlite3_open_v2(dbFile.c_str(), &db_,
+struct JobStore::Reader {
+  sqlite3* db = nullptr;
+  std::mutex mutex;
+};
+
+sqlite3* JobStore::open(bool writer) {
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(file_.c_str(), &db,
                       SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
                       nullptr) != SQLITE_OK) {
-    const std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
-    sqlite3_close(db_);
-    throw std::runtime_error("job store '" + dbFile.string() + "': " + why);
+    const std::string why = db ? sqlite3_errmsg(db) : "out of memory";
+    sqlite3_close(db);
+    throw std::runtime_error("job store '" + file_.string() + "': " + why);
   }
-  sqlite3_busy_timeout(db_, 5000);
-  // WAL: readers never block the writer. synchronous=FULL: a commit survives power loss too,
-  // not only a killed process (the write volume is a few rows per frame).
-  exec("PRAGMA journal_mode=WAL");
-  exec("PRAGMA synchronous=FULL");
-  exec("PRAGMA foreign_keys=ON");
-  exec(R"(CREATE TABLE IF NOT EXISTS jobs (
+  sqlite3_busy_timeout(db, 5000);
+  if (writer) {
+    // WAL: readers never block the writer. synchronous=FULL: a commit survives power loss too,
+    // not only a killed process (the write volume is a few rows per frame).
+    exec(db, "PRAGMA journal_mode=WAL");
+    exec(db, "PRAGMA synchronous=FULL");
+  }
+  exec(db, "PRAGMA foreign_keys=ON");
+  return db;
+}
+
+JobStore::JobStore(const std::filesystem::path& dbFile) : file_(dbFile) {
+  db_ = open(true);
+  exec(db_, R"(CREATE TABLE IF NOT EXISTS jobs (
             id TEXT PRIMARY KEY,
             name TEXT NOT NULL,
             status TEXT NOT NULL,
@@ -185,8 +199,8 @@ JobStore::JobStore(const std::filesystem::path& dbFile) : file_(dbFile) {
             attempts INTEGER NOT NULL DEFAULT 0,
             idem_key TEXT UNIQUE,
             body_hash TEXT))");
-  exec("CREATE INDEX IF NOT EXISTS jobs_queue ON jobs(status, queue_pos)");
-  exec(R"(CREATE TABLE IF NOT EXISTS events (
+  exec(db_, "CREATE INDEX IF NOT EXISTS jobs_queue ON jobs(status, queue_pos)");
+  exec(db_, R"(CREATE TABLE IF NOT EXISTS events (
             job_id TEXT NOT NULL REFERENCES jobs(id) ON DELETE CASCADE,
             seq INTEGER NOT NULL,
             type TEXT NOT NULL,
@@ -194,44 +208,65 @@ JobStore::JobStore(const std::filesystem::path& dbFile) : file_(dbFile) {
             data TEXT NOT NULL,
             PRIMARY KEY (job_id, seq)) WITHOUT ROWID)");
   // A frame re-run after a hard kill (resumed from an older checkpoint) is announced once.
-  exec(
-      "CREATE UNIQUE INDEX IF NOT EXISTS events_frame ON events(job_id, frame) "
-      "WHERE type = 'frame'");
+  exec(db_,
+       "CREATE UNIQUE INDEX IF NOT EXISTS events_frame ON events(job_id, frame) "
+       "WHERE type = 'frame'");
+  for (int i = 0; i < 4; ++i) {
+    readers_.push_back(std::make_unique<Reader>());
+    readers_.back()->db = open(false);
+  }
 }
 
 JobStore::~JobStore() {
+  for (auto& r : readers_)
+    sqlite3_close(r->db);
   sqlite3_close(db_);
 }
 
-void JobStore::exec(const char* sql) {
+template <typename F>
+auto JobStore::read(F&& f) {
+  Reader& r = *readers_[nextReader_.fetch_add(1) % readers_.size()];
+  const std::lock_guard lock(r.mutex);
+  return f(r.db);
+}
+
+void JobStore::exec(sqlite3* db, const char* sql) {
   char* message = nullptr;
-  if (sqlite3_exec(db_, sql, nullptr, nullptr, &message) != SQLITE_OK) {
+  if (sqlite3_exec(db, sql, nullptr, nullptr, &message) != SQLITE_OK) {
     const std::string why = message ? message : "unknown error";
     sqlite3_free(message);
     throw std::runtime_error("job store '" + file_.string() + "': " + why);
   }
 }
 
-void JobStore::changed() {
+void JobStore::publish() {
   {
     const std::lock_guard lock(changeMutex_);
-    ++changes_;
+    for (const auto& [id, seq] : pending_) {
+      std::int64_t& last = lastSeq_[id];
+      last = std::max(last, seq);
+    }
   }
+  pending_.clear();
   changeCv_.notify_all();
 }
 
-std::uint64_t JobStore::changeCount() {
-  const std::lock_guard lock(changeMutex_);
-  return changes_;
-}
-
-void JobStore::waitForChange(std::uint64_t seen, std::chrono::milliseconds timeout) {
+bool JobStore::waitForEvent(const std::string& id, std::int64_t after,
+                            std::chrono::milliseconds timeout) {
   std::unique_lock lock(changeMutex_);
-  changeCv_.wait_for(lock, timeout, [&] { return changes_ != seen; });
+  return changeCv_.wait_for(lock, timeout, [&] {
+    if (woken_) return true;
+    const auto it = lastSeq_.find(id);
+    return it != lastSeq_.end() && it->second > after;
+  });
 }
 
 void JobStore::wakeAll() {
-  changed();
+  {
+    const std::lock_guard lock(changeMutex_);
+    woken_ = true;
+  }
+  changeCv_.notify_all();
 }
 
 std::int64_t JobStore::appendEventLocked(const std::string& id, std::string_view type,
@@ -246,23 +281,30 @@ std::int64_t JobStore::appendEventLocked(const std::string& id, std::string_view
   insert.bind(1, id).bind(2, seq).bind(3, std::string(type)).bind(5, data);
   if (frame) insert.bind(4, *frame);
   insert.run();
-  return sqlite3_changes(db_) > 0 ? seq : 0;
+  if (sqlite3_changes(db_) == 0) return 0;
+  pending_.emplace_back(id, seq);
+  return seq;
 }
 
-std::optional<JobRecord> JobStore::getLocked(const std::string& id) {
+namespace {
+
+std::optional<JobRecord> getJob(sqlite3* db, const std::string& id) {
   Statement s(
-      db_,
+      db,
       (std::string("SELECT ") + kJobColumns + " FROM jobs WHERE id = ? AND deleted = 0").c_str());
   s.bind(1, id);
   if (!s.step()) return std::nullopt;
   return readJob(s);
 }
 
+}  // namespace
+
 RecoveryReport JobStore::recover() {
   RecoveryReport report;
   {
     const std::lock_guard lock(mutex_);
     Transaction t(db_);
+    pending_.clear();
     Statement deleted(db_, "SELECT id FROM jobs WHERE deleted = 1");
     while (deleted.step())
       report.purgedIds.push_back(deleted.text(0));
@@ -297,8 +339,8 @@ RecoveryReport JobStore::recover() {
     }
     report.requeued = static_cast<int>(running.size());
     t.commit();
+    publish();
   }
-  changed();
   return report;
 }
 
@@ -307,6 +349,7 @@ CreateResult JobStore::create(const NewJob& job, int maxQueued) {
   {
     const std::lock_guard lock(mutex_);
     Transaction t(db_);
+    pending_.clear();
     if (!job.idempotencyKey.empty()) {
       Statement s(db_, "SELECT id, body_hash, deleted FROM jobs WHERE idem_key = ?");
       s.bind(1, job.idempotencyKey);
@@ -318,7 +361,7 @@ CreateResult JobStore::create(const NewJob& job, int maxQueued) {
         const std::string existing = s.text(0);
         if (s.integer(2) == 0) {
           result.outcome = CreateResult::Outcome::Existing;
-          result.job = getLocked(existing);
+          result.job = getJob(db_, existing);
           return result;
         }
         // The earlier job was deleted: the key is free again.
@@ -346,30 +389,30 @@ CreateResult JobStore::create(const NewJob& job, int maxQueued) {
         .bind(9, job.bodyHash);
     insert.run();
     appendEventLocked(job.id, "status", statusEvent(JobStatus::Queued), std::nullopt);
-    result.job = getLocked(job.id);
+    result.job = getJob(db_, job.id);
     t.commit();
+    publish();
   }
-  changed();
   return result;
 }
 
 std::optional<JobRecord> JobStore::get(const std::string& id) {
-  const std::lock_guard lock(mutex_);
-  return getLocked(id);
+  return read([&](sqlite3* db) { return getJob(db, id); });
 }
 
 std::vector<JobRecord> JobStore::list(std::optional<JobStatus> status, int limit) {
-  const std::lock_guard lock(mutex_);
-  std::string sql = std::string("SELECT ") + kJobColumns + " FROM jobs WHERE deleted = 0";
-  if (status) sql += " AND status = ?2";
-  sql += " ORDER BY rowid DESC LIMIT ?1";
-  Statement s(db_, sql.c_str());
-  s.bind(1, limit);
-  if (status) s.bind(2, std::string(toString(*status)));
-  std::vector<JobRecord> jobs;
-  while (s.step())
-    jobs.push_back(readJob(s));
-  return jobs;
+  return read([&](sqlite3* db) {
+    std::string sql = std::string("SELECT ") + kJobColumns + " FROM jobs WHERE deleted = 0";
+    if (status) sql += " AND status = ?2";
+    sql += " ORDER BY rowid DESC LIMIT ?1";
+    Statement s(db, sql.c_str());
+    s.bind(1, limit);
+    if (status) s.bind(2, std::string(toString(*status)));
+    std::vector<JobRecord> jobs;
+    while (s.step())
+      jobs.push_back(readJob(s));
+    return jobs;
+  });
 }
 
 std::optional<JobRecord> JobStore::claimNext() {
@@ -377,6 +420,7 @@ std::optional<JobRecord> JobStore::claimNext() {
   {
     const std::lock_guard lock(mutex_);
     Transaction t(db_);
+    pending_.clear();
     Statement s(db_,
                 "SELECT id FROM jobs WHERE status = 'queued' AND deleted = 0 "
                 "ORDER BY queue_pos LIMIT 1");
@@ -387,10 +431,10 @@ std::optional<JobRecord> JobStore::claimNext() {
                 "started_at = COALESCE(started_at, ?) WHERE id = ?");
     u.bind(1, nowSeconds()).bind(2, id).run();
     appendEventLocked(id, "status", statusEvent(JobStatus::Running), std::nullopt);
-    job = getLocked(id);
+    job = getJob(db_, id);
     t.commit();
+    publish();
   }
-  changed();
   return job;
 }
 
@@ -400,12 +444,13 @@ std::int64_t JobStore::recordProgress(const std::string& id, const JobProgress& 
   {
     const std::lock_guard lock(mutex_);
     Transaction t(db_);
+    pending_.clear();
     Statement u(db_, "UPDATE jobs SET frame = ?, sim_time = ?, eta = ? WHERE id = ?");
     u.bind(1, p.frame).bind(2, p.simTime).bind(3, p.etaSeconds).bind(4, id).run();
     seq = appendEventLocked(id, "progress", eventJson, std::nullopt);
     t.commit();
+    publish();
   }
-  changed();
   return seq;
 }
 
@@ -413,6 +458,7 @@ void JobStore::recordFrame(const std::string& id, const FrameRecord& f) {
   {
     const std::lock_guard lock(mutex_);
     Transaction t(db_);
+    pending_.clear();
     Statement u(db_, "UPDATE jobs SET frame = ?, sim_time = ?, eta = ? WHERE id = ?");
     u.bind(1, f.progress.frame)
         .bind(2, f.progress.simTime)
@@ -422,14 +468,15 @@ void JobStore::recordFrame(const std::string& id, const FrameRecord& f) {
     appendEventLocked(id, "frame", f.frameEventJson, f.frame);
     appendEventLocked(id, "progress", f.progressEventJson, std::nullopt);
     t.commit();
+    publish();
   }
-  changed();
 }
 
 void JobStore::finish(const std::string& id, JobStatus status, const std::string& error) {
   {
     const std::lock_guard lock(mutex_);
     Transaction t(db_);
+    pending_.clear();
     Statement u(db_,
                 "UPDATE jobs SET status = ?, finished_at = ?, error = ?, eta = NULL "
                 "WHERE id = ?");
@@ -440,22 +487,23 @@ void JobStore::finish(const std::string& id, JobStatus status, const std::string
         .run();
     appendEventLocked(id, "status", statusEvent(status, error), std::nullopt);
     t.commit();
+    publish();
   }
-  changed();
 }
 
 void JobStore::requeueFront(const std::string& id) {
   {
     const std::lock_guard lock(mutex_);
     Transaction t(db_);
+    pending_.clear();
     Statement u(db_,
                 "UPDATE jobs SET status = 'queued', eta = NULL, queue_pos = "
                 "(SELECT COALESCE(MIN(queue_pos), 0) - 1 FROM jobs) WHERE id = ?");
     u.bind(1, id).run();
     appendEventLocked(id, "status", statusEvent(JobStatus::Queued), std::nullopt);
     t.commit();
+    publish();
   }
-  changed();
 }
 
 std::optional<JobStatus> JobStore::requestCancel(const std::string& id) {
@@ -464,7 +512,7 @@ std::optional<JobStatus> JobStore::requestCancel(const std::string& id) {
               "UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND deleted = 0 AND "
               "status IN ('queued', 'running')");
   u.bind(1, id).run();
-  const auto job = getLocked(id);
+  const auto job = getJob(db_, id);
   if (!job) return std::nullopt;
   return job->status;
 }
@@ -474,6 +522,7 @@ bool JobStore::cancelIfQueued(const std::string& id) {
   {
     const std::lock_guard lock(mutex_);
     Transaction t(db_);
+    pending_.clear();
     Statement u(db_,
                 "UPDATE jobs SET status = 'cancelled', finished_at = ? "
                 "WHERE id = ? AND status = 'queued'");
@@ -481,8 +530,8 @@ bool JobStore::cancelIfQueued(const std::string& id) {
     done = sqlite3_changes(db_) > 0;
     if (done) appendEventLocked(id, "status", statusEvent(JobStatus::Cancelled), std::nullopt);
     t.commit();
+    publish();
   }
-  if (done) changed();
   return done;
 }
 
@@ -491,14 +540,17 @@ std::optional<JobStatus> JobStore::markDeleted(const std::string& id) {
   {
     const std::lock_guard lock(mutex_);
     Transaction t(db_);
-    const auto job = getLocked(id);
+    pending_.clear();
+    const auto job = getJob(db_, id);
     if (!job) return std::nullopt;
     status = job->status;
     Statement u(db_, "UPDATE jobs SET deleted = 1, cancel_requested = 1 WHERE id = ?");
     u.bind(1, id).run();
+    // Its event streams wake, find the job gone and end.
+    pending_.emplace_back(id, std::numeric_limits<std::int64_t>::max());
     t.commit();
+    publish();
   }
-  changed();
   return status;
 }
 
@@ -506,45 +558,49 @@ void JobStore::purge(const std::string& id) {
   {
     const std::lock_guard lock(mutex_);
     Statement(db_, "DELETE FROM jobs WHERE id = ?").bind(1, id).run();
+    pending_.emplace_back(id, std::numeric_limits<std::int64_t>::max());
+    publish();
   }
-  changed();
 }
 
 std::vector<StoredEvent> JobStore::eventsAfter(const std::string& id, std::int64_t seq, int limit) {
-  const std::lock_guard lock(mutex_);
-  Statement s(db_,
-              "SELECT seq, type, data FROM events WHERE job_id = ? AND seq > ? "
-              "ORDER BY seq LIMIT ?");
-  s.bind(1, id).bind(2, seq).bind(3, limit);
-  std::vector<StoredEvent> events;
-  while (s.step())
-    events.push_back({s.integer(0), s.text(1), s.text(2)});
-  return events;
+  return read([&](sqlite3* db) {
+    Statement s(db,
+                "SELECT seq, type, data FROM events WHERE job_id = ? AND seq > ? "
+                "ORDER BY seq LIMIT ?");
+    s.bind(1, id).bind(2, seq).bind(3, limit);
+    std::vector<StoredEvent> events;
+    while (s.step())
+      events.push_back({s.integer(0), s.text(1), s.text(2)});
+    return events;
+  });
 }
 
 std::vector<StoredEvent> JobStore::frameEvents(const std::string& id) {
-  const std::lock_guard lock(mutex_);
-  Statement s(db_,
-              "SELECT seq, type, data FROM events WHERE job_id = ? AND type = 'frame' "
-              "ORDER BY frame");
-  s.bind(1, id);
-  std::vector<StoredEvent> events;
-  while (s.step())
-    events.push_back({s.integer(0), s.text(1), s.text(2)});
-  return events;
+  return read([&](sqlite3* db) {
+    Statement s(db,
+                "SELECT seq, type, data FROM events WHERE job_id = ? AND type = 'frame' "
+                "ORDER BY frame");
+    s.bind(1, id);
+    std::vector<StoredEvent> events;
+    while (s.step())
+      events.push_back({s.integer(0), s.text(1), s.text(2)});
+    return events;
+  });
 }
 
 std::map<JobStatus, int> JobStore::countByStatus() {
-  const std::lock_guard lock(mutex_);
-  std::map<JobStatus, int> counts;
-  for (JobStatus v : {JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded,
-                      JobStatus::Failed, JobStatus::Cancelled})
-    counts[v] = 0;
-  Statement s(db_, "SELECT status, COUNT(*) FROM jobs WHERE deleted = 0 GROUP BY status");
-  while (s.step()) {
-    if (const auto st = parseJobStatus(s.text(0))) counts[*st] = static_cast<int>(s.integer(1));
-  }
-  return counts;
+  return read([&](sqlite3* db) {
+    std::map<JobStatus, int> counts;
+    for (JobStatus v : {JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded,
+                        JobStatus::Failed, JobStatus::Cancelled})
+      counts[v] = 0;
+    Statement s(db, "SELECT status, COUNT(*) FROM jobs WHERE deleted = 0 GROUP BY status");
+    while (s.step()) {
+      if (const auto st = parseJobStatus(s.text(0))) counts[*st] = static_cast<int>(s.integer(1));
+    }
+    return counts;
+  });
 }
 
 }  // namespace nbflip::server

@@ -2,11 +2,13 @@
 // The embedded job store: one SQLite database (WAL journal) in the data dir holding the jobs and
 // the event log that /events replays. Every state change is one transaction, committed before the
 // HTTP answer or the worker moves on, so a hard kill loses nothing that was acknowledged.
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -127,25 +129,37 @@ class JobStore {
   std::vector<StoredEvent> frameEvents(const std::string& id);
   std::map<JobStatus, int> countByStatus();
 
-  /// Every appended event bumps this; event streams wait on it instead of polling the database.
-  std::uint64_t changeCount();
-  void waitForChange(std::uint64_t seen, std::chrono::milliseconds timeout);
-  /// Wakes every waiter (shutdown).
+  /// Blocks until job `id` has an event after `after`, the job is purged, wakeAll() was called,
+  /// or the timeout passes; true unless it timed out. Event streams wait here instead of
+  /// polling the database, and only the streams of the job that changed wake up.
+  bool waitForEvent(const std::string& id, std::int64_t after, std::chrono::milliseconds timeout);
+  /// Wakes every waiter for good (shutdown).
   void wakeAll();
 
  private:
-  void exec(const char* sql);
+  struct Reader;
+  sqlite3* open(bool writer);
+  void exec(sqlite3* db, const char* sql);
   std::int64_t appendEventLocked(const std::string& id, std::string_view type,
                                  const std::string& data, std::optional<int> frame);
-  std::optional<JobRecord> getLocked(const std::string& id);
-  void changed();
+  /// After a commit: makes the transaction's events visible to waiters.
+  void publish();
+  template <typename F>
+  auto read(F&& f);
 
-  sqlite3* db_ = nullptr;
   std::filesystem::path file_;
+  sqlite3* db_ = nullptr;  ///< the one writer connection, under mutex_
   std::mutex mutex_;
+  /// Reads go to their own connections: in WAL mode they never wait for the writer's commit
+  /// (an fsync), so GET requests stay fast while workers record progress.
+  std::vector<std::unique_ptr<Reader>> readers_;
+  std::atomic<unsigned> nextReader_{0};
+  std::vector<std::pair<std::string, std::int64_t>> pending_;  ///< under mutex_
+
   std::mutex changeMutex_;
   std::condition_variable changeCv_;
-  std::uint64_t changes_ = 0;
+  std::map<std::string, std::int64_t> lastSeq_;  ///< under changeMutex_
+  bool woken_ = false;
 };
 
 }  // namespace nbflip::server
