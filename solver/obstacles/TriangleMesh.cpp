@@ -116,9 +116,17 @@ MeshReport cleanMesh(TriangleMesh& mesh, const std::string& name) {
                                 std::make_pair(edges[e].second, edges[e].first));
   report.closedOriented = closed;
 
+  // Signed volume by the divergence theorem, about the box centre: exact for a closed surface
+  // wherever the origin is; with holes the error is hole area x distance to the origin, so a
+  // central origin keeps it small even for meshes modelled far from (0,0,0).
+  const Aabb box = mesh.bounds();
+  const Vec3d o = 0.5 * (box.min + box.max);
   double volume = 0.0;
-  for (const auto& t : mesh.triangles)
-    volume += mesh.vertices[t[0]].dot(mesh.vertices[t[1]].cross(mesh.vertices[t[2]])) / 6.0;
+  for (const auto& t : mesh.triangles) {
+    const Vec3d a = mesh.vertices[t[0]] - o, b = mesh.vertices[t[1]] - o,
+                c = mesh.vertices[t[2]] - o;
+    volume += a.dot(b.cross(c)) / 6.0;
+  }
   // Inside-out (negative volume): flip, so that winding numbers are +1 inside. For a mesh with
   // holes the volume is still that of its nearly closed surface, so the test holds there too.
   if (volume < 0.0) {

@@ -210,6 +210,27 @@ TEST(MeshSdf, BrokenBunnyClassifiesLikeTheIntactOne) {
   EXPECT_LT(insideCount, 1000);
 }
 
+/// Inside-out and open, modelled far from the origin: cleanMesh still finds the orientation
+/// from the signed volume, so the winding number is +1 inside.
+TEST(MeshSdf, InsideOutOpenMeshFarFromTheOriginKeepsItsInside) {
+  const Vec3d c(1000, -2000, 500);
+  TriangleMesh m = testing::icosphere(3, 1.0, c);
+  m.triangles.erase(m.triangles.begin() + 10, m.triangles.begin() + 14);
+  for (auto& t : m.triangles)
+    std::swap(t[1], t[2]);
+  const MeshReport r = cleanMesh(m, "inverted open sphere");
+  EXPECT_FALSE(r.closedOriented);
+  EXPECT_TRUE(r.reoriented);
+  const MeshSdf exact(m, r, kExact);
+  EXPECT_NEAR(exact.signedDistance(c), -1.0, 0.01);
+  EXPECT_NEAR(exact.signedDistance(c + Vec3d(0, 0, 0.5)), -0.5, 0.01);
+  EXPECT_NEAR(exact.signedDistance(c + Vec3d(2, 0, 0)), 1.0, 0.01);
+  const MeshSdf grid(m, r, vdb(0.05, 0.2));
+  EXPECT_NEAR(grid.signedDistance(c + Vec3d(0, 0.9, 0)), -0.1, 0.01);
+  EXPECT_NEAR(grid.signedDistance(c + Vec3d(0, 1.1, 0)), 0.1, 0.01);
+  EXPECT_NEAR(grid.signedDistance(c), -0.2, 1e-6);  // beyond the band: the band, inside
+}
+
 TEST(MeshSdf, MeshShapeFromTheSceneScalesAndLocates) {
   ShapeSettings s;
   s.kind = ShapeKind::Mesh;
