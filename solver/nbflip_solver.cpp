@@ -61,6 +61,23 @@ double minDistance(const std::vector<PlacedShape>& shapes, const Vec3d& x, doubl
   return best;
 }
 
+/// One pass of the separable [1 2 1]/4 filter along each axis: damps the cell-scale bumps that
+/// jittered particles leave in the union of spheres (they would drive spurious currents of about
+/// sqrt(g * bump)) while moving a smooth surface by O(h^2 curvature) only.
+void smoothSurface(CellField& phi, CellField& scratch) {
+  const Vec3i n = phi.dims();
+  for (int axis = 0; axis < 3; ++axis) {
+    scratch.array().values() = phi.array().values();
+    forEachSample(phi, [&](int i, int j, int k) {
+      Vec3i lo(i, j, k), hi(i, j, k);
+      lo[axis] = std::max(0, lo[axis] - 1);
+      hi[axis] = std::min(n[axis] - 1, hi[axis] + 1);
+      phi(i, j, k) = 0.25f * scratch(lo.x(), lo.y(), lo.z()) + 0.5f * scratch(i, j, k) +
+                     0.25f * scratch(hi.x(), hi.y(), hi.z());
+    });
+  }
+}
+
 }  // namespace
 
 NbflipSolver::NbflipSolver(const Scene& scene, const ShapeBuildOptions& shapeOptions)
@@ -298,7 +315,7 @@ SubstepResult NbflipSolver::substep(double dt) {
   }
   if (narrowBand()) {
     auto p = timer_.phase("resample");
-    resampleParticles();
+    resampleParticles(t1);
   }
   time_ = t1;
   ++substepCount_;
@@ -330,8 +347,8 @@ void NbflipSolver::advectParticles(double dt) {
     const Vec3d x = particles_.position[p].cast<double>();
     particles_.position[p] = backtrace(velocity_, x, -dt).cast<float>();
   });
-  pushParticlesOutOfSolids(time_ + dt);
   keepParticlesInDomain();
+  pushParticlesOutOfSolids(time_ + dt);
 }
 
 void NbflipSolver::advectGrid(double dt) {
@@ -418,33 +435,57 @@ void NbflipSolver::emitLiquid(double t) {
 void NbflipSolver::transferParticlesToGrid() {
   bins_ = sortParticlesByCell(particles_, geometry_);
   particlesToGrid(particles_, bins_, particleVelocity_, particleWeight_, particleMask_);
-  // Sphere radius: large enough that the spheres of particles seeded at particles_per_cell per
-  // cell overlap into a closed surface (half the cell diagonal of the 2x2x2 sub-lattice).
-  const double radius = 0.5 * geometry_.h * std::sqrt(3.0) * 0.5 * 1.02;
-  particleLevelSet(particles_, radius, static_cast<float>(redistanceBandCells() * geometry_.h),
+  particleLevelSet(particles_, particleRadius(), static_cast<float>(redistanceBandCells() * geometry_.h),
                    particlePhi_);
 }
 
 void NbflipSolver::updateLevelSet() {
-  const float h = static_cast<float>(geometry_.h);
   if (narrowBand()) {
     // phi = min(phi^0 + h, phi^p): the advected surface may shrink by at most one cell per step,
     // the particles decide the surface in the band (Ferstl et al. 2016, section 4).
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
-                      [&](const auto& r) {
-                        for (std::size_t c = r.begin(); c < r.end(); ++c)
-                          liquidPhi_[c] = std::min(phiAdvected_[c] + h, particlePhi_[c]);
-                      });
+    combineWithParticlePhi(&phiAdvected_, static_cast<float>(geometry_.h));
   } else {
-    liquidPhi_.array().values() = particlePhi_.array().values();
+    combineWithParticlePhi(nullptr, 0.0f);
   }
-  // No liquid inside solids: phi >= -solid_phi.
+}
+
+void NbflipSolver::combineWithParticlePhi(const CellField* gridPhi, float gridShift) {
+  // The union of spheres of radius 0.875 h closes every gap between jittered particles but puts
+  // the surface that far beyond the outermost particles, while the liquid they sample ends about
+  // 0.64 particle spacings beyond them (measured on a flat, still pool; the
+  // test StillWater.StaysStillWithHydrostaticPressure holds it to a tenth of a cell). A morphological closing removes the difference:
+  // redistance the union (true distances inside, so no hole can reopen), then erode by
+  // delta = radius - 0.64 spacing.
+  const float delta = static_cast<float>(surfaceErosion());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
+                    [&](const auto& r) {
+                      for (std::size_t c = r.begin(); c < r.end(); ++c) {
+                        float phi = particlePhi_[c];
+                        if (gridPhi) phi = std::min(phi, (*gridPhi)[c] + gridShift - delta);
+                        liquidPhi_[c] = phi;
+                      }
+                    });
+  smoothSurface(liquidPhi_, particlePhi_);
+  redistance(liquidPhi_, redistanceBandCells());
+  // Erode, and no liquid inside solids: phi >= -solid_phi.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
                     [&](const auto& r) {
                       for (std::size_t c = r.begin(); c < r.end(); ++c)
-                        liquidPhi_[c] = std::max(liquidPhi_[c], -solidPhiCells_[c]);
+                        liquidPhi_[c] = std::max(liquidPhi_[c] + delta, -solidPhiCells_[c]);
                     });
-  redistance(liquidPhi_, redistanceBandCells());
+}
+
+
+double NbflipSolver::particleRadius() const {
+  // 0.5 sqrt(3) 1.01 h, as in the reference NB-FLIP implementation (mantaflow's
+  // unionParticleLevelset with radiusFactor 1): jittered particles leave gaps up to a sub-cell
+  // diagonal, and a smaller radius opens spurious air bubbles inside the liquid.
+  return 0.5 * std::sqrt(3.0) * 1.01 * geometry_.h;
+}
+
+double NbflipSolver::surfaceErosion() const {
+  const double spacing = geometry_.h / std::cbrt(double(scene_.solver.particlesPerCell));
+  return std::max(0.0, particleRadius() - 0.64 * spacing);
 }
 
 void NbflipSolver::combineVelocities() {
@@ -519,7 +560,7 @@ void NbflipSolver::transferGridToParticles() {
   }
 }
 
-void NbflipSolver::resampleParticles() {
+void NbflipSolver::resampleParticles(double t) {
   // Ferstl et al. 2016, section 4.2: delete particles deeper than R; in the resampling band
   // -R <= phi <= -h keep between particles_per_cell and twice that per cell, new particles taking
   // the grid velocity. Nothing is added or removed in [-h, 0] so the surface is not disturbed.
@@ -566,7 +607,8 @@ void NbflipSolver::resampleParticles() {
                                 hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s + 1),
                                 hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s + 2));
       if (liquidPhi_.interpolate(x) > -0.5 * h) continue;
-      if (solidPhiNodes_.interpolate(x) < 0.1 * h) continue;
+      if (solidPhiNodes_.interpolate(x) < 2.0 * h && obstacles_.signedDistance(x, t) < 0.1 * h)
+        continue;
       newPos[slot] = x.cast<float>();
       newVel[slot] = velocity_.velocity(x).cast<float>();
       newKeep[slot] = 1;
@@ -585,20 +627,27 @@ void NbflipSolver::pushParticlesOutOfSolids(double t) {
   if (obstacles_.empty()) return;
   const double h = geometry_.h;
   const double margin = 0.05 * h;
+  const Vec3d lo = geometry_.origin, hi = geometry_.maxCorner();
+  std::vector<unsigned char> keep(particles_.size(), 1);
   forEachParticle(particles_.size(), [&](std::size_t p) {
     Vec3d x = particles_.position[p].cast<double>();
     // The node samples screen out particles far from every solid; near one, use the exact SDF.
     if (solidPhiNodes_.interpolate(x) > 2.0 * h) return;
-    for (int iter = 0; iter < 4; ++iter) {
-      const double d = obstacles_.signedDistance(x, t);
-      if (d >= margin) break;
-      Vec3d n = obstacles_.gradient(x, t, 0.25 * h);
+    double d = obstacles_.signedDistance(x, t);
+    // Push along the SDF gradient and back inside the domain box in turn: where a solid meets a
+    // wall the two constraints walk the particle out of the wedge.
+    for (int iter = 0; iter < 8 && d < margin; ++iter) {
+      const Vec3d n = obstacles_.gradient(x, t, 0.25 * h);
       const double len = n.norm();
       if (len < 1e-12) break;
       x += (margin - d) * 1.01 * n / len;
+      x = x.cwiseMax(lo + Vec3d::Constant(1e-3 * h)).cwiseMin(hi - Vec3d::Constant(1e-3 * h));
+      d = obstacles_.signedDistance(x, t);
     }
+    if (d < 0.0) keep[p] = 0;  // wedged where no free space is near: better lost than inside
     particles_.position[p] = x.cast<float>();
   });
+  if (std::find(keep.begin(), keep.end(), 0) != keep.end()) particles_.compact(keep);
 }
 
 void NbflipSolver::keepParticlesInDomain() {

@@ -102,12 +102,16 @@ class NbflipSolver {
   PressureResult solvePressure(double dt);
   void extrapolateVelocity();
   void transferGridToParticles();
-  void resampleParticles();
+  void resampleParticles(double t);
 
   // Helpers.
   void pushParticlesOutOfSolids(double t);
   void keepParticlesInDomain();
   void buildPressurePhi();
+  /// liquidPhi = closing of min(gridPhi + gridShift, particle phi); gridPhi may be null.
+  void combineWithParticlePhi(const CellField* gridPhi, float gridShift);
+  double particleRadius() const;
+  double surfaceErosion() const;
   void checkFinite() const;
 
   Scene scene_;

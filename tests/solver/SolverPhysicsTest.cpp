@@ -1,0 +1,192 @@
+// Whole-solver physics on small grids: numbers checkable by hand or against theory.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <tbb/global_control.h>
+
+#include "solver/nbflip_solver.h"
+#include "tests/solver/SolverTestScenes.h"
+
+namespace nbflip {
+namespace {
+
+using testing::box;
+using testing::sphere;
+
+double maxParticleSpeed(const Particles& p) {
+  double m = 0.0;
+  for (const auto& v : p.velocity) m = std::max(m, static_cast<double>(v.norm()));
+  return m;
+}
+
+class StillWater : public ::testing::TestWithParam<Method> {};
+
+TEST_P(StillWater, StaysStillWithHydrostaticPressure) {
+  // A 0.25 m deep pool at rest in a closed tank: gravity and the pressure gradient cancel, so
+  // nothing should move and p(depth d) = rho g d.
+  Scene s = testing::tank(Vec3d(0.5, 0.5, 0.25), 16, GetParam());
+  const double depth = 0.25;
+  s.fluids.push_back({box(Vec3d(0, 0, 0), Vec3d(0.5, depth, 0.25)), Vec3d::Zero()});
+  NbflipSolver solver(s, {});
+  solver.initialize();
+  const double v0 = solver.liquidVolume();
+  solver.advanceTo(1.0);
+
+  // Free fall would reach 9.81 m/s after 1 s; what remains are the spurious currents of a
+  // particle-sampled surface, below 0.5% of that.
+  EXPECT_LT(maxParticleSpeed(solver.particles()), 0.05);
+  EXPECT_LT(solver.velocity().maxAbsComponent(), 0.05);
+  EXPECT_NEAR(solver.liquidVolume(), v0, 0.01 * v0);
+
+  // Depth is measured from the simulated free surface: the zero crossing of phi in the column
+  // which must stay where the liquid was seeded.
+  const GridGeometry& g = solver.geometry();
+  const CellField& phi = solver.liquidPhi();
+  const int i = g.cells.x() / 2, k = g.cells.z() / 2;
+  int top = 0;
+  while (top + 1 < g.cells.y() && phi(i, top + 1, k) < 0) ++top;
+  const double a = phi(i, top, k), b = phi(i, top + 1, k);
+  const double surface = g.cellCenter(i, top, k).y() + g.h * a / (a - b);
+  EXPECT_NEAR(surface, depth, 0.1 * g.h);
+  const double rhoG = s.solver.density * 9.81;
+  for (int j = 0; j < top - 1; ++j) {
+    const double expected = rhoG * (surface - g.cellCenter(i, j, k).y());
+    EXPECT_NEAR(solver.pressure()(i, j, k), expected, 0.02 * expected) << "cell j=" << j;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Methods, StillWater,
+                         ::testing::Values(Method::NbFlip, Method::Flip, Method::Apic));
+
+TEST(Solver, SubstepsLandExactlyOnFrameTimes) {
+  Scene s = testing::damBreak(16, Method::NbFlip);
+  NbflipSolver solver(s, {});
+  solver.initialize();
+  for (int frame = 1; frame <= 6; ++frame) {
+    const double t = frame / s.time.fps;
+    const FrameAdvance adv = solver.advanceTo(t);
+    EXPECT_EQ(solver.time(), t);
+    EXPECT_GE(adv.substeps, 1);
+    EXPECT_LE(adv.substeps, s.solver.maxSubsteps);
+  }
+}
+
+TEST(Solver, DamBreakVolumeDriftIsBoundedAndStateStaysFinite) {
+  // 1 s of the dam break at 32 cells across (h = 1/32). Until the surge runs up the right wall
+  // (t ~ 0.8 s) the level set keeps the volume to 2% (measured: within 1%). The run-up throws
+  // spray: droplets smaller than a cell, each of which the cell-centred volume measure
+  // clamp(1/2 - phi/h, 0, 1) h^3 counts at up to a whole cell, so the bound at 1 s is 8%
+  // (measured 6.9% NB-FLIP, 3.6% FLIP at this resolution; it shrinks as h does).
+  for (Method m : {Method::NbFlip, Method::Flip}) {
+    Scene s = testing::damBreak(32, m);
+    NbflipSolver solver(s, {});
+    solver.initialize();
+    const double v0 = solver.liquidVolume();
+    EXPECT_NEAR(v0, 0.25 * 0.5 * 0.25, 0.02 * 0.25 * 0.5 * 0.25);
+    for (int frame = 1; frame <= 24; ++frame) solver.advanceTo(frame / 30.0);
+    EXPECT_NEAR(solver.liquidVolume(), v0, 0.02 * v0) << toString(m);
+    for (int frame = 25; frame <= 30; ++frame) solver.advanceTo(frame / 30.0);
+    EXPECT_NEAR(solver.liquidVolume(), v0, 0.08 * v0) << toString(m);
+    for (std::size_t p = 0; p < solver.particles().size(); ++p) {
+      ASSERT_TRUE(solver.particles().position[p].allFinite());
+      ASSERT_TRUE(solver.particles().velocity[p].allFinite());
+    }
+    // The front has crossed the tank: the column collapsed (Martin & Moyce: x/a > 3 by t = 1 s).
+    float front = 0.0f;
+    for (const auto& x : solver.particles().position) front = std::max(front, x.x());
+    EXPECT_GT(front, 0.9f) << toString(m);
+  }
+}
+
+TEST(Solver, NarrowBandKeepsFarFewerParticlesAllWithinTheBand) {
+  Scene nb = testing::basinDam(24, Method::NbFlip);
+  Scene flip = testing::basinDam(24, Method::Flip);
+  NbflipSolver a(nb, {}), b(flip, {});
+  a.initialize();
+  b.initialize();
+  for (int frame = 1; frame <= 6; ++frame) {
+    a.advanceTo(frame / 30.0);
+    b.advanceTo(frame / 30.0);
+  }
+  const double ratio = static_cast<double>(a.particles().size()) / b.particles().size();
+  EXPECT_LT(ratio, 0.6) << a.particles().size() << " vs " << b.particles().size();
+  const double band = a.bandWidth() + 0.5 * a.geometry().h;  // interpolation slack of half a cell
+  for (const auto& x : a.particles().position)
+    ASSERT_GE(a.liquidPhi().interpolate(x.cast<double>()), -band);
+}
+
+TEST(Solver, NoParticleEndsAStepInsideASolid) {
+  Scene s = testing::damBreak(24, Method::NbFlip);
+  ObstacleSettings o;
+  o.shape = sphere(Vec3d(0.55, 0.1, 0.125), 0.12);
+  s.obstacles.push_back(o);
+  NbflipSolver solver(s, {});
+  solver.initialize();
+  EXPECT_EQ(solver.particlesInsideSolids(), 0u);
+  for (int step = 0; step < 20; ++step) {
+    solver.substep(1.0 / 60.0);
+    ASSERT_EQ(solver.particlesInsideSolids(), 0u) << "step " << step;
+  }
+}
+
+TEST(Solver, AMovingBoxPushesTheLiquid) {
+  // A paddle moving at 0.5 m/s through a pool (zero gravity, so only the paddle drives the flow):
+  // the liquid next to its front face moves with it.
+  Scene s = testing::tank(Vec3d(1, 0.5, 0.25), 24, Method::Flip);
+  s.gravity = Vec3d::Zero();
+  s.fluids.push_back({box(Vec3d(0, 0, 0), Vec3d(1, 0.5, 0.25)), Vec3d::Zero()});
+  ObstacleSettings o;
+  o.shape = box(Vec3d(-0.05, -0.3, -0.3), Vec3d(0.05, 0.3, 0.3));
+  o.shape.transform.translate = Vec3d(0.3, 0.25, 0.125);
+  o.motion.type = MotionSettings::Type::Linear;
+  o.motion.velocity = Vec3d(0.5, 0, 0);
+  s.obstacles.push_back(o);
+  NbflipSolver solver(s, {});
+  solver.initialize();
+  solver.advanceTo(0.1);
+  // Front face at x = 0.35 + 0.05 = 0.40 at t = 0.1; sample half a cell ahead of it.
+  const double h = solver.geometry().h;
+  const Vec3d probe(0.40 + 0.5 * h, 0.25, 0.125);
+  EXPECT_NEAR(solver.velocity().velocity(probe).x(), 0.5, 0.1);
+  EXPECT_EQ(solver.particlesInsideSolids(), 0u);
+}
+
+TEST(Solver, EmitterAddsLiquidAtItsFlowRate) {
+  // A 0.1 m x 0.1 m square jet at 1 m/s adds 0.01 m^3/s once its column has formed.
+  Scene s = testing::tank(Vec3d(0.5, 0.5, 0.5), 20, Method::NbFlip);
+  s.gravity = Vec3d::Zero();
+  EmitterSettings e;
+  e.shape = box(Vec3d(0.2, 0.35, 0.2), Vec3d(0.3, 0.45, 0.3));
+  e.velocity = Vec3d(0, -1, 0);
+  e.start = 0.0;
+  e.end = 1.0;
+  s.emitters.push_back(e);
+  NbflipSolver solver(s, {});
+  solver.initialize();
+  solver.advanceTo(0.1);
+  const double v1 = solver.liquidVolume();
+  solver.advanceTo(0.2);
+  const double rate = (solver.liquidVolume() - v1) / 0.1;
+  EXPECT_NEAR(rate, 0.01, 0.003);
+}
+
+TEST(Solver, OneAndTwoThreadsGiveTheSameSimulation) {
+  auto run = [](int threads) {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
+    Scene s = testing::damBreak(20, Method::NbFlip);
+    NbflipSolver solver(s, {});
+    solver.initialize();
+    for (int frame = 1; frame <= 5; ++frame) solver.advanceTo(frame / 30.0);
+    return solver.snapshot();
+  };
+  const SolverSnapshot a = run(1), b = run(2);
+  ASSERT_EQ(a.particles.size(), b.particles.size());
+  double maxDiff = 0.0;
+  for (std::size_t c = 0; c < a.liquidPhi.size(); ++c)
+    maxDiff = std::max(maxDiff, static_cast<double>(std::fabs(a.liquidPhi[c] - b.liquidPhi[c])));
+  EXPECT_LT(maxDiff, 1e-4);
+}
+
+}  // namespace
+}  // namespace nbflip
