@@ -96,6 +96,7 @@ MeshSdf::MeshSdf(TriangleMesh mesh, const MeshReport& report, const Options& opt
   // the winding-number sign, so the grid's only error is trilinear interpolation.
   openvdb::FloatGrid::Ptr grid = openvdb::tools::meshToUnsignedDistanceField<openvdb::FloatGrid>(
       *xform, points, triangles, quads, band);
+  info_.openvdbSeconds = secondsSince(start);
   const bool closed = report.closedOriented;
   std::atomic<std::size_t> windings{0};
   openvdb::tree::LeafManager<openvdb::FloatTree> leaves(grid->tree());
@@ -108,16 +109,26 @@ MeshSdf::MeshSdf(TriangleMesh mesh, const MeshReport& report, const Options& opt
       const openvdb::Index n = it.pos();
       const openvdb::Vec3d w = xform->indexToWorld(it.getCoord());
       const Vec3d p(w.x(), w.y(), w.z());
-      const double d = std::sqrt(bvh_.closest(p).distanceSquared);
-      // Offsets run z fastest, so n - 1 is the z-neighbour when n is not at a column start.
+      // OpenVDB's unsigned value is the distance to some triangle, so it bounds the search.
+      const double bound = *it * (1.0 + 1e-5) + 1e-6 * voxel;
+      TriangleBvh::Closest c = bvh_.closest(p, bound);
+      if (c.triangle < 0) c = bvh_.closest(p);
+      const double d = std::sqrt(c.distanceSquared);
       // For a closed surface the winding number is constant off the surface: when no
-      // triangle is within d of p, the neighbour one voxel away (inside that ball) is on p's
-      // side. With holes that argument fails near them, so every voxel is evaluated.
-      const bool inherit =
-          closed && (n & (Leaf::DIM - 1)) != 0 && side[n - 1] >= 0 && voxel < d * (1.0 - 1e-9);
-      if (inherit) {
-        side[n] = side[n - 1];
-      } else {
+      // triangle is within d of p, a neighbour one voxel away (inside that ball) is on p's
+      // side. Offsets run z fastest, then y, then x, so the -z, -y and -x neighbours
+      // (n - 1, n - DIM, n - DIM^2) are already done. With holes that argument fails near
+      // them, so there every voxel is evaluated.
+      if (closed && voxel < d * (1.0 - 1e-9)) {
+        const openvdb::Index z = n & (Leaf::DIM - 1), y = (n >> Leaf::LOG2DIM) & (Leaf::DIM - 1);
+        if (z > 0 && side[n - 1] >= 0)
+          side[n] = side[n - 1];
+        else if (y > 0 && side[n - Leaf::DIM] >= 0)
+          side[n] = side[n - Leaf::DIM];
+        else if (n >= Leaf::DIM * Leaf::DIM && side[n - Leaf::DIM * Leaf::DIM] >= 0)
+          side[n] = side[n - Leaf::DIM * Leaf::DIM];
+      }
+      if (side[n] < 0) {
         side[n] = inside(p) ? 1 : 0;
         ++local;
       }

@@ -33,7 +33,8 @@ class MeshSdf final : public Shape {
     std::size_t activeVoxels = 0;
     std::size_t windingEvaluations = 0;  ///< voxels whose sign needed a winding number
     double bvhSeconds = 0.0;
-    double gridSeconds = 0.0;  ///< OpenVDB conversion plus sign repair
+    double gridSeconds = 0.0;     ///< all of the grid: OpenVDB band plus the exact values
+    double openvdbSeconds = 0.0;  ///< OpenVDB's mesh-to-volume conversion alone
     MeshReport mesh;
   };
 

@@ -121,8 +121,9 @@ void TriangleBvh::build(int node, int first, int count, const std::vector<Vec3d>
   build(left + 1, first + half, count - half, centroids, order);
 }
 
-TriangleBvh::Closest TriangleBvh::closest(const Vec3d& p) const {
+TriangleBvh::Closest TriangleBvh::closest(const Vec3d& p, double maxDistance) const {
   Closest best;
+  best.distanceSquared = maxDistance * maxDistance;
   if (tris_.empty()) return best;
   std::array<int, 2 * kMaxDepth> stack;
   int top = 0;

@@ -23,7 +23,10 @@ class TriangleBvh {
   explicit TriangleBvh(const TriangleMesh& mesh);
 
   /// Nearest point of the surface (exact, up to round-off).
-  Closest closest(const Vec3d& p) const;
+  Closest closest(const Vec3d& p) const { return closest(p, 1e150); }
+  /// The same, searching only within maxDistance (faster when a bound is known); triangle = -1
+  /// when nothing is that close.
+  Closest closest(const Vec3d& p, double maxDistance) const;
   /// Generalised winding number: 1 inside a closed outward-oriented surface, 0 outside, smooth
   /// across holes. A cluster seen from farther than kBeta times its radius contributes its
   /// far-field Taylor expansion to second order (Barill et al. section 3.2) instead of its

@@ -64,6 +64,9 @@ TEST(TriangleBvh, ClosestPointRegionsOfOneTriangle) {
   EXPECT_TRUE(bvh.closest(Vec3d(-1, -1, 0.5)).point.isApprox(Vec3d(0, 0, 0)));
   EXPECT_TRUE(bvh.closest(Vec3d(3, -0.5, 0)).point.isApprox(Vec3d(1, 0, 0)));
   EXPECT_TRUE(bvh.closest(Vec3d(-0.2, 4, 0)).point.isApprox(Vec3d(0, 1, 0)));
+  // A search bound below the distance (3) finds nothing; above it, the same point.
+  EXPECT_EQ(bvh.closest(Vec3d(0, 4, 0), 2.9).triangle, -1);
+  EXPECT_TRUE(bvh.closest(Vec3d(0, 4, 0), 3.1).point.isApprox(Vec3d(0, 1, 0)));
 }
 
 TEST(TriangleBvh, FastWindingNumberMatchesTheExactSum) {
@@ -352,10 +355,12 @@ TEST(MeshSdfMeasure, DISABLED_Bunny128) {
             std::abs(grid.signedDistance(Vec3d(n % 129, (n / 129) % 129, n / (129 * 129)) * h) -
                      nodes[n]));
     std::printf(
-        "openvdb voxel %.2f h: build %.2f s (%zu active voxels, %zu winding numbers); "
+        "openvdb voxel %.2f h: build %.2f s (OpenVDB band %.2f s, %zu active voxels, %zu winding "
+        "numbers); "
         "error at %zu band points max %.3f mean %.4f cells, at band nodes max %.4f cells\n",
-        voxel / h, build, grid.info().activeVoxels, grid.info().windingEvaluations, band.size(),
-        worst / h, sum / band.size() / h, worstNode / h);
+        voxel / h, build, grid.info().openvdbSeconds, grid.info().activeVoxels,
+        grid.info().windingEvaluations, band.size(), worst / h, sum / band.size() / h,
+        worstNode / h);
     EXPECT_LT(worst, 0.5 * h);
   }
 }
