@@ -143,6 +143,14 @@ JobRecord readJob(const Statement& s) {
   return j;
 }
 
+std::vector<std::string> selectIds(sqlite3* db, const char* sql) {
+  Statement s(db, sql);
+  std::vector<std::string> ids;
+  while (s.step())
+    ids.push_back(s.text(0));
+  return ids;
+}
+
 std::string statusEvent(JobStatus status, const std::string& error = "") {
   nlohmann::json data = {{"status", toString(status)}};
   if (!error.empty()) data["error"] = error;
@@ -305,17 +313,11 @@ RecoveryReport JobStore::recover() {
     const std::lock_guard lock(mutex_);
     Transaction t(db_);
     pending_.clear();
-    Statement deleted(db_, "SELECT id FROM jobs WHERE deleted = 1");
-    while (deleted.step())
-      report.purgedIds.push_back(deleted.text(0));
+    report.purgedIds = selectIds(db_, "SELECT id FROM jobs WHERE deleted = 1");
     Statement(db_, "DELETE FROM jobs WHERE deleted = 1").run();
 
-    std::vector<std::string> cancelled;
-    Statement pending(db_,
-                      "SELECT id FROM jobs WHERE cancel_requested = 1 AND "
-                      "status IN ('queued', 'running')");
-    while (pending.step())
-      cancelled.push_back(pending.text(0));
+    const auto cancelled = selectIds(
+        db_, "SELECT id FROM jobs WHERE cancel_requested = 1 AND status IN ('queued', 'running')");
     for (const std::string& id : cancelled) {
       Statement u(db_,
                   "UPDATE jobs SET status = 'cancelled', finished_at = ?, eta = NULL "
@@ -326,17 +328,10 @@ RecoveryReport JobStore::recover() {
     report.cancelled = static_cast<int>(cancelled.size());
 
     // Running jobs go before every queued one, keeping their own relative order.
-    std::vector<std::string> running;
-    Statement r(db_, "SELECT id FROM jobs WHERE status = 'running' ORDER BY queue_pos DESC");
-    while (r.step())
-      running.push_back(r.text(0));
-    for (const std::string& id : running) {
-      Statement u(db_,
-                  "UPDATE jobs SET status = 'queued', eta = NULL, queue_pos = "
-                  "(SELECT COALESCE(MIN(queue_pos), 0) - 1 FROM jobs) WHERE id = ?");
-      u.bind(1, id).run();
-      appendEventLocked(id, "status", statusEvent(JobStatus::Queued), std::nullopt);
-    }
+    const auto running =
+        selectIds(db_, "SELECT id FROM jobs WHERE status = 'running' ORDER BY queue_pos DESC");
+    for (const std::string& id : running)
+      requeueFrontLocked(id);
     report.requeued = static_cast<int>(running.size());
     t.commit();
     publish();
@@ -491,19 +486,21 @@ void JobStore::finish(const std::string& id, JobStatus status, const std::string
   }
 }
 
+void JobStore::requeueFrontLocked(const std::string& id) {
+  Statement u(db_,
+              "UPDATE jobs SET status = 'queued', eta = NULL, queue_pos = "
+              "(SELECT COALESCE(MIN(queue_pos), 0) - 1 FROM jobs) WHERE id = ?");
+  u.bind(1, id).run();
+  appendEventLocked(id, "status", statusEvent(JobStatus::Queued), std::nullopt);
+}
+
 void JobStore::requeueFront(const std::string& id) {
-  {
-    const std::lock_guard lock(mutex_);
-    Transaction t(db_);
-    pending_.clear();
-    Statement u(db_,
-                "UPDATE jobs SET status = 'queued', eta = NULL, queue_pos = "
-                "(SELECT COALESCE(MIN(queue_pos), 0) - 1 FROM jobs) WHERE id = ?");
-    u.bind(1, id).run();
-    appendEventLocked(id, "status", statusEvent(JobStatus::Queued), std::nullopt);
-    t.commit();
-    publish();
-  }
+  const std::lock_guard lock(mutex_);
+  Transaction t(db_);
+  pending_.clear();
+  requeueFrontLocked(id);
+  t.commit();
+  publish();
 }
 
 std::optional<JobStatus> JobStore::requestCancel(const std::string& id) {

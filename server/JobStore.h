@@ -142,6 +142,7 @@ class JobStore {
   void exec(sqlite3* db, const char* sql);
   std::int64_t appendEventLocked(const std::string& id, std::string_view type,
                                  const std::string& data, std::optional<int> frame);
+  void requeueFrontLocked(const std::string& id);
   /// After a commit: makes the transaction's events visible to waiters.
   void publish();
   template <typename F>

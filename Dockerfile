@@ -1,0 +1,39 @@
+# nbflipd in a container. Stage 1 builds and tests with the same set-up script as the README;
+# stage 2 carries only the daemon, its runtime libraries and the shipped data.
+#   podman build -t nbflip .            (or docker build; see scripts/container-test.sh)
+#   podman run -p 127.0.0.1:8080:8080 -v nbflip-data:/data nbflip
+# The daemon listens on 0.0.0.0 inside the container only; publish the port to loopback (as
+# above) or put a token in NBFLIP_TOKEN before publishing it anywhere else.
+ARG BASE_IMAGE=debian:bookworm-slim
+
+FROM ${BASE_IMAGE} AS build
+ARG JOBS=2
+ARG RUN_TESTS=1
+ENV DEBIAN_FRONTEND=noninteractive
+WORKDIR /src
+COPY scripts/setup.sh scripts/setup.sh
+RUN scripts/setup.sh && rm -rf /var/lib/apt/lists/*
+COPY . .
+RUN cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DNBFLIP_BUILD_BENCHMARKS=OFF \
+ && cmake --build build -j "${JOBS}" \
+ && if [ "${RUN_TESTS}" = 1 ]; then ctest --test-dir build --output-on-failure -j "${JOBS}"; fi
+
+FROM ${BASE_IMAGE} AS runtime
+ENV DEBIAN_FRONTEND=noninteractive
+RUN apt-get update -qq \
+ && apt-get install -y -qq --no-install-recommends \
+      libopenvdb10.0 libtbb12 libhdf5-103-1 libhdf5-cpp-103-1 libsqlite3-0 libpng16-16 \
+      libcpp-httplib0.11 libssl3 libassimp5 libboost-iostreams1.74.0 curl \
+ && rm -rf /var/lib/apt/lists/* \
+ && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin nbflip \
+ && mkdir -p /data && chown nbflip:nbflip /data
+COPY --from=build /src/build/server/nbflipd /usr/local/bin/nbflipd
+COPY --from=build /src/build/cli/nbflip /usr/local/bin/nbflip
+COPY --from=build /src/data /usr/share/nbflip
+ENV NBFLIP_DATA_DIR=/usr/share/nbflip
+USER nbflip
+VOLUME /data
+EXPOSE 8080
+HEALTHCHECK --interval=10s --timeout=3s --start-period=5s --retries=3 \
+  CMD curl -fsS http://127.0.0.1:8080/healthz || exit 1
+ENTRYPOINT ["/usr/local/bin/nbflipd", "--listen", "0.0.0.0:8080", "--data-dir", "/data"]
