@@ -229,8 +229,9 @@ double NbflipSolver::cflTimeStep() const {
         return m;
       },
       [](double a, double b) { return std::max(a, b); });
+  // The particles carry the liquid's velocity (NB-FLIP's deep interior moves slower than its
+  // band); grid faces in the air hold only extrapolated copies of it.
   umax = std::sqrt(umax);
-  umax = std::max(umax, velocity_.maxAbsComponent());
   for (const auto& e : scene_.emitters) umax = std::max(umax, e.velocity.norm());
   // Bridson's bound adds the speed gravity can build up within the step, sqrt(5 h |g|).
   umax += std::sqrt(5.0 * h * scene_.gravity.norm());
@@ -543,6 +544,16 @@ PressureResult NbflipSolver::solvePressure(double dt) {
 
 void NbflipSolver::extrapolateVelocity() {
   extrapolate(velocity_, validFaces_, redistanceBandCells());
+  // Faces farther from the liquid than the extrapolation reaches are never read by particles or
+  // the band; zero them so they cannot accumulate gravity step after step.
+  for (int a = 0; a < 3; ++a) {
+    auto& u = velocity_[a].array().values();
+    const auto& valid = validFaces_[a].array().values();
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, u.size(), 8192), [&](const auto& r) {
+      for (std::size_t f = r.begin(); f < r.end(); ++f)
+        if (!valid[f]) u[f] = 0.0f;
+    });
+  }
 }
 
 void NbflipSolver::transferGridToParticles() {
