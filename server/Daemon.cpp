@@ -79,6 +79,7 @@ int Daemon::start() {
            {"threads_per_job", config_.effectiveThreadsPerJob()},
            {"auth", config_.token.empty() ? "none" : "bearer"},
            {"requeued", recovered.requeued},
+           {"failed_after_interruptions", recovered.failed},
            {"cancelled", recovered.cancelled}});
   workers_->start();
   return port_;

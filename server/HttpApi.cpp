@@ -143,8 +143,17 @@ Submission readSubmission(const Request& req) {
 }
 
 json parseDocument(const std::string& text) {
+  // A scene is a few levels deep; a body of a million '[' would otherwise be accepted here and
+  // overflow the stack in the recursive dump() below.
+  constexpr int kMaxDepth = 32;
+  const json::parser_callback_t depthGuard = [](int depth, json::parse_event_t, json&) {
+    if (depth > kMaxDepth)
+      throw ApiError(400, "malformed-json",
+                     "the scene nests deeper than " + std::to_string(kMaxDepth) + " levels");
+    return true;
+  };
   try {
-    return json::parse(text);
+    return json::parse(text, depthGuard);
   } catch (const json::parse_error& e) {
     throw ApiError(
         400, "malformed-json",
@@ -474,6 +483,37 @@ void handleDownload(const ApiContext& ctx, const Request& req, Response& res) {
 // ---------------------------------------------------------------------------------------------
 // GET /v1/jobs/{id}/events: Server-Sent Events from the stored event log.
 
+/// One turn of an event stream: sends what is new since `last`, or waits for it (sending a
+/// keep-alive comment when the wait times out), or ends the stream once the job is terminal and
+/// everything was sent. Returns false when the client is gone.
+bool writeEvents(const ApiContext& c, const std::string& id, std::int64_t& last,
+                 httplib::DataSink& sink) {
+  if (c.stopping) {
+    sink.done();
+    return true;
+  }
+  const auto events = c.store.eventsAfter(id, last, 256);
+  if (!events.empty()) {
+    std::string chunk;
+    for (const StoredEvent& e : events) {
+      chunk += "id: " + std::to_string(e.seq) + "\nevent: " + e.type + "\ndata: " + e.data + "\n\n";
+      last = e.seq;
+    }
+    return sink.write(chunk.data(), chunk.size());
+  }
+  const auto job = c.store.get(id);
+  if (!job || isTerminal(job->status)) {
+    sink.done();
+    return true;
+  }
+  // Only this job's events (or its deletion, or shutdown) wake the stream.
+  if (!c.store.waitForEvent(id, last, std::chrono::seconds(c.config.keepAliveSeconds))) {
+    static const std::string comment = ": keep-alive\n\n";
+    return sink.write(comment.data(), comment.size());
+  }
+  return true;
+}
+
 void handleEvents(const ApiContext& ctx, const Request& req, Response& res) {
   const std::string id = requireJobId(req);
   requireJob(ctx, id);
@@ -503,33 +543,13 @@ void handleEvents(const ApiContext& ctx, const Request& req, Response& res) {
   res.set_chunked_content_provider(
       "text/event-stream",
       [c, id, stream](std::size_t /*offset*/, httplib::DataSink& sink) {
-        if (c->stopping) {
-          sink.done();
-          return true;
+        // Called outside the handler's try block: an exception here would end the process.
+        try {
+          return writeEvents(*c, id, stream->last, sink);
+        } catch (const std::exception& e) {
+          logLine("error", "event stream failed", {{"job", id}, {"error", e.what()}});
+          return false;
         }
-        const auto events = c->store.eventsAfter(id, stream->last, 256);
-        if (!events.empty()) {
-          std::string chunk;
-          for (const StoredEvent& e : events) {
-            chunk += "id: " + std::to_string(e.seq) + "\nevent: " + e.type + "\ndata: " + e.data +
-                     "\n\n";
-            stream->last = e.seq;
-          }
-          return sink.write(chunk.data(), chunk.size());
-        }
-        // Nothing new: the stream ends once the job is terminal (its last event was sent) or gone.
-        const auto job = c->store.get(id);
-        if (!job || isTerminal(job->status)) {
-          sink.done();
-          return true;
-        }
-        // Only this job's events (or its deletion, or shutdown) wake the stream.
-        if (!c->store.waitForEvent(id, stream->last,
-                                   std::chrono::seconds(c->config.keepAliveSeconds))) {
-          static const std::string comment = ": keep-alive\n\n";
-          return sink.write(comment.data(), comment.size());
-        }
-        return true;
       },
       [c](bool /*success*/) { c->metrics.openEventStreams.fetch_sub(1); });
   res.status = 200;

@@ -205,6 +205,7 @@ JobStore::JobStore(const std::filesystem::path& dbFile) : file_(dbFile) {
             cancel_requested INTEGER NOT NULL DEFAULT 0,
             deleted INTEGER NOT NULL DEFAULT 0,
             attempts INTEGER NOT NULL DEFAULT 0,
+            interruptions INTEGER NOT NULL DEFAULT 0,
             idem_key TEXT UNIQUE,
             body_hash TEXT))");
   exec(db_, "CREATE INDEX IF NOT EXISTS jobs_queue ON jobs(status, queue_pos)");
@@ -330,9 +331,29 @@ RecoveryReport JobStore::recover() {
     // Running jobs go before every queued one, keeping their own relative order.
     const auto running =
         selectIds(db_, "SELECT id FROM jobs WHERE status = 'running' ORDER BY queue_pos DESC");
-    for (const std::string& id : running)
-      requeueFrontLocked(id);
-    report.requeued = static_cast<int>(running.size());
+    for (const std::string& id : running) {
+      // A job that was running at every one of several unclean stops may be what kills the
+      // process (a solver crash): fail it rather than crash-loop on each restart.
+      Statement bump(db_,
+                     "UPDATE jobs SET interruptions = interruptions + 1 WHERE id = ? "
+                     "RETURNING interruptions");
+      bump.bind(1, id);
+      const std::int64_t interruptions = bump.step() ? bump.integer(0) : 0;
+      bump.run();
+      if (interruptions < kMaxInterruptions) {
+        requeueFrontLocked(id);
+        ++report.requeued;
+        continue;
+      }
+      const std::string error = "the daemon stopped unexpectedly " + std::to_string(interruptions) +
+                                " times while this job ran; it is not retried again";
+      Statement u(db_,
+                  "UPDATE jobs SET status = 'failed', finished_at = ?, eta = NULL, error = ? "
+                  "WHERE id = ?");
+      u.bind(1, nowSeconds()).bind(2, error).bind(3, id).run();
+      appendEventLocked(id, "status", statusEvent(JobStatus::Failed, error), std::nullopt);
+      ++report.failed;
+    }
     t.commit();
     publish();
   }

@@ -72,8 +72,12 @@ struct CreateResult {
   std::optional<JobRecord> job;  ///< the new or the existing job
 };
 
+/// Unclean stops (crash, SIGKILL) a running job survives before it is failed instead of resumed.
+inline constexpr int kMaxInterruptions = 3;
+
 struct RecoveryReport {
   int requeued = 0;                    ///< running at the last stop, now first in the queue
+  int failed = 0;                      ///< interrupted kMaxInterruptions times: given up
   int cancelled = 0;                   ///< a cancel was asked for before the stop
   std::vector<std::string> purgedIds;  ///< deleted jobs whose directories must be removed
 };
@@ -95,8 +99,8 @@ class JobStore {
   JobStore(const JobStore&) = delete;
   JobStore& operator=(const JobStore&) = delete;
 
-  /// After a stop or crash: running jobs go back to the front of the queue (their order kept),
-  /// pending cancels and deletes are completed.
+  /// After a stop or crash: running jobs go back to the front of the queue (their order kept)
+  /// unless interrupted kMaxInterruptions times; pending cancels and deletes are completed.
   RecoveryReport recover();
 
   /// Inserts a queued job and its first status event, honouring the idempotency key and the

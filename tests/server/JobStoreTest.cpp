@@ -66,6 +66,35 @@ TEST(JobStore, RestartRequeuesRunningJobsAtTheFrontKeepingOrder) {
   EXPECT_EQ(statuses, (std::vector<std::string>{"queued", "running", "queued", "running"}));
 }
 
+TEST(JobStore, AJobInterruptedAgainAndAgainFailsInsteadOfCrashLooping) {
+  TempDir dir;
+  const auto file = dir.path() / "db.sqlite";
+  { JobStore(file).create(newJob("a"), 10); }
+  for (int stop = 1; stop <= kMaxInterruptions; ++stop) {
+    JobStore store(file);
+    const RecoveryReport r = store.recover();
+    if (stop > 1) {
+      EXPECT_EQ(r.requeued, 1) << stop;
+    }
+    ASSERT_TRUE(store.claimNext()) << stop;  // running when the process "dies" again
+  }
+  JobStore store(file);
+  const RecoveryReport r = store.recover();
+  EXPECT_EQ(r.requeued, 0);
+  EXPECT_EQ(r.failed, 1);
+  const auto job = store.get("a");
+  EXPECT_EQ(job->status, JobStatus::Failed);
+  EXPECT_NE(job->error.find("3 times"), std::string::npos) << job->error;
+  // A graceful suspend is not an interruption.
+  store.create(newJob("b"), 10);
+  for (int i = 0; i < kMaxInterruptions + 1; ++i) {
+    store.claimNext();
+    store.requeueFront("b");
+  }
+  EXPECT_EQ(store.recover().failed, 0);
+  EXPECT_EQ(store.get("b")->status, JobStatus::Queued);
+}
+
 TEST(JobStore, IdempotencyKeyAndQueueLimit) {
   TempDir dir;
   JobStore store(dir.path() / "db.sqlite");
