@@ -89,11 +89,12 @@ MeshSdf::MeshSdf(TriangleMesh mesh, const MeshReport& report, const Options& opt
   const float band = static_cast<float>(bandVoxels);
 
   // OpenVDB gives the sparse narrow band: which voxels lie within the band of some triangle.
-  // Its own values are then replaced, because measured on the bunny at 128^3 (see the report)
-  // its flood-fill sign is wrong at some voxels next to thin features even for a closed mesh
-  // (0.17 cells of error at voxel h/2, 0.47 at voxel h) and its propagated distances drift in
-  // the outer band (0.3-0.7 cells). Each active voxel gets the exact closest-point distance and
-  // the winding-number sign, so the grid's only error is trilinear interpolation.
+  // Its values are then replaced. Measured on the bunny at 128^3 against exact distances at the
+  // nodes, OpenVDB's signed conversion errs by up to 0.27 cells (voxel h/2) and 0.45 cells
+  // (voxel h): its flood-fill sign is wrong at voxels next to thin features even on this closed
+  // mesh, and its propagated distances drift in the outer band. Each active voxel gets the exact
+  // closest-point distance and the winding-number sign, so the grid's only error is trilinear
+  // interpolation.
   openvdb::FloatGrid::Ptr grid = openvdb::tools::meshToUnsignedDistanceField<openvdb::FloatGrid>(
       *xform, points, triangles, quads, band);
   info_.openvdbSeconds = secondsSince(start);
