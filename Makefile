@@ -3,7 +3,7 @@ BUILD ?= build
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 JOBS ?= $(shell nproc)
 
-.PHONY: all configure build test demo bench format clean
+.PHONY: all configure build test demo demo-cli bench format clean
 
 all: build
 
@@ -19,9 +19,14 @@ build: configure
 test: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
 
-# The main job end to end: the example dam break through the CLI into out/.
+# The main job end to end: nbflipd on its embedded store, the example dam break submitted by the
+# Python client (progress bar), every frame downloaded into out/dam_break, the daemon stopped.
 demo: build
-	$(BUILD)/cli/nbflip run client_examples/scenes/dam_break.json --out out/dam_break
+	scripts/demo.sh $(BUILD)
+
+# The same scene through the CLI instead of the daemon.
+demo-cli: build
+	$(BUILD)/cli/nbflip run client_examples/scenes/dam_break.json --out out/dam_break_cli
 
 bench: build
 	scripts/bench.sh $(BUILD)
