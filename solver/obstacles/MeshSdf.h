@@ -4,8 +4,8 @@
 //    volume conversion) holding at each voxel the exact closest-point distance with the sign of
 //    the generalised winding number, flood-filled to +-band beyond it, sampled once and queried
 //    by trilinear interpolation. The winding number (not OpenVDB's flood-fill sign, which
-//    mislabels voxels next to thin features and leaks through holes) makes a few holes or
-//    duplicated faces harmless.
+//    mislabels voxels next to thin features and is documented to need a closed surface) makes
+//    a few holes or duplicated faces harmless.
 //  - Exact (reference): the paper's Algorithm 1, the closest triangle point (point-plane,
 //    point-edge, point-vertex) over all triangles, accelerated by a BVH, with the winding-number
 //    sign; exact at every point, slower per query.
