@@ -348,7 +348,7 @@ void handleDeleteJob(const ApiContext& ctx, const Request& req, Response& res) {
   if (!status) throw ApiError(404, "job-not-found", "no job with id " + id);
   if (*status == JobStatus::Running && ctx.workers.cancelRunning(id, true)) {
     // The worker removes the rows and files once the solver has stopped (within a substep).
-    sendJson(res, 202, {{"id", id}, {"deleted", true}, {"pending", true}});
+    sendJson(res, 202, {{"id", id}, {"deleted"}, {"pending", true}});
     return;
   }
   ctx.store.purge(id);
@@ -577,22 +577,21 @@ struct Route {
   const char* path;  ///< OpenAPI template
   const char* pattern;
   Handler handler;
-  bool public_;  ///< served without a token
 };
 
 const Route kRoutes[] = {
-    {"get", "/healthz", R"(/healthz)", handleHealth, true},
-    {"get", "/metrics", R"(/metrics)", handleMetrics, false},
-    {"post", "/v1/jobs", R"(/v1/jobs/?)", handleCreateJob, false},
-    {"get", "/v1/jobs", R"(/v1/jobs/?)", handleListJobs, false},
-    {"get", "/v1/jobs/{id}", R"(/v1/jobs/([^/]+))", handleGetJob, false},
-    {"delete", "/v1/jobs/{id}", R"(/v1/jobs/([^/]+))", handleDeleteJob, false},
-    {"post", "/v1/jobs/{id}/cancel", R"(/v1/jobs/([^/]+)/cancel)", handleCancelJob, false},
-    {"get", "/v1/jobs/{id}/events", R"(/v1/jobs/([^/]+)/events)", handleEvents, false},
-    {"get", "/v1/jobs/{id}/stats", R"(/v1/jobs/([^/]+)/stats)", handleStats, false},
-    {"get", "/v1/jobs/{id}/frames", R"(/v1/jobs/([^/]+)/frames)", handleFrames, false},
+    {"get", "/healthz", R"(/healthz)", handleHealth},
+    {"get", "/metrics", R"(/metrics)", handleMetrics},
+    {"post", "/v1/jobs", R"(/v1/jobs/?)", handleCreateJob},
+    {"get", "/v1/jobs", R"(/v1/jobs/?)", handleListJobs},
+    {"get", "/v1/jobs/{id}", R"(/v1/jobs/([^/]+))", handleGetJob},
+    {"delete", "/v1/jobs/{id}", R"(/v1/jobs/([^/]+))", handleDeleteJob},
+    {"post", "/v1/jobs/{id}/cancel", R"(/v1/jobs/([^/]+)/cancel)", handleCancelJob},
+    {"get", "/v1/jobs/{id}/events", R"(/v1/jobs/([^/]+)/events)", handleEvents},
+    {"get", "/v1/jobs/{id}/stats", R"(/v1/jobs/([^/]+)/stats)", handleStats},
+    {"get", "/v1/jobs/{id}/frames", R"(/v1/jobs/([^/]+)/frames)", handleFrames},
     {"get", "/v1/jobs/{id}/frames/{n}/{file}", R"(/v1/jobs/([^/]+)/frames/([^/]+)/([^/]+))",
-     handleDownload, false},
+     handleDownload},
 };
 
 bool tokenMatches(const std::string& header, const std::string& token) {
@@ -605,15 +604,7 @@ bool tokenMatches(const std::string& header, const std::string& token) {
 }
 
 void dispatch(const ApiContext& ctx, const Route& route, const Request& req, Response& res) {
-  // cpp-httplib 0.11.4 would slice every response body by the request's Range header (without
-  // clamping); ranges are answered by handleDownload alone. The Request object is the library's
-  // own non-const local, so clearing its parsed ranges is well defined.
-  const_cast<Request&>(req).ranges.clear();
   try {
-    if (!route.public_ && !ctx.config.token.empty() &&
-        !tokenMatches(req.get_header_value("Authorization"), ctx.config.token))
-      throw ApiError(401, "unauthorized", "this server needs 'Authorization: Bearer <token>'")
-          .withHeader("WWW-Authenticate", "Bearer");
     route.handler(ctx, req, res);
   } catch (const ApiError& e) {
     res = Response();
@@ -625,6 +616,32 @@ void dispatch(const ApiContext& ctx, const Route& route, const Request& req, Res
     sendProblem(res, ApiError(500, "internal-error", e.what()));
   }
   ctx.metrics.countRequest(route.path, req.method, res.status);
+}
+
+/// Runs before cpp-httplib reads the body, so refusals here cost the server nothing.
+httplib::Server::HandlerResponse screen(const ApiContext& ctx, const Request& req, Response& res) {
+  // cpp-httplib 0.11.4 would slice every response body by the request's Range header (without
+  // clamping); ranges are answered by handleDownload alone. The Request object is the library's
+  // own non-const local, so clearing its parsed ranges is well defined.
+  const_cast<Request&>(req).ranges.clear();
+  std::optional<ApiError> refusal;
+  std::string te = req.get_header_value("Transfer-Encoding");
+  std::transform(te.begin(), te.end(), te.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (te.find("chunked") != std::string::npos) {
+    // 0.11.4 does not apply the payload limit to chunked bodies; a length is required instead.
+    refusal = ApiError(411, "length-required",
+                       "send the body with a Content-Length (chunked uploads are not accepted)");
+  } else if (!ctx.config.token.empty() && req.path != "/healthz" &&
+             !tokenMatches(req.get_header_value("Authorization"), ctx.config.token)) {
+    refusal = ApiError(401, "unauthorized", "this server needs 'Authorization: Bearer <token>'");
+    refusal->withHeader("WWW-Authenticate", "Bearer");
+  }
+  if (!refusal) return httplib::Server::HandlerResponse::Unhandled;
+  sendProblem(res, *refusal);
+  res.set_header("Connection", "close");
+  ctx.metrics.countRequest("screened", req.method, res.status);
+  return httplib::Server::HandlerResponse::Handled;
 }
 
 }  // namespace
@@ -657,6 +674,9 @@ void installApi(httplib::Server& server, const ApiContext& context) {
     if (m == "post") server.Post(route.pattern, handler);
     if (m == "delete") server.Delete(route.pattern, handler);
   }
+
+  server.set_pre_routing_handler(
+      [ctx](const Request& req, Response& res) { return screen(*ctx, req, res); });
 
   // Errors raised by the library itself (no route, body too large, bad request line, malformed
   // Range) get a problem body like every other error.

@@ -291,6 +291,7 @@ TEST_F(ApiTest, TokenIsRequiredWhenConfigured) {
   expectProblem(r, 401, "unauthorized");
   EXPECT_EQ(r->get_header_value("WWW-Authenticate"), "Bearer");
   expectProblem(api->get("/metrics"), 401);
+  expectProblem(api->get("/v1/jobs/" + std::string(32, 'a')), 401);  // before any lookup
   expectProblem(api->post("/v1/jobs", tinyScene(1).dump()), 401);
   expectProblem(api->get("/v1/jobs", {{"Authorization", "Bearer wrong"}}), 401);
   expectProblem(api->get("/v1/jobs", {{"Authorization", "Bearer s3cret2"}}), 401);
@@ -311,6 +312,8 @@ TEST_F(ApiTest, EveryBadRequestGetsAProblemAndTheDaemonKeepsServing) {
                 "unsupported-media-type");
   expectProblem(api->post("/v1/jobs", ""), 400);
   expectProblem(api->post("/v1/jobs", std::string(20000, ' ')), 413, "body-too-large");
+  expectStillServing();
+  expectProblem(api->postChunked("/v1/jobs", tinyScene(1).dump()), 411, "length-required");
   expectStillServing();
 
   json bad = tinyScene(1);

@@ -109,6 +109,17 @@ class Api {
                                 const httplib::MultipartFormDataItems& items) {
     return client_.Post(path.c_str(), headers_, items);
   }
+  /// A body without Content-Length (Transfer-Encoding: chunked).
+  httplib::Result postChunked(const std::string& path, const std::string& body) {
+    return client_.Post(
+        path.c_str(), headers_,
+        [body](size_t, httplib::DataSink& sink) {
+          sink.write(body.data(), body.size());
+          sink.done();
+          return true;
+        },
+        "application/json");
+  }
   httplib::Result del(const std::string& path) { return client_.Delete(path.c_str(), headers_); }
 
   /// Submits a scene; returns the job id (asserting 201).
