@@ -13,3 +13,12 @@ target_link_libraries(nbflip_server PUBLIC nbflip_solver PkgConfig::HTTPLIB SQLi
 add_executable(nbflipd main.cpp)
 target_compile_options(nbflipd PRIVATE ${NBFLIP_WARNINGS})
 target_link_libraries(nbflipd PRIVATE nbflip_server)
+
+# The restart tests run nbflipd as a child process, so test_server needs it built. tests/ is
+# added after this folder: make the link once the top-level directory is fully processed.
+function(nbflip_server_test_needs_daemon)
+  if(TARGET test_server)
+    add_dependencies(test_server nbflipd)
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY "${CMAKE_SOURCE_DIR}" CALL nbflip_server_test_needs_daemon)
