@@ -331,6 +331,7 @@ void NbflipSolver::updateObstacles(double t) {
   const bool moving = obstacles_.anyMoving();
   if (!moving && staticSolidsSampled_) return;
   obstacles_.sampleNodes(solidPhiNodes_, t);
+  closeThinSolids(t);
   // Cell-centre solid phi as the mean of the 8 corners: consistent with the face fractions.
   forEachSample(solidPhiCells_, [&](int i, int j, int k) {
     float s = 0.0f;
@@ -342,14 +343,53 @@ void NbflipSolver::updateObstacles(double t) {
   staticSolidsSampled_ = true;
 }
 
+void NbflipSolver::closeThinSolids(double t) {
+  // A solid thinner than a cell can pass between two node layers: every node sample is positive,
+  // every face stays open and the liquid falls through it. An SDF changes by at most the distance
+  // travelled, so along a grid edge whose end values sum to less than h the solid may dip below
+  // zero in between; there, sample the exact SDF along the edge and, if it does, close the end
+  // closer to the solid (phi = -h/100). Thick solids never trigger the test, so their fractional
+  // faces (Batty et al. 2007) are untouched.
+  const double h = geometry_.h;
+  const Vec3i n = solidPhiNodes_.dims();
+  constexpr int kSamples = 8;  // finds solids at least h/8 thick
+  NodeField closed = solidPhiNodes_;
+  forEachSample(solidPhiNodes_, [&](int i, int j, int k) {
+    const float p = solidPhiNodes_(i, j, k);
+    if (p <= 0.0f || p >= h) return;
+    const Vec3d x0 = solidPhiNodes_.position(i, j, k);
+    for (int axis = 0; axis < 3; ++axis)
+      for (int dir = -1; dir <= 1; dir += 2) {
+        Vec3i m(i, j, k);
+        m[axis] += dir;
+        if (m[axis] < 0 || m[axis] >= n[axis]) continue;
+        const float q = solidPhiNodes_(m.x(), m.y(), m.z());
+        // Close only the nearer end (ties: the lower index) so one layer of faces shuts.
+        if (q <= 0.0f || p + q >= h || q < p || (q == p && dir < 0)) continue;
+        for (int sIdx = 1; sIdx < kSamples; ++sIdx) {
+          Vec3d x = x0;
+          x[axis] += dir * h * sIdx / kSamples;
+          if (obstacles_.signedDistance(x, t) < 0.0) {
+            closed(i, j, k) = static_cast<float>(-0.01 * h);
+            return;
+          }
+        }
+      }
+  });
+  solidPhiNodes_ = std::move(closed);
+}
+
 void NbflipSolver::advectParticles(double dt) {
+  previousPositions_ = particles_.position;
   forEachParticle(particles_.size(), [&](std::size_t p) {
     // A forward trace is a backtrace with negative time.
     const Vec3d x = particles_.position[p].cast<double>();
     particles_.position[p] = backtrace(velocity_, x, -dt).cast<float>();
   });
-  keepParticlesInDomain();
+  // Solids first, while particle indices still match previousPositions_; the push keeps
+  // particles inside the domain box itself.
   pushParticlesOutOfSolids(time_ + dt);
+  keepParticlesInDomain();
 }
 
 void NbflipSolver::advectGrid(double dt) {
@@ -645,7 +685,22 @@ void NbflipSolver::pushParticlesOutOfSolids(double t) {
     // The node samples screen out particles far from every solid; near one, use the exact SDF.
     if (solidPhiNodes_.interpolate(x) > 2.0 * h) return;
     double d = obstacles_.signedDistance(x, t);
-    // Push along the SDF gradient and back inside the domain box in turn: where a solid meets a
+    if (d < margin && p < previousPositions_.size()) {
+      // Entered a solid during the step: go back along the path to just before it. Pushing along
+      // the gradient would pick the nearer surface, which for a solid thinner than the step is
+      // the far side: the liquid would tunnel through.
+      Vec3d start = previousPositions_[p].cast<double>();
+      if (obstacles_.signedDistance(start, t) >= margin) {
+        Vec3d end = x;
+        for (int iter = 0; iter < 12; ++iter) {
+          const Vec3d mid = 0.5 * (start + end);
+          (obstacles_.signedDistance(mid, t) >= margin ? start : end) = mid;
+        }
+        x = start;
+        d = obstacles_.signedDistance(x, t);
+      }
+    }
+    // A solid that moved onto the particle: push along the SDF gradient and back inside the domain box in turn: where a solid meets a
     // wall the two constraints walk the particle out of the wedge.
     for (int iter = 0; iter < 8 && d < margin; ++iter) {
       const Vec3d n = obstacles_.gradient(x, t, 0.25 * h);

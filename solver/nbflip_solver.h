@@ -105,6 +105,7 @@ class NbflipSolver {
   void resampleParticles(double t);
 
   // Helpers.
+  void closeThinSolids(double t);
   void pushParticlesOutOfSolids(double t);
   void keepParticlesInDomain();
   void buildPressurePhi();
@@ -148,6 +149,7 @@ class NbflipSolver {
   CellField pressurePhi_;    ///< phi extended into solid cells for the Poisson system
   MacGrid savedVelocity_;    ///< u* before forces and pressure (FLIP delta reference)
   FaceMask validFaces_;
+  std::vector<Vec3f> previousPositions_;  ///< particle positions before this substep's advection
 };
 
 }  // namespace nbflip
