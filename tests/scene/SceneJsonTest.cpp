@@ -266,7 +266,11 @@ TEST(SceneJson, BadEnumValuesListTheChoices) {
   EXPECT_NO_THROW(Json(r.errors[0].reason).dump());
   expectOnlyError(with(minimalDoc(), "/solver/pressure/preconditioner", "ilu"),
                   "/solver/pressure/preconditioner",
-                  "must be one of \"mic0\", \"multigrid\" or \"none\", got \"ilu\"");
+                  "must be one of \"mic0\" or \"none\", got \"ilu\"");
+  // Not yet built: refused at validation, not at the first pressure solve.
+  expectOnlyError(with(minimalDoc(), "/solver/pressure/preconditioner", "multigrid"),
+                  "/solver/pressure/preconditioner",
+                  "must be one of \"mic0\" or \"none\", got \"multigrid\"");
   expectOnlyError(with(minimalDoc(), "/domain/boundary/x-", "slip"), "/domain/boundary/x-",
                   "must be one of \"wall\" or \"open\"");
   expectOnlyError(with(minimalDoc(), "/output/surface_mesh", "stl"), "/output/surface_mesh",
@@ -634,7 +638,7 @@ Scene richScene() {
   s.solver.narrowBand = {4.5, 3.25};
   s.solver.cfl = 1.5;
   s.solver.maxSubsteps = 40;
-  s.solver.pressure = {1e-8, 5000, Preconditioner::Multigrid};
+  s.solver.pressure = {1e-8, 5000, Preconditioner::None};
   s.solver.density = 997.05;
   s.solver.seed = 123456789;
   FluidSettings f;
