@@ -2,6 +2,7 @@
 # Builds the nbflip image with podman (no registry needed: the base image is made locally with
 # debootstrap), runs it, submits a small dam break, waits for success and downloads a frame.
 # Needs root or sudo for the package install and debootstrap (see ../shared/BUILD-NOTES.md).
+# --format docker keeps the HEALTHCHECK (the OCI format drops it).
 #   scripts/container-test.sh            # RUN_TESTS=0 skips ctest in the build stage
 #   BASE_IMAGE=debian:bookworm-slim scripts/container-test.sh   # with a registry at hand
 set -euo pipefail
@@ -38,7 +39,7 @@ if [ "$base" = localhost/debian:bookworm ] && ! "${podman[@]}" image exists "$ba
 fi
 
 log "building $image from $base (JOBS=$jobs, RUN_TESTS=${RUN_TESTS:-1})"
-"${podman[@]}" build --isolation chroot --build-arg BASE_IMAGE="$base" --build-arg JOBS="$jobs" \
+"${podman[@]}" build --format docker --isolation chroot --build-arg BASE_IMAGE="$base" --build-arg JOBS="$jobs" \
   --build-arg RUN_TESTS="${RUN_TESTS:-1}" -t "$image" . 2>&1 | tee "$work/build.log" | tail -5
 
 port="${PORT:-18080}"
