@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include <CLI/CLI.hpp>
 #include <tbb/task_arena.h>
+#include <CLI/CLI.hpp>
 
 #include "solver/nbflip_solver.h"
 #include "solver/obstacles/Shape.h"
@@ -38,7 +38,8 @@ int main(int argc, char** argv) {
   text << in.rdbuf();
   SceneParseResult parsed = parseSceneText(text.str());
   if (!parsed.ok()) {
-    for (const auto& e : parsed.errors) std::cerr << e.pointer << ": " << e.reason << "\n";
+    for (const auto& e : parsed.errors)
+      std::cerr << e.pointer << ": " << e.reason << "\n";
     return 2;
   }
 
@@ -66,7 +67,8 @@ int main(int argc, char** argv) {
       solver.initialize();
       const double dtFrame = 1.0 / scene.time.fps;
       int frame = 0;
-      for (; frame < warmup; ++frame) solver.advanceTo((frame + 1) * dtFrame);
+      for (; frame < warmup; ++frame)
+        solver.advanceTo((frame + 1) * dtFrame);
       solver.timer().reset();
       int substeps = 0, pcg = 0;
       const auto t0 = std::chrono::steady_clock::now();

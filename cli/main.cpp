@@ -120,8 +120,8 @@ int runCommand(const fs::path& scenePath, const fs::path& outDir, const SceneOve
   StderrProgress progress(quiet);
   const RunSummary s = runSimulation(*scene, opt, &progress);
   if (!quiet)
-    std::cerr << "done: " << s.framesDone << " frames in " << formatSeconds(s.wallSeconds)
-              << " -> " << outDir.string() << "\n";
+    std::cerr << "done: " << s.framesDone << " frames in " << formatSeconds(s.wallSeconds) << " -> "
+              << outDir.string() << "\n";
   return kOk;
 }
 

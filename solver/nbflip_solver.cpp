@@ -28,14 +28,16 @@ void forEachSample(const Field3<T>& field, F&& f) {
   tbb::parallel_for(tbb::blocked_range<int>(0, d.z()), [&](const tbb::blocked_range<int>& r) {
     for (int k = r.begin(); k < r.end(); ++k)
       for (int j = 0; j < d.y(); ++j)
-        for (int i = 0; i < d.x(); ++i) f(i, j, k);
+        for (int i = 0; i < d.x(); ++i)
+          f(i, j, k);
   });
 }
 
 template <class F>
 void forEachParticle(std::size_t n, F&& f) {
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048), [&](const auto& r) {
-    for (std::size_t p = r.begin(); p < r.end(); ++p) f(p);
+    for (std::size_t p = r.begin(); p < r.end(); ++p)
+      f(p);
   });
 }
 
@@ -175,8 +177,8 @@ void NbflipSolver::initialize() {
     for (int j = 0; j < g.cells.y(); ++j)
       for (int i = 0; i < g.cells.x(); ++i) {
         const float phi = liquidPhi_(i, j, k);
-        if (phi > 0.9 * h) continue;                   // no liquid can be in this cell
-        if (nb && phi < -(band + h)) continue;          // deep inside: NB-FLIP keeps no particles
+        if (phi > 0.9 * h) continue;            // no liquid can be in this cell
+        if (nb && phi < -(band + h)) continue;  // deep inside: NB-FLIP keeps no particles
         const std::size_t cell = liquidPhi_.index(i, j, k);
         for (int s = 0; s < ppc; ++s) {
           Vec3d jitter(hashUniform(scene_.solver.seed, cell, 3 * s),
@@ -232,7 +234,8 @@ double NbflipSolver::cflTimeStep() const {
   // The particles carry the liquid's velocity (NB-FLIP's deep interior moves slower than its
   // band); grid faces in the air hold only extrapolated copies of it.
   umax = std::sqrt(umax);
-  for (const auto& e : scene_.emitters) umax = std::max(umax, e.velocity.norm());
+  for (const auto& e : scene_.emitters)
+    umax = std::max(umax, e.velocity.norm());
   // Bridson's bound adds the speed gravity can build up within the step, sqrt(5 h |g|).
   umax += std::sqrt(5.0 * h * scene_.gravity.norm());
   return scene_.solver.cfl * h / std::max(umax, 1e-9);
@@ -335,7 +338,8 @@ void NbflipSolver::updateObstacles(double t) {
   // Cell-centre solid phi as the mean of the 8 corners: consistent with the face fractions.
   forEachSample(solidPhiCells_, [&](int i, int j, int k) {
     float s = 0.0f;
-    for (int c = 0; c < 8; ++c) s += solidPhiNodes_(i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2));
+    for (int c = 0; c < 8; ++c)
+      s += solidPhiNodes_(i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2));
     solidPhiCells_(i, j, k) = 0.125f * s;
   });
   obstacles_.sampleFaceVelocity(solidVelocity_, solidPhiNodes_, t);
@@ -476,8 +480,8 @@ void NbflipSolver::emitLiquid(double t) {
 void NbflipSolver::transferParticlesToGrid() {
   bins_ = sortParticlesByCell(particles_, geometry_);
   particlesToGrid(particles_, bins_, particleVelocity_, particleWeight_, particleMask_);
-  particleLevelSet(particles_, particleRadius(), static_cast<float>(redistanceBandCells() * geometry_.h),
-                   particlePhi_);
+  particleLevelSet(particles_, particleRadius(),
+                   static_cast<float>(redistanceBandCells() * geometry_.h), particlePhi_);
 }
 
 void NbflipSolver::updateLevelSet() {
@@ -494,9 +498,9 @@ void NbflipSolver::combineWithParticlePhi(const CellField* gridPhi, float gridSh
   // The union of spheres of radius 0.875 h closes every gap between jittered particles but puts
   // the surface that far beyond the outermost particles, while the liquid they sample ends about
   // 0.64 particle spacings beyond them (measured on a flat, still pool; the
-  // test StillWater.StaysStillWithHydrostaticPressure holds it to a tenth of a cell). A morphological closing removes the difference:
-  // redistance the union (true distances inside, so no hole can reopen), then erode by
-  // delta = radius - 0.64 spacing.
+  // test StillWater.StaysStillWithHydrostaticPressure holds it to a tenth of a cell). A
+  // morphological closing removes the difference: redistance the union (true distances inside, so
+  // no hole can reopen), then erode by delta = radius - 0.64 spacing.
   const float delta = static_cast<float>(surfaceErosion());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
                     [&](const auto& r) {
@@ -515,7 +519,6 @@ void NbflipSolver::combineWithParticlePhi(const CellField* gridPhi, float gridSh
                         liquidPhi_[c] = std::max(liquidPhi_[c] + delta, -solidPhiCells_[c]);
                     });
 }
-
 
 double NbflipSolver::particleRadius() const {
   // 0.5 sqrt(3) 1.01 h, as in the reference NB-FLIP implementation (mantaflow's
@@ -570,15 +573,17 @@ void NbflipSolver::applyForces(double dt) {
     auto& src = savedVelocity_[a].array().values();
     auto& dst = velocity_[a].array().values();
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, src.size(), 8192), [&](const auto& r) {
-      for (std::size_t f = r.begin(); f < r.end(); ++f) dst[f] = src[f] + dv;
+      for (std::size_t f = r.begin(); f < r.end(); ++f)
+        dst[f] = src[f] + dv;
     });
   }
 }
 
 PressureResult NbflipSolver::solvePressure(double dt) {
   buildPressurePhi();
-  PressureInput in{pressurePhi_,      faceOpen_, solidVelocity_, scene_.domain.boundary, dt,
-                   scene_.solver.density, scene_.solver.pressure};
+  PressureInput in{pressurePhi_,           faceOpen_, solidVelocity_,
+                   scene_.domain.boundary, dt,        scene_.solver.density,
+                   scene_.solver.pressure};
   return projectPressure(velocity_, in, pressure_, validFaces_);
 }
 
@@ -636,15 +641,18 @@ void NbflipSolver::resampleParticles(double t) {
     int alive = 0;
     for (std::uint32_t p = bins_.begin(c); p < bins_.end(c); ++p) {
       if (!keep[p]) continue;
-      if (alive >= maxCount) keep[p] = 0;  // too many: drop the cell's last ones
-      else ++alive;
+      if (alive >= maxCount)
+        keep[p] = 0;  // too many: drop the cell's last ones
+      else
+        ++alive;
     }
     toAdd[c] = std::max(0, minCount - alive);
   });
 
   // Prefix sum of the additions so new particles are written in parallel at fixed slots.
   std::vector<std::size_t> offset(cellCount + 1, 0);
-  for (std::size_t c = 0; c < cellCount; ++c) offset[c + 1] = offset[c] + toAdd[c];
+  for (std::size_t c = 0; c < cellCount; ++c)
+    offset[c + 1] = offset[c] + toAdd[c];
   const std::size_t added = offset[cellCount];
   std::vector<Vec3f> newPos(added), newVel(added);
   std::vector<unsigned char> newKeep(added, 0);
@@ -653,10 +661,10 @@ void NbflipSolver::resampleParticles(double t) {
     for (int s = 0; s < toAdd[c]; ++s) {
       const std::size_t slot = offset[c] + s;
       const std::uint64_t stream = substepCount_ * cellCount + c;
-      const Vec3d x = g.node(i, j, k) +
-                      h * Vec3d(hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s),
-                                hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s + 1),
-                                hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s + 2));
+      const Vec3d x =
+          g.node(i, j, k) + h * Vec3d(hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s),
+                                      hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s + 1),
+                                      hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s + 2));
       if (liquidPhi_.interpolate(x) > -0.5 * h) continue;
       if (solidPhiNodes_.interpolate(x) < 2.0 * h && obstacles_.signedDistance(x, t) < 0.1 * h)
         continue;
@@ -700,8 +708,9 @@ void NbflipSolver::pushParticlesOutOfSolids(double t) {
         d = obstacles_.signedDistance(x, t);
       }
     }
-    // A solid that moved onto the particle: push along the SDF gradient and back inside the domain box in turn: where a solid meets a
-    // wall the two constraints walk the particle out of the wedge.
+    // A solid that moved onto the particle: push along the SDF gradient and back inside the domain
+    // box in turn: where a solid meets a wall the two constraints walk the particle out of the
+    // wedge.
     for (int iter = 0; iter < 8 && d < margin; ++iter) {
       const Vec3d n = obstacles_.gradient(x, t, 0.25 * h);
       const double len = n.norm();
@@ -727,15 +736,20 @@ void NbflipSolver::keepParticlesInDomain() {
     Vec3f& x = particles_.position[p];
     for (int a = 0; a < 3; ++a) {
       if (x[a] < lo[a] + margin) {
-        if (b[2 * a] == Boundary::Open) keep[p] = 0;
-        else x[a] = static_cast<float>(lo[a] + margin);
+        if (b[2 * a] == Boundary::Open)
+          keep[p] = 0;
+        else
+          x[a] = static_cast<float>(lo[a] + margin);
       } else if (x[a] > hi[a] - margin) {
-        if (b[2 * a + 1] == Boundary::Open) keep[p] = 0;
-        else x[a] = static_cast<float>(hi[a] - margin);
+        if (b[2 * a + 1] == Boundary::Open)
+          keep[p] = 0;
+        else
+          x[a] = static_cast<float>(hi[a] - margin);
       }
     }
   });
-  for (unsigned char k : keep) anyLost |= (k == 0);
+  for (unsigned char k : keep)
+    anyLost |= (k == 0);
   if (anyLost) particles_.compact(keep);
 }
 

@@ -140,14 +140,14 @@ class NbflipSolver {
 
   // Per-substep work arrays, allocated once.
   ParticleBins bins_;
-  MacGrid gridAdvected_;     ///< u^0
-  CellField phiAdvected_;    ///< phi^0
-  MacGrid particleVelocity_; ///< u^p
+  MacGrid gridAdvected_;      ///< u^0
+  CellField phiAdvected_;     ///< phi^0
+  MacGrid particleVelocity_;  ///< u^p
   FaceWeights particleWeight_;
   FaceMask particleMask_;
-  CellField particlePhi_;    ///< phi^p
-  CellField pressurePhi_;    ///< phi extended into solid cells for the Poisson system
-  MacGrid savedVelocity_;    ///< u* before forces and pressure (FLIP delta reference)
+  CellField particlePhi_;  ///< phi^p
+  CellField pressurePhi_;  ///< phi extended into solid cells for the Poisson system
+  MacGrid savedVelocity_;  ///< u* before forces and pressure (FLIP delta reference)
   FaceMask validFaces_;
   std::vector<Vec3f> previousPositions_;  ///< particle positions before this substep's advection
 };

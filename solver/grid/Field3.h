@@ -12,9 +12,9 @@ namespace nbflip {
 /// Trilinear interpolation weights of a point given in sample-index space (sample (i,j,k) at
 /// integer coordinates). Points outside are clamped onto the array (constant extension).
 struct TrilinearStencil {
-  int i0, j0, k0;    ///< lower sample of the 2x2x2 stencil, already clamped
-  int i1, j1, k1;    ///< upper sample (equal to the lower one at a clamped border)
-  double fx, fy, fz; ///< weights of the upper samples
+  int i0, j0, k0;     ///< lower sample of the 2x2x2 stencil, already clamped
+  int i1, j1, k1;     ///< upper sample (equal to the lower one at a clamped border)
+  double fx, fy, fz;  ///< weights of the upper samples
 
   static TrilinearStencil at(const Vec3d& q, const Vec3i& dims) {
     TrilinearStencil s{};

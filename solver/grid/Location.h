@@ -16,11 +16,16 @@ enum class Location {
 /// Sample counts along each axis for values at `loc` on a grid of `cells` cells.
 inline Vec3i storageDims(Location loc, const Vec3i& cells) {
   switch (loc) {
-    case Location::CellCenter: return cells;
-    case Location::FaceX: return cells + Vec3i(1, 0, 0);
-    case Location::FaceY: return cells + Vec3i(0, 1, 0);
-    case Location::FaceZ: return cells + Vec3i(0, 0, 1);
-    case Location::Node: return cells + Vec3i(1, 1, 1);
+    case Location::CellCenter:
+      return cells;
+    case Location::FaceX:
+      return cells + Vec3i(1, 0, 0);
+    case Location::FaceY:
+      return cells + Vec3i(0, 1, 0);
+    case Location::FaceZ:
+      return cells + Vec3i(0, 0, 1);
+    case Location::Node:
+      return cells + Vec3i(1, 1, 1);
   }
   return cells;
 }
@@ -28,11 +33,16 @@ inline Vec3i storageDims(Location loc, const Vec3i& cells) {
 /// Offset, in cells, of sample (0,0,0) from the grid's minimum corner.
 inline Vec3d sampleOffset(Location loc) {
   switch (loc) {
-    case Location::CellCenter: return Vec3d(0.5, 0.5, 0.5);
-    case Location::FaceX: return Vec3d(0.0, 0.5, 0.5);
-    case Location::FaceY: return Vec3d(0.5, 0.0, 0.5);
-    case Location::FaceZ: return Vec3d(0.5, 0.5, 0.0);
-    case Location::Node: return Vec3d(0.0, 0.0, 0.0);
+    case Location::CellCenter:
+      return Vec3d(0.5, 0.5, 0.5);
+    case Location::FaceX:
+      return Vec3d(0.0, 0.5, 0.5);
+    case Location::FaceY:
+      return Vec3d(0.5, 0.0, 0.5);
+    case Location::FaceZ:
+      return Vec3d(0.5, 0.5, 0.0);
+    case Location::Node:
+      return Vec3d(0.0, 0.0, 0.0);
   }
   return Vec3d::Zero();
 }

@@ -15,10 +15,12 @@ struct MacField {
   explicit MacField(const GridGeometry& g, const T& value = T()) { reset(g, value); }
 
   void reset(const GridGeometry& g, const T& value = T()) {
-    for (int a = 0; a < 3; ++a) face[a] = Field3<T>(g, faceLocation(a), value);
+    for (int a = 0; a < 3; ++a)
+      face[a] = Field3<T>(g, faceLocation(a), value);
   }
   void fill(const T& value) {
-    for (auto& f : face) f.fill(value);
+    for (auto& f : face)
+      f.fill(value);
   }
   const GridGeometry& geometry() const { return face[0].geometry(); }
   Field3<T>& operator[](int axis) { return face[axis]; }

@@ -30,20 +30,24 @@ ParticleBins sortParticlesByCell(Particles& particles, const GridGeometry& g) {
   ParticleBins bins;
   bins.cells = g.cells;
   bins.start.assign(cellCount + 1, 0);
-  for (std::size_t p = 0; p < n; ++p) ++bins.start[key[p] + 1];
-  for (std::size_t c = 0; c < cellCount; ++c) bins.start[c + 1] += bins.start[c];
+  for (std::size_t p = 0; p < n; ++p)
+    ++bins.start[key[p] + 1];
+  for (std::size_t c = 0; c < cellCount; ++c)
+    bins.start[c + 1] += bins.start[c];
 
   std::vector<std::uint32_t> order(n);
   {
     std::vector<std::uint32_t> cursor(bins.start.begin(), bins.start.end() - 1);
-    for (std::size_t p = 0; p < n; ++p) order[cursor[key[p]]++] = static_cast<std::uint32_t>(p);
+    for (std::size_t p = 0; p < n; ++p)
+      order[cursor[key[p]]++] = static_cast<std::uint32_t>(p);
   }
 
   auto permute = [&](auto& values) {
     using V = std::decay_t<decltype(values)>;
     V sorted(values.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
-      for (std::size_t p = r.begin(); p < r.end(); ++p) sorted[p] = values[order[p]];
+      for (std::size_t p = r.begin(); p < r.end(); ++p)
+        sorted[p] = values[order[p]];
     });
     values.swap(sorted);
   };

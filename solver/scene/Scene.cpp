@@ -18,23 +18,32 @@ GridGeometry DomainSettings::geometry() const {
 
 const char* toString(Method m) {
   switch (m) {
-    case Method::Pic: return "pic";
-    case Method::Flip: return "flip";
-    case Method::Apic: return "apic";
-    case Method::NbFlip: return "nbflip";
+    case Method::Pic:
+      return "pic";
+    case Method::Flip:
+      return "flip";
+    case Method::Apic:
+      return "apic";
+    case Method::NbFlip:
+      return "nbflip";
   }
   return "?";
 }
 
 const char* toString(Preconditioner p) {
   switch (p) {
-    case Preconditioner::Mic0: return "mic0";
-    case Preconditioner::Multigrid: return "multigrid";
-    case Preconditioner::None: return "none";
+    case Preconditioner::Mic0:
+      return "mic0";
+    case Preconditioner::Multigrid:
+      return "multigrid";
+    case Preconditioner::None:
+      return "none";
   }
   return "?";
 }
 
-const char* toString(Boundary b) { return b == Boundary::Wall ? "wall" : "open"; }
+const char* toString(Boundary b) {
+  return b == Boundary::Wall ? "wall" : "open";
+}
 
 }  // namespace nbflip

@@ -39,7 +39,7 @@ struct TimeSettings {
 };
 
 struct PressureSettings {
-  double tolerance = 1e-6;   ///< relative residual ||r|| / ||b||
+  double tolerance = 1e-6;  ///< relative residual ||r|| / ||b||
   int maxIterations = 1000;
   Preconditioner preconditioner = Preconditioner::Mic0;
 };
@@ -54,11 +54,11 @@ struct SolverSettings {
   double flipRatio = 0.97;   ///< FLIP share of the particle velocity update (1 = pure FLIP)
   int particlesPerCell = 8;  ///< seeding density; NB-FLIP resampling keeps 8..16 per cell
   NarrowBandSettings narrowBand;
-  double cfl = 3.0;          ///< max cells a particle may travel per substep
-  int maxSubsteps = 16;      ///< per frame; past this the substep exceeds the CFL limit
+  double cfl = 3.0;      ///< max cells a particle may travel per substep
+  int maxSubsteps = 16;  ///< per frame; past this the substep exceeds the CFL limit
   PressureSettings pressure;
-  double density = 1000.0;   ///< kg/m^3 (water); pressure comes out in Pa
-  unsigned seed = 1;         ///< seeds particle jitter; same seed = same run
+  double density = 1000.0;  ///< kg/m^3 (water); pressure comes out in Pa
+  unsigned seed = 1;        ///< seeds particle jitter; same seed = same run
 };
 
 /// Pose of a shape: world = translate + R(rotate_deg) * (scale .* local).
@@ -86,8 +86,8 @@ struct MotionSettings {
 
 struct ShapeSettings {
   ShapeKind kind = ShapeKind::Box;
-  Vec3d min = Vec3d::Zero();  ///< box
-  Vec3d max = Vec3d::Ones();  ///< box
+  Vec3d min = Vec3d::Zero();     ///< box
+  Vec3d max = Vec3d::Ones();     ///< box
   Vec3d center = Vec3d::Zero();  ///< sphere
   double radius = 0.0;           ///< sphere
   std::string mesh;  ///< mesh: "builtin:bunny", a path relative to the scene, or an upload's name
@@ -103,8 +103,8 @@ struct EmitterSettings {
   ShapeSettings shape;
   MotionSettings motion;
   Vec3d velocity = Vec3d::Zero();
-  double start = 0.0;     ///< s
-  double end = 1e30;      ///< s; normalised to the duration when absent
+  double start = 0.0;  ///< s
+  double end = 1e30;   ///< s; normalised to the duration when absent
 };
 
 struct ObstacleSettings {
@@ -113,14 +113,14 @@ struct ObstacleSettings {
 };
 
 struct OutputSettings {
-  int every = 1;                 ///< write frame outputs every N frames
+  int every = 1;  ///< write frame outputs every N frames
   bool surfaceVdb = true;
   bool velocityVdb = false;
   MeshFormat surfaceMesh = MeshFormat::Obj;  ///< "obj", "ply" or "none"
   bool fieldsH5 = false;
   bool particlesH5 = false;
   bool previewPng = true;
-  int checkpointEvery = 10;      ///< frames between checkpoints; 0 = never
+  int checkpointEvery = 10;  ///< frames between checkpoints; 0 = never
 };
 
 struct Scene {

@@ -20,7 +20,7 @@ struct SceneError {
 };
 
 struct SceneParseResult {
-  std::optional<Scene> scene;     ///< set only when errors is empty
+  std::optional<Scene> scene;  ///< set only when errors is empty
   std::vector<SceneError> errors;
   bool ok() const { return errors.empty(); }
 };
@@ -28,7 +28,7 @@ struct SceneParseResult {
 /// Hard limits no scene may exceed (a server may impose tighter ones on top).
 struct SceneLimits {
   int maxResolution = 1024;
-  double maxCells = 2.0e8;       ///< cells of the whole grid
+  double maxCells = 2.0e8;  ///< cells of the whole grid
   int maxFrames = 100000;
 };
 

@@ -5,8 +5,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include <nlohmann/json.hpp>
 #include <tbb/task_arena.h>
+#include <nlohmann/json.hpp>
 
 #include "solver/io/AtomicFile.h"
 #include "solver/io/Checkpoint.h"

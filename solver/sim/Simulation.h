@@ -16,17 +16,17 @@ namespace nbflip {
 /// One line of stats.jsonl.
 struct FrameStats {
   int frame = 0;
-  double time = 0.0;             ///< simulated seconds at the end of the frame
+  double time = 0.0;  ///< simulated seconds at the end of the frame
   std::size_t particles = 0;
-  double liquidVolume = 0.0;     ///< m^3, from the level set
-  double kineticEnergy = 0.0;    ///< J, 1/2 rho |u|^2 over liquid cells
+  double liquidVolume = 0.0;   ///< m^3, from the level set
+  double kineticEnergy = 0.0;  ///< J, 1/2 rho |u|^2 over liquid cells
   int substeps = 0;
-  int pcgIterations = 0;         ///< max over the frame's substeps
-  double pcgResidual = 0.0;      ///< max over the frame's substeps
+  int pcgIterations = 0;     ///< max over the frame's substeps
+  double pcgResidual = 0.0;  ///< max over the frame's substeps
   double wallSeconds = 0.0;
   std::map<std::string, double> phaseSeconds;
   std::uint64_t bytesWritten = 0;
-  std::vector<std::string> files; ///< paths written for this frame, relative to the run dir
+  std::vector<std::string> files;  ///< paths written for this frame, relative to the run dir
 
   std::string toJsonLine() const;
 };
@@ -56,7 +56,7 @@ struct RunOptions {
 struct RunSummary {
   enum class Outcome { Completed, Cancelled, Suspended };
   Outcome outcome = Outcome::Completed;
-  int framesDone = 0;       ///< last frame on disk
+  int framesDone = 0;  ///< last frame on disk
   int frameCount = 0;
   double wallSeconds = 0.0;
 };

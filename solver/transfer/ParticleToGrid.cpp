@@ -72,7 +72,8 @@ void particlesToGrid(const Particles& particles, const ParticleBins& bins, MacGr
       const int z1 = std::min(nz, z0 + kSlab);
       const std::uint32_t pBegin = bins.begin(layer * z0);
       const std::uint32_t pEnd = bins.begin(layer * z1);
-      for (std::uint32_t p = pBegin; p < pEnd; ++p) splatParticle(particles, p, acc);
+      for (std::uint32_t p = pBegin; p < pEnd; ++p)
+        splatParticle(particles, p, acc);
     });
   }
 

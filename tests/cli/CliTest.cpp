@@ -32,7 +32,8 @@ Result run(const std::string& args) {
   FILE* pipe = popen(cmd.c_str(), "r");
   std::string out;
   std::array<char, 4096> buf{};
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
+  while (std::size_t n = fread(buf.data(), 1, buf.size(), pipe))
+    out.append(buf.data(), n);
   const int status = pclose(pipe);
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
 }
@@ -60,14 +61,16 @@ class CliTest : public ::testing::Test {
       "domain": {"min": [0, 0, 0], "max": [1, 1, 0.25], "resolution": 16},
       "time": {"duration": 0.2, "fps": 30},
       "fluids": [{"shape": "box", "min": [0, 0, 0], "max": [0.25, 0.5, 0.25]}],
-      "output": {"checkpoint_every": 3)" + extraOutput + R"(}
+      "output": {"checkpoint_every": 3)" +
+                                      extraOutput + R"(}
     })");
   }
   static std::vector<nlohmann::json> stats(const fs::path& dir) {
     std::vector<nlohmann::json> lines;
     std::ifstream in(dir / "stats.jsonl");
     std::string line;
-    while (std::getline(in, line)) lines.push_back(nlohmann::json::parse(line));
+    while (std::getline(in, line))
+      lines.push_back(nlohmann::json::parse(line));
     return lines;
   }
 
@@ -111,8 +114,8 @@ TEST_F(CliTest, BadArgumentsAndMissingFilesExit2) {
 
 TEST_F(CliTest, RunWritesTheContractOutputs) {
   const fs::path out = dir_ / "out";
-  const Result r = run("run " + smallDamBreak().string() + " --out " + out.string() +
-                       " --frames 4 --threads 2");
+  const Result r =
+      run("run " + smallDamBreak().string() + " --out " + out.string() + " --frames 4 --threads 2");
   ASSERT_EQ(r.exitCode, 0) << r.output;
   EXPECT_NE(r.output.find("frame 4/4"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("ETA"), std::string::npos);
@@ -126,9 +129,9 @@ TEST_F(CliTest, RunWritesTheContractOutputs) {
   for (std::size_t f = 0; f < lines.size(); ++f) {
     const auto& l = lines[f];
     EXPECT_EQ(l["frame"], static_cast<int>(f));
-    for (const char* key : {"time", "particles", "liquid_volume", "kinetic_energy", "substeps",
-                            "pcg_iterations", "pcg_residual", "wall_seconds", "phase_seconds",
-                            "bytes_written"})
+    for (const char* key :
+         {"time", "particles", "liquid_volume", "kinetic_energy", "substeps", "pcg_iterations",
+          "pcg_residual", "wall_seconds", "phase_seconds", "bytes_written"})
       EXPECT_TRUE(l.contains(key)) << key;
     char name[64];
     std::snprintf(name, sizeof name, "frames/surface_%04zu.vdb", f);
@@ -140,8 +143,8 @@ TEST_F(CliTest, RunWritesTheContractOutputs) {
   EXPECT_LT(lines[4]["pcg_residual"].get<double>(), 1e-6);
   EXPECT_TRUE(fs::exists(out / "checkpoint.h5"));
 
-  const Result quiet = run("run " + smallDamBreak().string() + " --out " + out.string() +
-                           " --frames 1 --quiet");
+  const Result quiet =
+      run("run " + smallDamBreak().string() + " --out " + out.string() + " --frames 1 --quiet");
   EXPECT_EQ(quiet.exitCode, 0);
   EXPECT_EQ(quiet.output, "");
 }
@@ -198,7 +201,8 @@ TEST_F(CliTest, AKilledRunLeavesOnlyCompleteFilesUnderFinalNames) {
   while (std::getline(in, line)) {
     const auto j = nlohmann::json::parse(line);  // throws on a torn line
     ++frames;
-    for (const auto& f : j["files"]) ASSERT_TRUE(fs::exists(out / f.get<std::string>()));
+    for (const auto& f : j["files"])
+      ASSERT_TRUE(fs::exists(out / f.get<std::string>()));
   }
   EXPECT_GE(frames, 2);
   for (const auto& entry : fs::directory_iterator(out / "frames")) {
@@ -217,9 +221,8 @@ TEST_F(CliTest, AKilledRunLeavesOnlyCompleteFilesUnderFinalNames) {
     }
   }
   // The checkpoint of the last complete frame resumes.
-  const Result resumed =
-      run("run " + scene.string() + " --frames " + std::to_string(frames + 1) +
-          " --resume --quiet --out " + out.string());
+  const Result resumed = run("run " + scene.string() + " --frames " + std::to_string(frames + 1) +
+                             " --resume --quiet --out " + out.string());
   EXPECT_EQ(resumed.exitCode, 0) << resumed.output;
 }
 

@@ -36,13 +36,14 @@ TEST(Field3, SamplePositionsSitWhereTheLocationSays) {
 
 TEST(Field3, TrilinearInterpolationIsExactForLinearFields) {
   const GridGeometry g = smallGrid();
-  for (Location loc : {Location::CellCenter, Location::FaceX, Location::FaceY, Location::FaceZ,
-                       Location::Node}) {
+  for (Location loc :
+       {Location::CellCenter, Location::FaceX, Location::FaceY, Location::FaceZ, Location::Node}) {
     Field3<float> f(g, loc);
     auto linear = [](const Vec3d& x) { return 1.0 + 2.0 * x.x() - 3.0 * x.y() + 0.5 * x.z(); };
     for (int k = 0; k < f.dims().z(); ++k)
       for (int j = 0; j < f.dims().y(); ++j)
-        for (int i = 0; i < f.dims().x(); ++i) f(i, j, k) = linear(f.position(i, j, k));
+        for (int i = 0; i < f.dims().x(); ++i)
+          f(i, j, k) = linear(f.position(i, j, k));
     // Interior points (inside the sample hull) are reproduced exactly.
     const Vec3d x(-0.03, 0.27, 0.61);
     EXPECT_NEAR(f.interpolate(x), linear(x), 1e-5) << static_cast<int>(loc);

@@ -19,7 +19,8 @@ TEST(ObstacleInteraction, APlateThinnerThanACellHoldsAPool) {
     ObstacleSettings plate;
     plate.shape = box(Vec3d(-0.1, plateBottom, -0.1), Vec3d(0.6, plateTop, 0.35));
     s.obstacles.push_back(plate);
-    s.fluids.push_back({box(Vec3d(0, plateTop, 0), Vec3d(0.5, plateTop + 0.2, 0.25)), Vec3d::Zero()});
+    s.fluids.push_back(
+        {box(Vec3d(0, plateTop, 0), Vec3d(0.5, plateTop + 0.2, 0.25)), Vec3d::Zero()});
     NbflipSolver solver(s, {});
     solver.initialize();
     const std::size_t n0 = solver.particles().size();
@@ -27,7 +28,8 @@ TEST(ObstacleInteraction, APlateThinnerThanACellHoldsAPool) {
     for (int frame = 1; frame <= 15; ++frame) {
       solver.advanceTo(frame / 30.0);
       std::size_t below = 0;
-      for (const auto& x : solver.particles().position) below += x.y() < plateBottom;
+      for (const auto& x : solver.particles().position)
+        below += x.y() < plateBottom;
       ASSERT_EQ(below, 0u) << toString(m) << " frame " << frame;
       ASSERT_EQ(solver.particlesInsideSolids(), 0u) << toString(m) << " frame " << frame;
     }

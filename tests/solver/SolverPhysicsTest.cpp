@@ -16,7 +16,8 @@ using testing::sphere;
 
 double maxParticleSpeed(const Particles& p) {
   double m = 0.0;
-  for (const auto& v : p.velocity) m = std::max(m, static_cast<double>(v.norm()));
+  for (const auto& v : p.velocity)
+    m = std::max(m, static_cast<double>(v.norm()));
   return m;
 }
 
@@ -45,7 +46,8 @@ TEST_P(StillWater, StaysStillWithHydrostaticPressure) {
   const CellField& phi = solver.liquidPhi();
   const int i = g.cells.x() / 2, k = g.cells.z() / 2;
   int top = 0;
-  while (top + 1 < g.cells.y() && phi(i, top + 1, k) < 0) ++top;
+  while (top + 1 < g.cells.y() && phi(i, top + 1, k) < 0)
+    ++top;
   const double a = phi(i, top, k), b = phi(i, top + 1, k);
   const double surface = g.cellCenter(i, top, k).y() + g.h * a / (a - b);
   EXPECT_NEAR(surface, depth, 0.1 * g.h);
@@ -84,9 +86,11 @@ TEST(Solver, DamBreakVolumeDriftIsBoundedAndStateStaysFinite) {
     solver.initialize();
     const double v0 = solver.liquidVolume();
     EXPECT_NEAR(v0, 0.25 * 0.5 * 0.25, 0.02 * 0.25 * 0.5 * 0.25);
-    for (int frame = 1; frame <= 24; ++frame) solver.advanceTo(frame / 30.0);
+    for (int frame = 1; frame <= 24; ++frame)
+      solver.advanceTo(frame / 30.0);
     EXPECT_NEAR(solver.liquidVolume(), v0, 0.02 * v0) << toString(m);
-    for (int frame = 25; frame <= 30; ++frame) solver.advanceTo(frame / 30.0);
+    for (int frame = 25; frame <= 30; ++frame)
+      solver.advanceTo(frame / 30.0);
     EXPECT_NEAR(solver.liquidVolume(), v0, 0.08 * v0) << toString(m);
     for (std::size_t p = 0; p < solver.particles().size(); ++p) {
       ASSERT_TRUE(solver.particles().position[p].allFinite());
@@ -94,7 +98,8 @@ TEST(Solver, DamBreakVolumeDriftIsBoundedAndStateStaysFinite) {
     }
     // The front has crossed the tank: the column collapsed (Martin & Moyce: x/a > 3 by t = 1 s).
     float front = 0.0f;
-    for (const auto& x : solver.particles().position) front = std::max(front, x.x());
+    for (const auto& x : solver.particles().position)
+      front = std::max(front, x.x());
     EXPECT_GT(front, 0.9f) << toString(m);
   }
 }
@@ -177,7 +182,8 @@ TEST(Solver, OneAndTwoThreadsGiveTheSameSimulation) {
     Scene s = testing::damBreak(20, Method::NbFlip);
     NbflipSolver solver(s, {});
     solver.initialize();
-    for (int frame = 1; frame <= 5; ++frame) solver.advanceTo(frame / 30.0);
+    for (int frame = 1; frame <= 5; ++frame)
+      solver.advanceTo(frame / 30.0);
     return solver.snapshot();
   };
   const SolverSnapshot a = run(1), b = run(2);

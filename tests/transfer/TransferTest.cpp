@@ -59,7 +59,8 @@ TEST(ParticleBins, HashUniformIsDeterministicAndSpread) {
 TEST(ParticleToGrid, UniformVelocityIsReproducedOnEveryCoveredFace) {
   const GridGeometry g = grid8();
   Particles p = lattice(g, 2);
-  for (auto& v : p.velocity) v = Vec3f(1.0f, -2.0f, 0.5f);
+  for (auto& v : p.velocity)
+    v = Vec3f(1.0f, -2.0f, 0.5f);
   const ParticleBins bins = sortParticlesByCell(p, g);
   MacGrid vel(g);
   FaceWeights w(g);
@@ -84,7 +85,8 @@ TEST(ParticleToGrid, ApicCarriesAnAffineFieldExactly) {
   Mat3f A;
   A << 0.1f, 0.2f, -0.3f, 0.0f, 0.5f, 0.1f, -0.2f, 0.0f, 0.3f;
   p.affine.assign(p.size(), A);
-  for (std::size_t q = 0; q < p.size(); ++q) p.velocity[q] = A * p.position[q];
+  for (std::size_t q = 0; q < p.size(); ++q)
+    p.velocity[q] = A * p.position[q];
   const ParticleBins bins = sortParticlesByCell(p, g);
   MacGrid vel(g);
   FaceWeights w(g);
@@ -131,7 +133,8 @@ TEST(ParticleToGrid, ResultDoesNotDependOnThreadCount) {
   };
   const MacGrid a = run(1), b = run(2);
   for (int c = 0; c < 3; ++c)
-    for (std::size_t f = 0; f < a[c].size(); ++f) ASSERT_EQ(a[c][f], b[c][f]);
+    for (std::size_t f = 0; f < a[c].size(); ++f)
+      ASSERT_EQ(a[c][f], b[c][f]);
 }
 
 }  // namespace
