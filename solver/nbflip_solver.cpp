@@ -397,8 +397,12 @@ void NbflipSolver::advectParticles(double dt) {
 }
 
 void NbflipSolver::advectGrid(double dt) {
-  advectScalar(liquidPhi_, velocity_, dt, phiAdvected_);
-  advectVelocity(velocity_, velocity_, dt, gridAdvected_);
+  // u^0 and phi^0 are read only where the liquid can be after this substep: within cfl cells of
+  // the current liquid, plus the interpolation stencil. Farther out the air keeps its values.
+  const AdvectionRegion region{liquidPhi_,
+                               static_cast<float>((scene_.solver.cfl + 2.0) * geometry_.h)};
+  advectScalar(liquidPhi_, velocity_, dt, phiAdvected_, &region);
+  advectVelocity(velocity_, velocity_, dt, gridAdvected_, &region);
 }
 
 void NbflipSolver::emitLiquid(double t) {

@@ -72,15 +72,21 @@ Vec3d ralston3(const VelocitySampler& velocity, const Vec3d& x, double dt) {
 }
 
 void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double dt,
-               Field3<float>& dst) {
+               Field3<float>& dst, const AdvectionRegion* region) {
   if (&src == &dst) throw std::runtime_error("advect: src and dst must be different fields");
   if (dst.dims() != src.dims() || dst.location() != src.location() ||
       dst.geometry().h != src.geometry().h || dst.geometry().origin != src.geometry().origin)
     dst = Field3<float>(src.geometry(), src.location());
   const Sampler sample(src);
   parallelForRows(dst.dims(), [&](int j, int k) {
-    for (int i = 0; i < dst.dims().x(); ++i)
-      dst(i, j, k) = static_cast<float>(sample(ralston3(velocity, dst.position(i, j, k), dt)));
+    for (int i = 0; i < dst.dims().x(); ++i) {
+      const Vec3d x = dst.position(i, j, k);
+      if (region && region->phi.interpolate(x) >= region->maxPhi) {
+        dst(i, j, k) = src(i, j, k);
+        continue;
+      }
+      dst(i, j, k) = static_cast<float>(sample(ralston3(velocity, x, dt)));
+    }
   });
 }
 
@@ -95,18 +101,19 @@ Vec3d backtrace(const MacGrid& velocity, const Vec3d& x, double dt) {
   return ralston3(VelocitySampler(velocity), x, dt);
 }
 
-void advectScalar(const Field3<float>& src, const MacGrid& velocity, double dt,
-                  Field3<float>& dst) {
+void advectScalar(const Field3<float>& src, const MacGrid& velocity, double dt, Field3<float>& dst,
+                  const AdvectionRegion* region) {
   requireFinite(dt, "advectScalar");
-  advectOne(src, VelocitySampler(velocity), dt, dst);
+  advectOne(src, VelocitySampler(velocity), dt, dst, region);
 }
 
-void advectVelocity(const MacGrid& src, const MacGrid& velocity, double dt, MacGrid& dst) {
+void advectVelocity(const MacGrid& src, const MacGrid& velocity, double dt, MacGrid& dst,
+                    const AdvectionRegion* region) {
   requireFinite(dt, "advectVelocity");
   if (&src == &dst) throw std::runtime_error("advectVelocity: src and dst must be different grids");
   const VelocitySampler sampler(velocity);
   for (int a = 0; a < 3; ++a)
-    advectOne(src[a], sampler, dt, dst[a]);
+    advectOne(src[a], sampler, dt, dst[a], region);
 }
 
 }  // namespace nbflip

@@ -9,10 +9,20 @@ namespace nbflip {
 /// `velocity`, trilinear on each face component, constant past the grid border).
 Vec3d backtrace(const MacGrid& velocity, const Vec3d& x, double dt);
 
+/// Where advection is needed: samples where `phi` (cell-centred, interpolated) is below maxPhi.
+/// NB-FLIP reads u^0 and phi^0 only in and near the liquid, so the air far from it is skipped.
+struct AdvectionRegion {
+  const Field3<float>& phi;
+  float maxPhi;
+};
+
 /// dst(x) = src(backtrace(x)) at every sample of dst, trilinear, clamped to the grid. dst takes
 /// src's geometry and location if it has another; it must not be src. Parallel over samples.
-void advectScalar(const Field3<float>& src, const MacGrid& velocity, double dt, Field3<float>& dst);
+/// With a region, samples outside it copy src unchanged.
+void advectScalar(const Field3<float>& src, const MacGrid& velocity, double dt, Field3<float>& dst,
+                  const AdvectionRegion* region = nullptr);
 /// dst = the MAC field `src` advected by `velocity` (component-wise, each at its faces).
-void advectVelocity(const MacGrid& src, const MacGrid& velocity, double dt, MacGrid& dst);
+void advectVelocity(const MacGrid& src, const MacGrid& velocity, double dt, MacGrid& dst,
+                    const AdvectionRegion* region = nullptr);
 
 }  // namespace nbflip

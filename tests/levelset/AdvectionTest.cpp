@@ -59,6 +59,34 @@ TEST(Advection, LinearScalarByConstantVelocityIsExact) {
   EXPECT_GT(checked, 3000);
 }
 
+TEST(Advection, ARegionAdvectsInsideAndCopiesOutside) {
+  // Region: x < 0.8 (phi = x - 0.8 below maxPhi = 0). Inside, the same values as a full
+  // advection; outside, src untouched.
+  const GridGeometry g = cubeGrid(16, 0.1);
+  const MacGrid vel = constantVelocity(g, Vec3d(0.3, -0.2, 0.1));
+  CellField src = makeCellField(g), full = makeCellField(g), part = makeCellField(g);
+  CellField regionPhi = makeCellField(g);
+  setField(src, linear);
+  setField(regionPhi, [](const Vec3d& x) { return x.x() - 0.8; });
+  advectScalar(src, vel, 0.25, full);
+  const AdvectionRegion region{regionPhi, 0.0f};
+  advectScalar(src, vel, 0.25, part, &region);
+  int inside = 0, outside = 0;
+  for (int k = 0; k < 16; ++k)
+    for (int j = 0; j < 16; ++j)
+      for (int i = 0; i < 16; ++i) {
+        if (src.position(i, j, k).x() < 0.8) {
+          EXPECT_EQ(part(i, j, k), full(i, j, k));
+          ++inside;
+        } else {
+          EXPECT_EQ(part(i, j, k), src(i, j, k));
+          ++outside;
+        }
+      }
+  EXPECT_EQ(inside, 8 * 256);
+  EXPECT_EQ(outside, 8 * 256);
+}
+
 TEST(Advection, VelocityComponentsAdvectAtTheirOwnFaces) {
   const GridGeometry g = cubeGrid(12, 0.1);
   const Vec3d u(-0.25, 0.15, 0.3);
