@@ -313,7 +313,19 @@ TEST_F(ApiTest, EveryBadRequestGetsAProblemAndTheDaemonKeepsServing) {
   expectProblem(api->post("/v1/jobs", ""), 400);
   expectProblem(api->post("/v1/jobs", std::string(20000, ' ')), 413, "body-too-large");
   expectStillServing();
-  expectProblem(api->postChunked("/v1/jobs", tinyScene(1).dump()), 411, "length-required");
+  {
+    // The daemon answers 411 before reading the chunked body and closes the connection; when the
+    // client is still writing then, the close can reset the connection before the answer is
+    // read. Either way the daemon must keep serving, and when the answer arrives it is a 411.
+    int answered = 0;
+    for (int attempt = 0; attempt < 5; ++attempt) {
+      const auto chunked = api->postChunked("/v1/jobs", tinyScene(1).dump());
+      if (!chunked) continue;
+      expectProblem(chunked, 411, "length-required");
+      ++answered;
+    }
+    EXPECT_GT(answered, 0);
+  }
   expectStillServing();
 
   json bad = tinyScene(1);
