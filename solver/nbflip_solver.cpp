@@ -181,9 +181,7 @@ void NbflipSolver::initialize() {
         if (nb && phi < -(band + h)) continue;  // deep inside: NB-FLIP keeps no particles
         const std::size_t cell = liquidPhi_.index(i, j, k);
         for (int s = 0; s < ppc; ++s) {
-          Vec3d jitter(hashUniform(scene_.solver.seed, cell, 3 * s),
-                       hashUniform(scene_.solver.seed, cell, 3 * s + 1),
-                       hashUniform(scene_.solver.seed, cell, 3 * s + 2));
+          Vec3d jitter = hashJitter(scene_.solver.seed, cell, s);
           if (ppc % 8 == 0) jitter = 0.5 * (jitter + Vec3d(s & 1, (s >> 1) & 1, (s >> 2) & 1));
           const Vec3d x = g.node(i, j, k) + h * jitter;
           std::size_t which = 0;
@@ -452,10 +450,7 @@ void NbflipSolver::emitLiquid(double t) {
           int have = count[local(Vec3i(i, j, k))];
           for (int s = 0; s < 4 * ppc && have < ppc; ++s) {
             const std::uint64_t stream = substepCount_ * g.cellCount() + cell;
-            const Vec3d x = g.node(i, j, k) +
-                            h * Vec3d(hashUniform(scene_.solver.seed ^ 0xE1u, stream, 3 * s),
-                                      hashUniform(scene_.solver.seed ^ 0xE1u, stream, 3 * s + 1),
-                                      hashUniform(scene_.solver.seed ^ 0xE1u, stream, 3 * s + 2));
+            const Vec3d x = g.node(i, j, k) + h * hashJitter(scene_.solver.seed ^ 0xE1u, stream, s);
             if (shape.signedDistance(x, t) >= 0.0) continue;
             if (obstacles_.signedDistance(x, t) < 0.1 * h) continue;
             particles_.add(x.cast<float>(), v);
@@ -665,10 +660,7 @@ void NbflipSolver::resampleParticles(double t) {
     for (int s = 0; s < toAdd[c]; ++s) {
       const std::size_t slot = offset[c] + s;
       const std::uint64_t stream = substepCount_ * cellCount + c;
-      const Vec3d x =
-          g.node(i, j, k) + h * Vec3d(hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s),
-                                      hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s + 1),
-                                      hashUniform(scene_.solver.seed ^ 0x5Au, stream, 3 * s + 2));
+      const Vec3d x = g.node(i, j, k) + h * hashJitter(scene_.solver.seed ^ 0x5Au, stream, s);
       if (liquidPhi_.interpolate(x) > -0.5 * h) continue;
       if (solidPhiNodes_.interpolate(x) < 2.0 * h && obstacles_.signedDistance(x, t) < 0.1 * h)
         continue;

@@ -72,4 +72,9 @@ double hashUniform(std::uint64_t seed, std::uint64_t stream, std::uint64_t index
   return static_cast<double>(z >> 11) * 0x1.0p-53;
 }
 
+Vec3d hashJitter(std::uint64_t seed, std::uint64_t stream, std::uint64_t sample) {
+  return Vec3d(hashUniform(seed, stream, 3 * sample), hashUniform(seed, stream, 3 * sample + 1),
+               hashUniform(seed, stream, 3 * sample + 2));
+}
+
 }  // namespace nbflip

@@ -28,5 +28,7 @@ ParticleBins sortParticlesByCell(Particles& particles, const GridGeometry& g);
 /// Deterministic per-sample random numbers in [0,1): a hash of (seed, stream, index), so parallel
 /// seeding gives the same particles on any thread count and a checkpoint only needs the counter.
 double hashUniform(std::uint64_t seed, std::uint64_t stream, std::uint64_t index);
+/// Sample number `sample` of a stream as a point of the unit cube (three hashUniform draws).
+Vec3d hashJitter(std::uint64_t seed, std::uint64_t stream, std::uint64_t sample);
 
 }  // namespace nbflip
