@@ -79,7 +79,7 @@ TEST(Solver, DamBreakVolumeDriftIsBoundedAndStateStaysFinite) {
   // (t ~ 0.8 s) the level set keeps the volume to 2% (measured: within 1%). The run-up throws
   // spray: droplets smaller than a cell, each of which the cell-centred volume measure
   // clamp(1/2 - phi/h, 0, 1) h^3 counts at up to a whole cell, so the bound at 1 s is 8%
-  // (measured 6.9% NB-FLIP, 3.6% FLIP at this resolution; it shrinks as h does).
+  // (measured 3.5% NB-FLIP, 3.6% FLIP at this resolution; it shrinks as h does).
   for (Method m : {Method::NbFlip, Method::Flip}) {
     Scene s = testing::damBreak(32, m);
     NbflipSolver solver(s, {});
