@@ -78,7 +78,7 @@ TEST(Solver, DamBreakVolumeDriftIsBoundedAndStateStaysFinite) {
   // 1 s of the dam break at 32 cells across (h = 1/32). Until the surge runs up the right wall
   // (t ~ 0.8 s) the level set keeps the volume to 2% (measured: within 1%). The run-up throws
   // spray: droplets smaller than a cell, each of which the cell-centred volume measure
-  // clamp(1/2 - phi/h, 0, 1) h^3 counts at up to a whole cell, so the bound at 1 s is 8%
+  // clamp(1/2 - phi/h, 0, 1) h^3 counts at up to a whole cell, so the bound at 1 s is 5%
   // (measured 3.5% NB-FLIP, 3.6% FLIP at this resolution; it shrinks as h does).
   for (Method m : {Method::NbFlip, Method::Flip}) {
     Scene s = testing::damBreak(32, m);
@@ -91,7 +91,7 @@ TEST(Solver, DamBreakVolumeDriftIsBoundedAndStateStaysFinite) {
     EXPECT_NEAR(solver.liquidVolume(), v0, 0.02 * v0) << toString(m);
     for (int frame = 25; frame <= 30; ++frame)
       solver.advanceTo(frame / 30.0);
-    EXPECT_NEAR(solver.liquidVolume(), v0, 0.08 * v0) << toString(m);
+    EXPECT_NEAR(solver.liquidVolume(), v0, 0.05 * v0) << toString(m);
     for (std::size_t p = 0; p < solver.particles().size(); ++p) {
       ASSERT_TRUE(solver.particles().position[p].allFinite());
       ASSERT_TRUE(solver.particles().velocity[p].allFinite());
