@@ -41,12 +41,13 @@ void forEachParticle(std::size_t n, F&& f) {
   });
 }
 
-std::vector<PlacedShape> placeShapes(const std::vector<ShapeSettings>& shapes,
-                                     const std::vector<MotionSettings>& motions,
+/// The shapes of scene items (obstacles, fluids, emitters), each with its motion.
+template <class Item, class MotionOf>
+std::vector<PlacedShape> placeShapes(const std::vector<Item>& items, const MotionOf& motionOf,
                                      const ShapeBuildOptions& opt) {
   std::vector<PlacedShape> placed;
-  for (std::size_t n = 0; n < shapes.size(); ++n)
-    placed.push_back(makePlacedShape(shapes[n], motions[n], opt));
+  for (const Item& item : items)
+    placed.push_back(makePlacedShape(item.shape, motionOf(item), opt));
   return placed;
 }
 
@@ -90,28 +91,11 @@ NbflipSolver::NbflipSolver(const Scene& scene, const ShapeBuildOptions& shapeOpt
   // can move (cfl cells) plus the redistancing band.
   opt.bandWidth = (scene.solver.narrowBand.width + scene.solver.cfl + 4.0) * geometry_.h;
 
-  std::vector<ShapeSettings> shapes;
-  std::vector<MotionSettings> motions;
-  std::vector<PlacedShape> solids;
-  for (const auto& o : scene.obstacles) {
-    shapes.push_back(o.shape);
-    motions.push_back(o.motion);
-  }
-  obstacles_ = ObstacleSet(placeShapes(shapes, motions, opt));
-  shapes.clear();
-  motions.clear();
-  for (const auto& f : scene.fluids) {
-    shapes.push_back(f.shape);
-    motions.emplace_back();
-  }
-  fluidShapes_ = placeShapes(shapes, motions, opt);
-  shapes.clear();
-  motions.clear();
-  for (const auto& e : scene.emitters) {
-    shapes.push_back(e.shape);
-    motions.push_back(e.motion);
-  }
-  emitterShapes_ = placeShapes(shapes, motions, opt);
+  const auto motionOf = [](const auto& item) { return item.motion; };
+  obstacles_ = ObstacleSet(placeShapes(scene.obstacles, motionOf, opt));
+  fluidShapes_ = placeShapes(
+      scene.fluids, [](const FluidSettings&) { return MotionSettings{}; }, opt);
+  emitterShapes_ = placeShapes(scene.emitters, motionOf, opt);
 
   const GridGeometry& g = geometry_;
   velocity_ = MacGrid(g);
@@ -170,7 +154,6 @@ void NbflipSolver::initialize() {
   const int ppc = scene_.solver.particlesPerCell;
   const double band = bandWidth();
   const bool nb = narrowBand();
-  const std::size_t cellCount = g.cellCount();
   std::vector<std::vector<Vec3f>> perSlabPos(g.cells.z());
   std::vector<std::vector<Vec3f>> perSlabVel(g.cells.z());
   tbb::parallel_for(0, g.cells.z(), [&](int k) {
@@ -193,7 +176,6 @@ void NbflipSolver::initialize() {
         }
       }
   });
-  (void)cellCount;
   particles_.clear();
   particles_.withAffine = scene_.solver.method == Method::Apic;
   for (int k = 0; k < g.cells.z(); ++k) {
