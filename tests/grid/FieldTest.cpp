@@ -6,11 +6,7 @@ namespace nbflip {
 namespace {
 
 GridGeometry smallGrid() {
-  GridGeometry g;
-  g.cells = Vec3i(4, 5, 6);
-  g.h = 0.1;
-  g.origin = Vec3d(-0.2, 0.0, 0.3);
-  return g;
+  return {Vec3i(4, 5, 6), 0.1, Vec3d(-0.2, 0.0, 0.3)};
 }
 
 TEST(Location, StorageDimsFollowTheMacStaggering) {

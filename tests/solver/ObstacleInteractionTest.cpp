@@ -44,12 +44,8 @@ TEST(ObstacleInteraction, ASphereMovingThroughStillLiquidDragsIt) {
   Scene s = testing::tank(Vec3d(1, 0.5, 0.5), 24, Method::NbFlip);
   s.gravity = Vec3d::Zero();
   s.fluids.push_back({box(Vec3d(0, 0, 0), Vec3d(1, 0.4, 0.5)), Vec3d::Zero()});
-  ObstacleSettings ball;
-  ball.shape = sphere(Vec3d::Zero(), 0.08);
-  ball.shape.transform.translate = Vec3d(0.25, 0.2, 0.25);
-  ball.motion.type = MotionSettings::Type::Linear;
-  ball.motion.velocity = Vec3d(0.5, 0, 0);
-  s.obstacles.push_back(ball);
+  s.obstacles.push_back(testing::movingObstacle(sphere(Vec3d::Zero(), 0.08), Vec3d(0.25, 0.2, 0.25),
+                                                Vec3d(0.5, 0, 0)));
   NbflipSolver solver(s, {});
   solver.initialize();
   for (int step = 1; step <= 12; ++step) {

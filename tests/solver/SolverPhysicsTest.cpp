@@ -141,12 +141,9 @@ TEST(Solver, AMovingBoxPushesTheLiquid) {
   Scene s = testing::tank(Vec3d(1, 0.5, 0.25), 24, Method::Flip);
   s.gravity = Vec3d::Zero();
   s.fluids.push_back({box(Vec3d(0, 0, 0), Vec3d(1, 0.5, 0.25)), Vec3d::Zero()});
-  ObstacleSettings o;
-  o.shape = box(Vec3d(-0.05, -0.3, -0.3), Vec3d(0.05, 0.3, 0.3));
-  o.shape.transform.translate = Vec3d(0.3, 0.25, 0.125);
-  o.motion.type = MotionSettings::Type::Linear;
-  o.motion.velocity = Vec3d(0.5, 0, 0);
-  s.obstacles.push_back(o);
+  s.obstacles.push_back(
+      testing::movingObstacle(box(Vec3d(-0.05, -0.3, -0.3), Vec3d(0.05, 0.3, 0.3)),
+                              Vec3d(0.3, 0.25, 0.125), Vec3d(0.5, 0, 0)));
   NbflipSolver solver(s, {});
   solver.initialize();
   solver.advanceTo(0.1);

@@ -1,5 +1,7 @@
 #pragma once
 // Small scenes for the solver tests, built in code so each test states its physics.
+#include <utility>
+
 #include "solver/scene/Scene.h"
 
 namespace nbflip::testing {
@@ -18,6 +20,17 @@ inline ShapeSettings sphere(const Vec3d& c, double r) {
   s.center = c;
   s.radius = r;
   return s;
+}
+
+/// An obstacle placed at `at` and moving with constant velocity `velocity`.
+inline ObstacleSettings movingObstacle(ShapeSettings shape, const Vec3d& at,
+                                       const Vec3d& velocity) {
+  ObstacleSettings o;
+  o.shape = std::move(shape);
+  o.shape.transform.translate = at;
+  o.motion.type = MotionSettings::Type::Linear;
+  o.motion.velocity = velocity;
+  return o;
 }
 
 /// Closed on every side but an open top; no outputs.

@@ -10,10 +10,7 @@ namespace nbflip {
 namespace {
 
 GridGeometry grid8() {
-  GridGeometry g;
-  g.cells = Vec3i(8, 8, 8);
-  g.h = 0.125;
-  return g;
+  return {Vec3i(8, 8, 8), 0.125, Vec3d::Zero()};
 }
 
 Particles lattice(const GridGeometry& g, int perAxis) {
