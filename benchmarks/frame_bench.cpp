@@ -4,9 +4,7 @@
 // Frames are simulated without writing outputs; the first --warmup frames are not timed.
 #include <chrono>
 #include <cstdio>
-#include <fstream>
 #include <iostream>
-#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -14,15 +12,14 @@
 #include <tbb/task_arena.h>
 #include <CLI/CLI.hpp>
 
+#include "benchmarks/BenchScenes.h"
 #include "solver/nbflip_solver.h"
-#include "solver/obstacles/Shape.h"
-#include "solver/scene/SceneJson.h"
 
 using namespace nbflip;
 
 int main(int argc, char** argv) {
   CLI::App app{"nbflip-bench: time per frame and per phase, per method"};
-  std::string scenePath = std::string(NBFLIP_SOURCE_DIR) + "/client_examples/scenes/basin_dam.json";
+  std::string scenePath = bench::examplePath("basin_dam");
   int resolution = 64, frames = 5, warmup = 1, threads = 0;
   std::string methods = "flip,nbflip";
   app.add_option("--scene", scenePath, "scene JSON file");
@@ -33,18 +30,16 @@ int main(int argc, char** argv) {
   app.add_option("--methods", methods, "comma-separated: pic,flip,apic,nbflip");
   CLI11_PARSE(app, argc, argv);
 
-  std::ifstream in(scenePath);
-  std::stringstream text;
-  text << in.rdbuf();
-  SceneParseResult parsed = parseSceneText(text.str());
-  if (!parsed.ok()) {
-    for (const auto& e : parsed.errors)
-      std::cerr << e.pointer << ": " << e.reason << "\n";
+  Scene base;
+  try {
+    base = bench::loadScene(scenePath);
+  } catch (const std::exception& e) {
+    std::cerr << e.what() << "\n";
     return 2;
   }
 
   std::printf("scene %s, resolution %d, %d timed frames after %d warm-up, %s threads\n",
-              parsed.scene->name.c_str(), resolution, frames, warmup,
+              base.name.c_str(), resolution, frames, warmup,
               threads > 0 ? std::to_string(threads).c_str() : "all");
   std::printf("%-7s %10s %9s %10s %9s %8s  phases (s/frame)\n", "method", "particles", "substeps",
               "s/frame", "s/substep", "pcg_it");
@@ -57,13 +52,11 @@ int main(int argc, char** argv) {
       std::cerr << "unknown method " << name << "\n";
       return 2;
     }
-    Scene scene = *parsed.scene;
+    Scene scene = base;
     scene.solver.method = *method;
     scene.domain.resolution = resolution;
     arena.execute([&] {
-      ShapeBuildOptions opt;
-      opt.locator = [](const std::string& n) { return builtinMeshPath(n); };
-      NbflipSolver solver(scene, opt);
+      NbflipSolver solver(scene, bench::builtinShapes());
       solver.initialize();
       const double dtFrame = 1.0 / scene.time.fps;
       int frame = 0;

@@ -1,0 +1,138 @@
+#!/usr/bin/env python3
+"""One Markdown table of every Google Benchmark JSON file in a directory (scripts/bench.sh).
+
+    scripts/bench_table.py DIR [--write FILE]
+
+Each benchmark name BM_<phase>[/<variant>]/<method>/<cells>[/<more args>] is split into the
+benchmark (phase, variant and any further arguments), the method (pic, flip, apic, nbflip) and the
+resolution (the first numeric argument); Google Benchmark's own suffixes (iterations:N,
+min_time:T, real_time) are dropped. Times are real time per iteration in milliseconds. Counters
+named phase_<name> hold seconds per substep and are shown in milliseconds. Standard library only.
+"""
+import argparse
+import json
+import math
+import pathlib
+import sys
+
+METHODS = ("pic", "flip", "apic", "nbflip")
+PROGRAM_ORDER = ("bench_phases", "bench_frames", "bench_pressure")
+TO_MS = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}
+# Fields of a benchmark entry that are not user counters.
+NOT_COUNTERS = {
+    "name", "family_index", "per_family_instance_index", "run_name", "run_type", "repetitions",
+    "repetition_index", "threads", "iterations", "real_time", "cpu_time", "time_unit",
+    "aggregate_name", "aggregate_unit", "error_occurred", "error_message", "label",
+    "bytes_per_second", "items_per_second",
+}
+
+
+def split_name(name):
+    """(benchmark, resolution or None, method or None) of a Google Benchmark run name."""
+    parts, resolution, method = [], None, None
+    for token in name.split("/"):
+        if ":" in token or token in ("real_time", "manual_time"):
+            continue
+        if token.isdigit() and resolution is None:
+            resolution = int(token)
+        elif token in METHODS and method is None:
+            method = token
+        else:
+            parts.append(token)
+    return "/".join(parts), resolution, method
+
+
+def number(x):
+    """A counter value with three significant digits and an SI suffix."""
+    if x == 0 or not math.isfinite(x):
+        return f"{x:g}"
+    if float(x).is_integer() and abs(x) < 1e4:
+        return str(int(x))
+    for scale, suffix in ((1e9, "G"), (1e6, "M"), (1e3, "k"), (1.0, "")):
+        if abs(x) >= scale:
+            return f"{x / scale:.3g}{suffix}"
+    return f"{x:.3g}"
+
+
+def counters_text(entry):
+    out = []
+    for key, value in entry.items():
+        if key in NOT_COUNTERS or not isinstance(value, (int, float)):
+            continue
+        if key.startswith("phase_"):
+            out.append(f"{key[len('phase_'):]} {value * 1e3:.3g} ms")
+        else:
+            out.append(f"{key}={number(value)}")
+    if "items_per_second" in entry:
+        out.append(f"items/s={number(entry['items_per_second'])}")
+    return ", ".join(out)
+
+
+def load(directory):
+    """Rows (program, benchmark, resolution, method, ms, iterations, counters) and the contexts."""
+    rows, contexts = [], {}
+    files = sorted(pathlib.Path(directory).glob("*.json"))
+    for path in files:
+        try:
+            doc = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise SystemExit(f"{path}: not a Google Benchmark JSON file ({e})")
+        program = path.stem
+        contexts[program] = doc.get("context", {})
+        for entry in doc.get("benchmarks", []):
+            if entry.get("run_type", "iteration") != "iteration":
+                continue  # aggregates of --benchmark_repetitions: the runs themselves are listed
+            benchmark, resolution, method = split_name(entry.get("run_name", entry["name"]))
+            if entry.get("error_occurred"):
+                ms, counters = None, "error: " + entry.get("error_message", "")
+            else:
+                ms = entry["real_time"] * TO_MS[entry.get("time_unit", "ns")]
+                counters = counters_text(entry)
+            rows.append((program, benchmark, resolution, method, ms, entry.get("iterations", 0),
+                         counters))
+    return rows, contexts
+
+
+def sort_key(row):
+    program, benchmark, resolution, method = row[:4]
+    p = PROGRAM_ORDER.index(program) if program in PROGRAM_ORDER else len(PROGRAM_ORDER)
+    m = METHODS.index(method) if method in METHODS else -1
+    return (p, program, benchmark, resolution or 0, m)
+
+
+def table(rows, contexts):
+    lines = []
+    for program in sorted(contexts, key=lambda p: sort_key((p, "", 0, None))):
+        c = contexts[program]
+        load_avg = ", ".join(f"{x:.2f}" for x in c.get("load_avg", []))
+        lines.append(f"- {program}: {c.get('date', '?')}, {c.get('num_cpus', '?')} CPUs at "
+                     f"{c.get('mhz_per_cpu', '?')} MHz, load average {load_avg or '?'}")
+    lines.append("")
+    lines.append("| program | benchmark | res | method | ms/iter | iters | counters |")
+    lines.append("| --- | --- | ---: | --- | ---: | ---: | --- |")
+    for program, benchmark, resolution, method, ms, iterations, counters in sorted(rows,
+                                                                                   key=sort_key):
+        ms_text = "-" if ms is None else f"{ms:.3f}" if ms < 10 else f"{ms:.1f}"
+        lines.append(f"| {program} | {benchmark} | {resolution or '-'} | {method or '-'} | "
+                     f"{ms_text} | {iterations} | {counters} |")
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("directory", help="directory of Google Benchmark JSON files")
+    parser.add_argument("--write", metavar="FILE", help="also write the table to FILE")
+    args = parser.parse_args()
+    rows, contexts = load(args.directory)
+    if not rows:
+        print(f"{args.directory}: no benchmark results", file=sys.stderr)
+        return 1
+    text = table(rows, contexts)
+    sys.stdout.write(text)
+    if args.write:
+        pathlib.Path(args.write).write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
