@@ -54,13 +54,24 @@ def number(x):
     return f"{x:.3g}"
 
 
+def milliseconds(ms):
+    """Milliseconds with about three significant digits, never in exponent notation."""
+    if ms >= 100:
+        return f"{ms:.0f}"
+    if ms >= 10:
+        return f"{ms:.1f}"
+    if ms >= 0.01:
+        return f"{ms:.3g}"
+    return "<0.01"
+
+
 def counters_text(entry):
     out = []
     for key, value in entry.items():
         if key in NOT_COUNTERS or not isinstance(value, (int, float)):
             continue
         if key.startswith("phase_"):
-            out.append(f"{key[len('phase_'):]} {value * 1e3:.3g} ms")
+            out.append(f"{key[len('phase_'):]} {milliseconds(value * 1e3)} ms")
         else:
             out.append(f"{key}={number(value)}")
     if "items_per_second" in entry:
@@ -112,7 +123,7 @@ def table(rows, contexts):
     lines.append("| --- | --- | ---: | --- | ---: | ---: | --- |")
     for program, benchmark, resolution, method, ms, iterations, counters in sorted(rows,
                                                                                    key=sort_key):
-        ms_text = "-" if ms is None else f"{ms:.3f}" if ms < 10 else f"{ms:.1f}"
+        ms_text = "-" if ms is None else milliseconds(ms)
         lines.append(f"| {program} | {benchmark} | {resolution or '-'} | {method or '-'} | "
                      f"{ms_text} | {iterations} | {counters} |")
     return "\n".join(lines) + "\n"
