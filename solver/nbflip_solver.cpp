@@ -377,12 +377,16 @@ void NbflipSolver::advectParticles(double dt) {
 }
 
 void NbflipSolver::advectGrid(double dt) {
-  // u^0 and phi^0 are read only where the liquid can be after this substep: within cfl cells of
-  // the current liquid, plus the interpolation stencil. Farther out the air keeps its values.
-  const AdvectionRegion region{liquidPhi_,
-                               static_cast<float>((scene_.solver.cfl + 2.0) * geometry_.h)};
-  advectScalar(liquidPhi_, velocity_, dt, phiAdvected_, &region);
-  advectVelocity(velocity_, velocity_, dt, gridAdvected_, &region);
+  // phi^0 is read wherever the liquid can be after this substep: within cfl cells of the current
+  // liquid, plus the interpolation stencil. u^0 is read only deeper than the combination band
+  // (combineVelocities), so where phi < (cfl + 1 - r) h now, plus one cell of margin. Outside
+  // these regions the fields keep their values.
+  const double h = geometry_.h, cfl = scene_.solver.cfl;
+  const AdvectionRegion phiRegion{liquidPhi_, static_cast<float>((cfl + 2.0) * h)};
+  const AdvectionRegion velocityRegion{
+      liquidPhi_, static_cast<float>((cfl + 2.0 - scene_.solver.narrowBand.combination) * h)};
+  advectScalar(liquidPhi_, velocity_, dt, phiAdvected_, &phiRegion);
+  advectVelocity(velocity_, velocity_, dt, gridAdvected_, &velocityRegion);
 }
 
 void NbflipSolver::emitLiquid(double t) {
@@ -459,9 +463,9 @@ void NbflipSolver::emitLiquid(double t) {
 }
 
 void NbflipSolver::transferParticlesToGrid() {
-  bins_ = sortParticlesByCell(particles_, geometry_);
+  sortParticlesByCell(particles_, geometry_, bins_);
   particlesToGrid(particles_, bins_, particleVelocity_, particleWeight_, particleMask_);
-  particleLevelSet(particles_, particleRadius(),
+  particleLevelSet(particles_, bins_, particleRadius(),
                    static_cast<float>(redistanceBandCells() * geometry_.h), particlePhi_);
 }
 
@@ -527,7 +531,7 @@ void NbflipSolver::combineVelocities() {
       if (nb) {
         // The sharp switch of NB-FLIP (paper Eq. 5): particle velocity in the combination band,
         // the advected grid velocity deeper inside. A smooth blend would inject energy.
-        const double phiFace = liquidPhi_.interpolate(out.position(i, j, k));
+        const double phiFace = cellFieldAtFace(liquidPhi_, a, i, j, k);
         if (phiFace >= -r && mask[f]) {
           out[f] = up[f];
           valid[f] = 1;

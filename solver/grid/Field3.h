@@ -81,8 +81,9 @@ class Field3 {
   }
 
   /// Trilinear interpolation; outside the grid the border values extend.
-  T interpolate(const Vec3d& world) const {
-    const TrilinearStencil s = stencil(world);
+  T interpolate(const Vec3d& world) const { return interpolate(stencil(world)); }
+  /// Trilinear interpolation with a stencil computed once for several fields on the same samples.
+  T interpolate(const TrilinearStencil& s) const {
     const auto& a = data_;
     const T c00 = lerp(a(s.i0, s.j0, s.k0), a(s.i1, s.j0, s.k0), s.fx);
     const T c10 = lerp(a(s.i0, s.j1, s.k0), a(s.i1, s.j1, s.k0), s.fx);

@@ -1,6 +1,7 @@
 #pragma once
 // Staggered (MAC) face quantities: u on x-faces, v on y-faces, w on z-faces. Used for velocity
 // and for per-face weights (open area fractions, validity masks).
+#include <algorithm>
 #include <array>
 
 #include "solver/grid/Field3.h"
@@ -53,6 +54,17 @@ struct MacGrid : MacField<float> {
   /// Largest |component| over all faces (for CFL).
   double maxAbsComponent() const;
 };
+
+/// A cell-centred field at the centre of face (i, j, k) of `axis`: the mean of the two cells the
+/// face separates (the border cell alone on the domain sides). That is exactly what trilinear
+/// interpolation gives at a face centre, at a fraction of its cost: loops over all faces use this.
+inline float cellFieldAtFace(const Field3<float>& cells, int axis, int i, int j, int k) {
+  const int n = cells.dims()[axis];
+  int lo[3] = {i, j, k}, hi[3] = {i, j, k};
+  lo[axis] = std::max(0, lo[axis] - 1);
+  hi[axis] = std::min(n - 1, hi[axis]);
+  return 0.5f * (cells(lo[0], lo[1], lo[2]) + cells(hi[0], hi[1], hi[2]));
+}
 
 using FaceWeights = MacField<float>;       ///< e.g. open area fraction of each face in [0,1]
 using FaceMask = MacField<unsigned char>;  ///< e.g. 1 where a face velocity is known

@@ -1,5 +1,6 @@
-// Semi-Lagrangian advection (Stam 1999) with Ralston's third-order Runge-Kutta backtrace
-// (Ralston 1962, the RK3 Bridson 2015 ch. 3 recommends for tracing through grid velocities).
+// Semi-Lagrangian advection (Stam 1999) of grid fields with a midpoint (RK2) backtrace, and
+// Ralston's third-order Runge-Kutta trace (Ralston 1962, the RK3 Bridson 2015 ch. 3 recommends)
+// for points such as particles.
 #include "solver/levelset/Advection.h"
 
 #include <algorithm>
@@ -71,6 +72,15 @@ Vec3d ralston3(const VelocitySampler& velocity, const Vec3d& x, double dt) {
   return x - dt * ((2.0 / 9.0) * k1 + (3.0 / 9.0) * k2 + (4.0 / 9.0) * k3);
 }
 
+// The midpoint (RK2) backtrace for grid advection: two velocity samples instead of Ralston's
+// three. The grid fields NB-FLIP advects are smooth (the deep interior's velocity, a signed
+// distance), where second order is as accurate as the trilinear sampling that follows, and this
+// is the largest cost of advect_grid; particles keep the third-order trace.
+Vec3d midpoint2(const VelocitySampler& velocity, const Vec3d& x, double dt) {
+  const Vec3d k1 = velocity(x);
+  return x - dt * velocity(x - 0.5 * dt * k1);
+}
+
 void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double dt,
                Field3<float>& dst, const AdvectionRegion* region) {
   if (&src == &dst) throw std::runtime_error("advect: src and dst must be different fields");
@@ -78,14 +88,29 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
       dst.geometry().h != src.geometry().h || dst.geometry().origin != src.geometry().origin)
     dst = Field3<float>(src.geometry(), src.location());
   const Sampler sample(src);
+  // The region's phi at a sample: on the cell centres and faces of phi's own grid it is the cell
+  // value or the mean of two (exactly the trilinear value, far cheaper); anywhere else trilinear.
+  const int faceAxis = dst.location() == Location::FaceX   ? 0
+                       : dst.location() == Location::FaceY ? 1
+                       : dst.location() == Location::FaceZ ? 2
+                                                           : -1;
+  const bool sameGrid = region && region->phi.location() == Location::CellCenter &&
+                        region->phi.geometry().h == dst.geometry().h &&
+                        region->phi.geometry().origin == dst.geometry().origin &&
+                        region->phi.geometry().cells == dst.geometry().cells &&
+                        (faceAxis >= 0 || dst.location() == Location::CellCenter);
+  auto regionPhi = [&](int i, int j, int k, const Vec3d& x) -> float {
+    if (!sameGrid) return region->phi.interpolate(x);
+    return faceAxis >= 0 ? cellFieldAtFace(region->phi, faceAxis, i, j, k) : region->phi(i, j, k);
+  };
   parallelForRows(dst.dims(), [&](int j, int k) {
     for (int i = 0; i < dst.dims().x(); ++i) {
       const Vec3d x = dst.position(i, j, k);
-      if (region && region->phi.interpolate(x) >= region->maxPhi) {
+      if (region && regionPhi(i, j, k, x) >= region->maxPhi) {
         dst(i, j, k) = src(i, j, k);
         continue;
       }
-      dst(i, j, k) = static_cast<float>(sample(ralston3(velocity, x, dt)));
+      dst(i, j, k) = static_cast<float>(sample(midpoint2(velocity, x, dt)));
     }
   });
 }

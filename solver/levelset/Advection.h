@@ -1,6 +1,6 @@
 #pragma once
-// Semi-Lagrangian advection of grid quantities (NB-FLIP's u^0 and phi^0) with a third-order
-// Runge-Kutta backtrace through the velocity field.
+// Semi-Lagrangian advection of grid quantities (NB-FLIP's u^0 and phi^0) with a second-order
+// backtrace through the velocity field, and the third-order trace particles move with.
 #include "solver/grid/MacGrid.h"
 
 namespace nbflip {
@@ -16,7 +16,8 @@ struct AdvectionRegion {
   float maxPhi;
 };
 
-/// dst(x) = src(backtrace(x)) at every sample of dst, trilinear, clamped to the grid. dst takes
+/// dst(x) = src(x traced back by dt) at every sample of dst, trilinear, clamped to the grid; the
+/// trace is the midpoint rule (second order; `backtrace` is third order, for particles). dst takes
 /// src's geometry and location if it has another; it must not be src. Parallel over samples.
 /// With a region, samples outside it copy src unchanged.
 void advectScalar(const Field3<float>& src, const MacGrid& velocity, double dt, Field3<float>& dst,

@@ -2,13 +2,14 @@
 // neighbours at a time (the breadth-first extension of Bridson 2015, ch. 4, used for the
 // velocity outside the liquid before advection).
 #include <algorithm>
+#include <atomic>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_sort.h>
 
 #include "solver/levelset/GridLoops.h"
 #include "solver/levelset/LevelSet.h"
@@ -47,6 +48,7 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers)
     return touches;
   });
   std::vector<float> value;
+  std::vector<unsigned char> queued(valid.array().values().size(), 0);
   for (int layer = 0; layer < layers && !front.empty(); ++layer) {
     value.resize(front.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
@@ -70,21 +72,24 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers)
                         }
                       });
     if (layer + 1 == layers) break;
-    // The next ring: the still-invalid neighbours of this one, each once.
-    constexpr std::size_t kNone = static_cast<std::size_t>(-1);
-    std::vector<std::size_t> ring(6 * front.size(), kNone);
+    // The next ring: the still-invalid neighbours of this one, each once (claimed through
+    // `queued`). The ring's order depends on the threads; its values do not, since every value
+    // of a ring reads only samples valid before it.
+    tbb::enumerable_thread_specific<std::vector<std::size_t>> found;
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
-                        for (std::size_t f = r.begin(); f < r.end(); ++f) {
-                          std::size_t slot = 6 * f;
+                        auto& mine = found.local();
+                        for (std::size_t f = r.begin(); f < r.end(); ++f)
                           forEachNeighbour(front[f], dims, [&](std::size_t m) {
-                            if (!valid[m]) ring[slot++] = m;
+                            if (valid[m]) return;
+                            std::atomic_ref<unsigned char> claim(queued[m]);
+                            if (claim.exchange(1, std::memory_order_relaxed) == 0)
+                              mine.push_back(m);
                           });
-                        }
                       });
-    tbb::parallel_sort(ring.begin(), ring.end());
-    ring.erase(std::unique(ring.begin(), ring.end()), ring.end());
-    if (!ring.empty() && ring.back() == kNone) ring.pop_back();
+    std::vector<std::size_t> ring;
+    for (const auto& mine : found)
+      ring.insert(ring.end(), mine.begin(), mine.end());
     front = std::move(ring);
   }
 }

@@ -4,6 +4,7 @@
 #include <cstddef>
 
 #include "solver/grid/MacGrid.h"
+#include "solver/particles/ParticleBins.h"
 #include "solver/particles/Particles.h"
 
 namespace nbflip {
@@ -18,6 +19,9 @@ namespace nbflip {
 /// whose nearest particle is within radius + 2h of the cell centre; other cells get farValue.
 /// Throws on a cell field that is not cell-centred, a radius <= 0 or a non-finite particle.
 void particleLevelSet(const Particles& particles, double radius, float farValue, CellField& phi);
+/// The same for particles already sorted by cell on phi's grid (sortParticlesByCell): no copy.
+void particleLevelSet(const Particles& particles, const ParticleBins& bins, double radius,
+                      float farValue, CellField& phi);
 
 /// What redistance did.
 struct RedistanceResult {

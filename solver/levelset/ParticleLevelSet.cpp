@@ -43,73 +43,13 @@ std::vector<Offset> searchOffsets(double reach, int& extent) {
   return offsets;
 }
 
-}  // namespace
-
-void particleLevelSet(const Particles& particles, double radius, float farValue, CellField& phi) {
-  if (phi.location() != Location::CellCenter)
-    throw std::runtime_error("particleLevelSet: phi must be a cell-centred field");
-  if (!(radius > 0.0) || !std::isfinite(radius))
-    throw std::runtime_error("particleLevelSet: radius must be finite and > 0, got " +
-                             std::to_string(radius));
+// The union of spheres at every cell centre, from particle positions grouped by cell: the
+// particles of cell c are binned[start[c] .. start[c+1]). `near` marks the cells holding any.
+void unionOfSpheres(const Vec3f* binned, const std::uint32_t* start, Array3<unsigned char>& near,
+                    double radius, float farValue, CellField& phi) {
   const GridGeometry& g = phi.geometry();
   const Vec3i n = phi.dims();
-  const std::size_t cellCount = phi.size();
-  const std::size_t count = particles.size();
   const double h = g.h;
-  if (cellCount >= std::numeric_limits<std::uint32_t>::max() ||
-      count >= std::numeric_limits<std::uint32_t>::max())
-    throw std::runtime_error("particleLevelSet: more than 2^32 cells or particles");
-
-  // A particle with a non-finite position has no cell; report the first such one.
-  const std::size_t firstBad = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, count), count,
-      [&](const tbb::blocked_range<std::size_t>& r, std::size_t best) {
-        for (std::size_t p = r.begin(); p < r.end() && p < best; ++p)
-          if (!particles.position[p].allFinite()) return p;
-        return best;
-      },
-      [](std::size_t a, std::size_t b) { return std::min(a, b); });
-  if (firstBad < count)
-    throw std::runtime_error("particleLevelSet: particle " + std::to_string(firstBad) +
-                             " has a non-finite position");
-
-  // Counting sort of the particles by cell. Particles outside the grid go to the nearest border
-  // cell: a cell centre lies inside the grid, so its distance to such a border cell's box is still
-  // a lower bound on its distance to the particle, and the early exit below stays exact.
-  std::vector<std::uint32_t> cellOf(count);
-  std::vector<std::atomic<std::uint32_t>> fill(cellCount);
-  tbb::parallel_for(
-      tbb::blocked_range<std::size_t>(0, count), [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t p = r.begin(); p < r.end(); ++p) {
-          const Vec3d q = g.toIndexSpace(particles.position[p].cast<double>());
-          Vec3i c;
-          for (int a = 0; a < 3; ++a)
-            c[a] =
-                static_cast<int>(std::clamp(std::floor(q[a]), 0.0, static_cast<double>(n[a] - 1)));
-          const std::size_t cell = phi.index(c.x(), c.y(), c.z());
-          cellOf[p] = static_cast<std::uint32_t>(cell);
-          fill[cell].fetch_add(1, std::memory_order_relaxed);
-        }
-      });
-  std::vector<std::uint32_t> start(cellCount + 1, 0);
-  for (std::size_t c = 0; c < cellCount; ++c)
-    start[c + 1] = start[c] + fill[c].load(std::memory_order_relaxed);
-  Array3<unsigned char> near(n, 0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cellCount),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      for (std::size_t c = r.begin(); c < r.end(); ++c) {
-                        near[c] = start[c + 1] > start[c] ? 1 : 0;
-                        fill[c].store(start[c], std::memory_order_relaxed);
-                      }
-                    });
-  // The order within a cell depends on the threads, the result does not: it is a minimum.
-  std::vector<Vec3f> binned(count);
-  tbb::parallel_for(
-      tbb::blocked_range<std::size_t>(0, count), [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t p = r.begin(); p < r.end(); ++p)
-          binned[fill[cellOf[p]].fetch_add(1, std::memory_order_relaxed)] = particles.position[p];
-      });
-
   // Distances are exact up to `reach` = radius + 2h from the cell centre; that covers the
   // combination band phi^p is used in (phi = min(phi^0 + h, phi^p)), farther cells get farValue.
   const double reach = radius / h + 2.0;
@@ -139,6 +79,65 @@ void particleLevelSet(const Particles& particles, double radius, float farValue,
       phi[cell] = best2 < reach2 ? static_cast<float>(std::sqrt(best2) - radius) : farValue;
     }
   });
+}
+
+void requireValidInput(const Particles& particles, double radius, const CellField& phi) {
+  if (phi.location() != Location::CellCenter)
+    throw std::runtime_error("particleLevelSet: phi must be a cell-centred field");
+  if (!(radius > 0.0) || !std::isfinite(radius))
+    throw std::runtime_error("particleLevelSet: radius must be finite and > 0, got " +
+                             std::to_string(radius));
+  const std::size_t count = particles.size();
+  if (phi.size() >= std::numeric_limits<std::uint32_t>::max() ||
+      count >= std::numeric_limits<std::uint32_t>::max())
+    throw std::runtime_error("particleLevelSet: more than 2^32 cells or particles");
+  // A particle with a non-finite position has no cell; report the first such one.
+  const std::size_t firstBad = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, count), count,
+      [&](const tbb::blocked_range<std::size_t>& r, std::size_t best) {
+        for (std::size_t p = r.begin(); p < r.end() && p < best; ++p)
+          if (!particles.position[p].allFinite()) return p;
+        return best;
+      },
+      [](std::size_t a, std::size_t b) { return std::min(a, b); });
+  if (firstBad < count)
+    throw std::runtime_error("particleLevelSet: particle " + std::to_string(firstBad) +
+                             " has a non-finite position");
+}
+
+Array3<unsigned char> occupiedCells(const std::uint32_t* start, const Vec3i& n) {
+  Array3<unsigned char> near(n, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, near.size()),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t c = r.begin(); c < r.end(); ++c)
+                        near[c] = start[c + 1] > start[c] ? 1 : 0;
+                    });
+  return near;
+}
+
+}  // namespace
+
+void particleLevelSet(const Particles& particles, double radius, float farValue, CellField& phi) {
+  requireValidInput(particles, radius, phi);
+  // Particles outside the grid go to the nearest border cell: a cell centre lies inside the grid,
+  // so its distance to such a border cell's box is still a lower bound on its distance to the
+  // particle, and the early exit of the search stays exact.
+  Particles sorted;
+  sorted.position = particles.position;
+  sorted.velocity.resize(particles.size());
+  const ParticleBins bins = sortParticlesByCell(sorted, phi.geometry());
+  Array3<unsigned char> near = occupiedCells(bins.start.data(), phi.dims());
+  unionOfSpheres(sorted.position.data(), bins.start.data(), near, radius, farValue, phi);
+}
+
+void particleLevelSet(const Particles& particles, const ParticleBins& bins, double radius,
+                      float farValue, CellField& phi) {
+  requireValidInput(particles, radius, phi);
+  if (bins.cells != phi.dims() || bins.start.size() != phi.size() + 1 ||
+      bins.start.back() != particles.size())
+    throw std::runtime_error("particleLevelSet: the bins do not match the grid or the particles");
+  Array3<unsigned char> near = occupiedCells(bins.start.data(), phi.dims());
+  unionOfSpheres(particles.position.data(), bins.start.data(), near, radius, farValue, phi);
 }
 
 }  // namespace nbflip

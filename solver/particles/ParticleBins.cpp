@@ -1,6 +1,7 @@
 #include "solver/particles/ParticleBins.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 
 #include <tbb/parallel_for.h>
@@ -16,44 +17,57 @@ Vec3i cellOf(const GridGeometry& g, const Vec3f& x) {
   return c;
 }
 
-ParticleBins sortParticlesByCell(Particles& particles, const GridGeometry& g) {
+void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBins& bins) {
   const std::size_t n = particles.size();
   const std::size_t cellCount = g.cellCount();
-  std::vector<std::uint32_t> key(n);
+  auto& key = bins.scratch.key;
+  auto& order = bins.scratch.order;
+  auto& cursor = bins.scratch.cursor;
+  key.resize(n);
+  order.resize(n);
+  bins.cells = g.cells;
+  bins.start.assign(cellCount + 1, 0);
+
+  // Counting sort, all passes parallel: count with atomic increments, prefix-sum, scatter through
+  // atomic cursors, then restore the original order inside each cell (a few particles each), so
+  // the result is a stable sort whatever the thread count.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
     for (std::size_t p = r.begin(); p < r.end(); ++p) {
       const Vec3i c = cellOf(g, particles.position[p]);
       key[p] = static_cast<std::uint32_t>(c.x() + g.cells.x() * (c.y() + g.cells.y() * c.z()));
+      std::atomic_ref<std::uint32_t>(bins.start[key[p] + 1])
+          .fetch_add(1, std::memory_order_relaxed);
     }
   });
-
-  ParticleBins bins;
-  bins.cells = g.cells;
-  bins.start.assign(cellCount + 1, 0);
-  for (std::size_t p = 0; p < n; ++p)
-    ++bins.start[key[p] + 1];
   for (std::size_t c = 0; c < cellCount; ++c)
     bins.start[c + 1] += bins.start[c];
+  cursor.assign(bins.start.begin(), bins.start.end() - 1);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
+    for (std::size_t p = r.begin(); p < r.end(); ++p)
+      order[std::atomic_ref<std::uint32_t>(cursor[key[p]])
+                .fetch_add(1, std::memory_order_relaxed)] = static_cast<std::uint32_t>(p);
+  });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cellCount, 4096), [&](const auto& r) {
+    for (std::size_t c = r.begin(); c < r.end(); ++c)
+      std::sort(order.begin() + bins.start[c], order.begin() + bins.start[c + 1]);
+  });
 
-  std::vector<std::uint32_t> order(n);
-  {
-    std::vector<std::uint32_t> cursor(bins.start.begin(), bins.start.end() - 1);
-    for (std::size_t p = 0; p < n; ++p)
-      order[cursor[key[p]]++] = static_cast<std::uint32_t>(p);
-  }
-
-  auto permute = [&](auto& values) {
-    using V = std::decay_t<decltype(values)>;
-    V sorted(values.size());
+  auto permute = [&](auto& values, auto& sorted) {
+    sorted.resize(values.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
       for (std::size_t p = r.begin(); p < r.end(); ++p)
         sorted[p] = values[order[p]];
     });
-    values.swap(sorted);
+    values.swap(sorted);  // the old storage becomes the next sort's scratch
   };
-  permute(particles.position);
-  permute(particles.velocity);
-  if (particles.hasAffine()) permute(particles.affine);
+  permute(particles.position, bins.scratch.vec3);
+  permute(particles.velocity, bins.scratch.vec3);
+  if (particles.hasAffine()) permute(particles.affine, bins.scratch.mat3);
+}
+
+ParticleBins sortParticlesByCell(Particles& particles, const GridGeometry& g) {
+  ParticleBins bins;
+  sortParticlesByCell(particles, g, bins);
   return bins;
 }
 

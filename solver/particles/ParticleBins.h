@@ -14,6 +14,13 @@ struct ParticleBins {
   Vec3i cells = Vec3i::Zero();
   std::vector<std::uint32_t> start;  ///< particles of cell c are [start[c], start[c+1])
 
+  /// Work arrays of the sort, kept so that re-sorting every substep allocates nothing.
+  struct Scratch {
+    std::vector<std::uint32_t> key, order, cursor;
+    std::vector<Vec3f> vec3;
+    std::vector<Mat3f> mat3;
+  } scratch;
+
   std::uint32_t begin(std::size_t cell) const { return start[cell]; }
   std::uint32_t end(std::size_t cell) const { return start[cell + 1]; }
   std::uint32_t count(std::size_t cell) const { return start[cell + 1] - start[cell]; }
@@ -22,7 +29,10 @@ struct ParticleBins {
 /// Cell containing a world point, clamped into the grid.
 Vec3i cellOf(const GridGeometry& g, const Vec3f& x);
 
-/// Reorders `particles` by cell (stable within a cell) and returns the bins.
+/// Reorders `particles` by cell (stable within a cell: the order is the same on any thread count)
+/// and fills `bins`, reusing its storage.
+void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBins& bins);
+/// The same, returning fresh bins.
 ParticleBins sortParticlesByCell(Particles& particles, const GridGeometry& g);
 
 /// Deterministic per-sample random numbers in [0,1): a hash of (seed, stream, index), so parallel

@@ -1,16 +1,28 @@
 #include "solver/transfer/GridToParticle.h"
 
+#include <stdexcept>
+
 #include <tbb/parallel_for.h>
 
 namespace nbflip {
 
 void gridToParticlesFlip(const MacGrid& newVelocity, const MacGrid& oldVelocity, double flipRatio,
                          Particles& particles) {
+  for (int a = 0; a < 3; ++a)
+    if (newVelocity[a].dims() != oldVelocity[a].dims() ||
+        newVelocity.geometry().h != oldVelocity.geometry().h ||
+        newVelocity.geometry().origin != oldVelocity.geometry().origin)
+      throw std::invalid_argument("gridToParticlesFlip: the new and old grids differ");
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, particles.size(), 4096), [&](const auto& r) {
     for (std::size_t p = r.begin(); p < r.end(); ++p) {
       const Vec3d x = particles.position[p].cast<double>();
-      const Vec3d uNew = newVelocity.velocity(x);
-      const Vec3d flip = particles.velocity[p].cast<double>() + uNew - oldVelocity.velocity(x);
+      Vec3d uNew, uOld;
+      for (int a = 0; a < 3; ++a) {  // both grids share the samples: one stencil per component
+        const TrilinearStencil s = newVelocity[a].stencil(x);
+        uNew[a] = newVelocity[a].interpolate(s);
+        uOld[a] = oldVelocity[a].interpolate(s);
+      }
+      const Vec3d flip = particles.velocity[p].cast<double>() + uNew - uOld;
       particles.velocity[p] = (flipRatio * flip + (1.0 - flipRatio) * uNew).cast<float>();
     }
   });

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "solver/grid/MacGrid.h"
 
 namespace nbflip {
@@ -65,6 +67,22 @@ TEST(MacGrid, DivergenceOfALinearFieldIsItsTrace) {
   // u = x, v = 2y, w = 3z: div = 6 everywhere.
   EXPECT_NEAR(mac.divergence(1, 2, 3), 6.0, 1e-4);
   EXPECT_NEAR(mac.maxAbsComponent(), 3.0 * (0.3 + 0.6), 1e-5);
+}
+
+TEST(MacGrid, CellFieldAtFaceIsTheTrilinearValueThere) {
+  const GridGeometry g = smallGrid();
+  CellField phi = makeCellField(g);
+  for (std::size_t n = 0; n < phi.size(); ++n)
+    phi[n] = static_cast<float>(std::sin(0.7 * n) + 0.01 * n);  // not linear: tests the stencil
+  for (int a = 0; a < 3; ++a) {
+    const Field3<float> faces(g, faceLocation(a));
+    for (int k = 0; k < faces.dims().z(); ++k)
+      for (int j = 0; j < faces.dims().y(); ++j)
+        for (int i = 0; i < faces.dims().x(); ++i)  // includes the border faces on both sides
+          ASSERT_NEAR(cellFieldAtFace(phi, a, i, j, k), phi.interpolate(faces.position(i, j, k)),
+                      1e-6)
+              << "axis " << a << " face " << i << " " << j << " " << k;
+  }
 }
 
 }  // namespace

@@ -110,6 +110,19 @@ TEST(ParticleLevelSet, SameResultOnOneAndTwoThreads) {
   EXPECT_EQ(one.array().values(), two.array().values());
 }
 
+TEST(ParticleLevelSet, SortedBinsGiveTheSameAsUnsortedParticles) {
+  const GridGeometry g = cubeGrid(16, 0.0625);
+  Particles p = sphereOfParticles(g, Vec3d(0.45, 0.55, 0.5), 0.3);
+  p.add(Vec3f(-0.02f, 0.5f, 0.5f), Vec3f::Zero());  // outside the grid: binned at the border
+  CellField unsorted = makeCellField(g), binned = makeCellField(g);
+  particleLevelSet(p, 0.05, kFar, unsorted);
+  const ParticleBins bins = sortParticlesByCell(p, g);
+  particleLevelSet(p, bins, 0.05, kFar, binned);
+  EXPECT_EQ(unsorted.array().values(), binned.array().values());
+  const ParticleBins other = sortParticlesByCell(p, cubeGrid(8, 0.125));
+  EXPECT_THROW(particleLevelSet(p, other, 0.05, kFar, binned), std::runtime_error);
+}
+
 TEST(ParticleLevelSet, RejectsBadInput) {
   CellField phi = makeCellField(cubeGrid(4, 0.25));
   Particles p;

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <tbb/global_control.h>
+#include <tbb/task_arena.h>
 
 #include "solver/particles/ParticleBins.h"
 #include "solver/transfer/GridToParticle.h"
@@ -38,6 +39,27 @@ TEST(ParticleBins, SortGroupsParticlesByCell) {
       EXPECT_EQ(static_cast<std::size_t>(cell.x() + 8 * (cell.y() + 8 * cell.z())), c);
     }
   }
+}
+
+TEST(ParticleBins, SortIsStableAndTheSameOnAnyThreadCount) {
+  const GridGeometry g = grid8();
+  Particles p;
+  for (int n = 0; n < 5000; ++n)  // many particles per cell, in no order
+    p.add(((hashJitter(7, n, 0) * 0.8) + Vec3d::Constant(-0.05)).cast<float>(),
+          Vec3f(static_cast<float>(n), 0.0f, 0.0f));  // velocity.x records the input index
+  Particles one = p, two = p;
+  ParticleBins binsOne, binsTwo;
+  tbb::task_arena(1).execute([&] { sortParticlesByCell(one, g, binsOne); });
+  tbb::task_arena(2).execute([&] { sortParticlesByCell(two, g, binsTwo); });
+  EXPECT_EQ(binsOne.start, binsTwo.start);
+  EXPECT_EQ(one.position, two.position);
+  for (std::size_t c = 0; c < g.cellCount(); ++c)
+    for (std::uint32_t q = binsOne.begin(c) + 1; q < binsOne.end(c); ++q)
+      ASSERT_LT(one.velocity[q - 1].x(), one.velocity[q].x()) << "cell " << c;  // stable
+  // Reusing the bins (the solver's path) gives the same as fresh ones.
+  sortParticlesByCell(one, g, binsOne);
+  EXPECT_EQ(binsOne.start, binsTwo.start);
+  EXPECT_EQ(one.position, two.position);
 }
 
 TEST(ParticleBins, HashUniformIsDeterministicAndSpread) {
