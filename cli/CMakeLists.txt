@@ -1,5 +1,5 @@
 if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/main.cpp")
-  add_executable(nbflip main.cpp)
+  add_executable(nbflip main.cpp Compare.cpp Plot.cpp)
   target_compile_options(nbflip PRIVATE ${NBFLIP_WARNINGS})
-  target_link_libraries(nbflip PRIVATE nbflip_solver)
+  target_link_libraries(nbflip PRIVATE nbflip_solver PkgConfig::PLPLOT)
 endif()

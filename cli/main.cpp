@@ -1,4 +1,4 @@
-// nbflip: run, validate and mesh-to-SDF from the command line (DESIGN section 2).
+// nbflip: run, compare, validate and mesh-to-SDF from the command line (DESIGN section 2).
 // Exit codes: 0 ok, 2 bad input, 1 failure.
 #include <unistd.h>
 
@@ -13,6 +13,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "cli/Compare.h"
 #include "solver/obstacles/MeshSdfFile.h"
 #include "solver/obstacles/Shape.h"
 #include "solver/scene/SceneJson.h"
@@ -125,6 +126,31 @@ int runCommand(const fs::path& scenePath, const fs::path& outDir, const SceneOve
   return kOk;
 }
 
+/// Validates everything before any child starts: the scene as compared, the --scaling list and
+/// the scene at every scaling resolution.
+int compareCommand(CompareSettings s, const SceneOverrides& o, const std::string& scalingList) {
+  const std::optional<Scene> scene = loadScene(s.scenePath, o);
+  if (!scene) return kBadInput;
+  s.scene = *scene;
+  if (!scalingList.empty()) {
+    std::string error;
+    const std::optional<std::vector<int>> resolutions = parseScalingList(scalingList, error);
+    if (!resolutions) {
+      std::cerr << "error: " << error << "\n";
+      return kBadInput;
+    }
+    for (const int r : *resolutions) {
+      SceneOverrides at;
+      at.frames = s.scalingFrames;
+      at.resolution = r;
+      const std::optional<Scene> sc = loadScene(s.scenePath, at);
+      if (!sc) return kBadInput;
+      s.scalingScenes.push_back(*sc);
+    }
+  }
+  return runCompare(s);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -145,6 +171,31 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1024));
   run->add_flag("--resume", resume, "continue from DIR/checkpoint.h5");
   run->add_flag("--quiet", quiet, "no progress on stderr");
+
+  CompareSettings cmp;
+  std::string scalingList;
+  auto* compare = app.add_subcommand(
+      "compare", "run FLIP and NB-FLIP on one scene and write a comparison report");
+  compare->add_option("scene", cmp.scenePath, "scene JSON file")->required();
+  compare->add_option("--out", cmp.outDir, "report directory")->required();
+  compare->add_option("--frames", frames, "number of frames (overrides time.duration)");
+  compare->add_option("--resolution", resolution, "cells along the longest side");
+  compare->add_option("--threads", cmp.threads, "solver threads of each run (default: all cores)")
+      ->check(CLI::Range(1, 1024));
+  compare->add_option("--scaling", scalingList,
+                      "also run both methods at these resolutions (e.g. 32,48,64,96,128; each "
+                      "8..512, at least two) and fit seconds and memory ~ N^k");
+  compare->add_option("--scaling-frames", cmp.scalingFrames, "frames of each scaling run")
+      ->check(CLI::Range(1, 10000))
+      ->capture_default_str();
+  compare->footer(
+      "Runs `nbflip run SCENE --method flip` and `--method nbflip` as child processes (same "
+      "scene, seed and settings) into DIR/flip and DIR/nbflip, then writes DIR/report.json "
+      "(per-frame arrays, totals, NB-FLIP/FLIP ratios, the paper's numbers), DIR/report.md "
+      "(headline, tables, plots) and DIR/{particles,seconds,kinetic_energy,volume}.png. A "
+      "frame's solver seconds are wall_seconds - phase_seconds.output; frame 0 (the initial "
+      "state) is left out of time means. With --scaling: DIR/scaling/<method>_<N>/ and "
+      "DIR/scaling.png. Exit 0 ok, 2 bad input (nothing run), 1 a run failed.");
 
   fs::path validatePath;
   auto* validate = app.add_subcommand("validate", "check a scene file; print every problem");
@@ -192,6 +243,11 @@ int main(int argc, char** argv) {
     SceneOverrides o;
     if (frames != 0) o.frames = frames;
     if (resolution != 0) o.resolution = resolution;
+    if (*compare) {
+      cmp.frames = frames;
+      cmp.resolution = resolution;
+      return compareCommand(cmp, o, scalingList);
+    }
     if (!method.empty()) {
       o.method = parseMethod(method);
       if (!o.method) {

@@ -12,6 +12,8 @@ find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# The compare report's plots; drawn by the pngcairo device of plplot-driver-cairo at run time.
+pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
 if(NBFLIP_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)

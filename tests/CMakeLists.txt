@@ -17,6 +17,7 @@ nbflip_test_if_present(solver LIBS nbflip_solver)
 nbflip_test_if_present(cli LIBS nbflip_solver)
 if(TARGET test_cli)
   add_dependencies(test_cli nbflip)
+  target_link_libraries(test_cli PRIVATE PNG::PNG)  # CompareTest decodes the report's plots
 endif()
 if(TARGET nbflip_server)
   nbflip_test_if_present(server LIBS nbflip_server)
