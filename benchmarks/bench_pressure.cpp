@@ -1,40 +1,31 @@
-// MIC(0)-PCG on a 64^3 dam-break-like system: a liquid box filling a quarter of the unit domain
-// (x < 0.5, y < 0.5), walls but an open top, right after one gravity step (the rhs of the first
-// projection) and with a random velocity (the harder, every-frequency rhs).
+// PCG on a dam-break-like system (tests/pressure/PressureFixture.h damBreakScene: a liquid box
+// filling the corner x < 0.5, y < 0.5 of the unit domain, walls but an open top), right after
+// one gravity step (the rhs of the first projection) and with a random velocity (the harder,
+// every-frequency rhs), per preconditioner; one multigrid V-cycle; assembly and projection.
+// Tolerance 1e-6 = the scene default (PressureSettings). Run e.g.
+//   build/benchmarks/bench_pressure --benchmark_filter=Pcg
+// Threads: --threads N (default: all cores) caps TBB for the whole run.
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <random>
+
+#include <tbb/global_control.h>
+
+#include "solver/pressure/Multigrid.h"
 #include "solver/pressure/PoissonSystem.h"
 #include "tests/pressure/PressureFixture.h"
 
 namespace nbflip {
 namespace {
 
-test::PressureScene damBreak(int n, bool randomVelocity) {
-  test::PressureScene s(Vec3i(n, n, n), 1.0 / n, true);
-  s.dt = 1.0 / 120;
-  s.setLiquid([](const Vec3d& x) {
-    return test::boxSdf(x, Vec3d(-1.0, -1.0, -1.0), Vec3d(0.5, 0.5, 2.0));
-  });
-  if (randomVelocity) {
-    s.randomVelocity(1);
-    return s;
-  }
-  const Vec3i d = s.velocity.v().dims();
-  for (int k = 0; k < d.z(); ++k)
-    for (int j = 0; j < d.y(); ++j)
-      for (int i = 0; i < d.x(); ++i) {
-        const bool below = j > 0 && s.phi(i, j - 1, k) < 0.0f;
-        const bool above = j < n && s.phi(i, j, k) < 0.0f;
-        if (below || above) s.velocity.v()(i, j, k) = static_cast<float>(-9.81 * s.dt);
-      }
-  return s;
-}
-
 void solve(benchmark::State& state, Preconditioner pc) {
-  const test::PressureScene s = damBreak(static_cast<int>(state.range(0)), state.range(1) != 0);
+  const test::PressureScene s =
+      test::damBreakScene(static_cast<int>(state.range(0)), state.range(1) != 0);
   const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
   PressureSettings settings;
-  settings.tolerance = 1e-6;
   settings.maxIterations = 10000;
   settings.preconditioner = pc;
   PcgResult r;
@@ -52,12 +43,42 @@ void solve(benchmark::State& state, Preconditioner pc) {
 void BM_Mic0Pcg(benchmark::State& state) {
   solve(state, Preconditioner::Mic0);
 }
+void BM_MultigridPcg(benchmark::State& state) {
+  solve(state, Preconditioner::Multigrid);
+}
 void BM_PlainCg(benchmark::State& state) {
   solve(state, Preconditioner::None);
 }
 
+/// One application z = M^-1 r of the multigrid preconditioner (the per-iteration cost it adds
+/// to CG), and separately its setup (paid once per solve).
+void BM_MultigridVCycle(benchmark::State& state) {
+  const test::PressureScene s = test::damBreakScene(static_cast<int>(state.range(0)), true);
+  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+  MultigridPreconditioner mg(sys);
+  std::vector<double> z;
+  for (auto _ : state) {
+    mg.apply(sys.rhs, z);
+    benchmark::DoNotOptimize(z.data());
+  }
+  state.counters["levels"] = mg.levels();
+  state.counters["unknowns"] = static_cast<double>(sys.size());
+}
+
+/// Rebuilding the hierarchy in the memory of the previous build, as solvePcg does.
+void BM_MultigridSetup(benchmark::State& state) {
+  const test::PressureScene s = test::damBreakScene(static_cast<int>(state.range(0)), true);
+  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+  MultigridPreconditioner mg(sys);
+  for (auto _ : state) {
+    mg.build(sys);
+    benchmark::DoNotOptimize(&mg);
+  }
+}
+
 void BM_Project(benchmark::State& state) {
-  test::PressureScene s = damBreak(static_cast<int>(state.range(0)), false);
+  test::PressureScene s = test::damBreakScene(static_cast<int>(state.range(0)), false);
+  s.settings.preconditioner = static_cast<Preconditioner>(state.range(1));
   const MacGrid start = s.velocity;
   CellField pressure;
   FaceMask valid;
@@ -70,18 +91,53 @@ void BM_Project(benchmark::State& state) {
 }
 
 void BM_Assemble(benchmark::State& state) {
-  const test::PressureScene s = damBreak(static_cast<int>(state.range(0)), true);
+  const test::PressureScene s = test::damBreakScene(static_cast<int>(state.range(0)), true);
   for (auto _ : state)
     benchmark::DoNotOptimize(assemblePoisson(s.velocity, s.input()).rhs.data());
 }
 
 // Args: {cells per side, random velocity?}
-BENCHMARK(BM_Mic0Pcg)->Args({64, 0})->Args({64, 1})->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_PlainCg)->Args({64, 0})->Args({64, 1})->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Project)->Arg(64)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Assemble)->Arg(64)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Mic0Pcg)
+    ->ArgsProduct({{32, 64, 96, 128}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_MultigridPcg)
+    ->ArgsProduct({{32, 64, 96, 128}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_PlainCg)
+    ->ArgsProduct({{64, 128}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_MultigridVCycle)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_MultigridSetup)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+// Args: {cells per side, Preconditioner}
+BENCHMARK(BM_Project)
+    ->Args({64, static_cast<int>(Preconditioner::Mic0)})
+    ->Args({64, static_cast<int>(Preconditioner::Multigrid)})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_Assemble)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace nbflip
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  // --threads N is ours; everything else goes to Google Benchmark.
+  std::unique_ptr<tbb::global_control> threads;
+  int kept = 1;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--threads") == 0 && i + 1 < argc) {
+      threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
+                                                      std::atoi(argv[++i]));
+      continue;
+    }
+    argv[kept++] = argv[i];
+  }
+  argc = kept;
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

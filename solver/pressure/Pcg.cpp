@@ -1,5 +1,6 @@
 // Preconditioned conjugate gradients on the 7-point pressure system with the MIC(0)
-// preconditioner (Bridson, "Fluid Simulation for Computer Graphics", 2nd ed., ch. 5).
+// preconditioner (Bridson, "Fluid Simulation for Computer Graphics", 2nd ed., ch. 5) or a
+// multigrid V-cycle (Multigrid.h).
 #include <cmath>
 #include <memory>
 #include <stdexcept>
@@ -10,6 +11,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
+#include "solver/pressure/Multigrid.h"
 #include "solver/pressure/PoissonSystem.h"
 
 namespace nbflip {
@@ -92,22 +94,6 @@ class Mic0 {
   std::vector<double> q_;
 };
 
-/// The pressure on a floating component is defined up to a constant; pin it to zero mean so the
-/// answer does not depend on the start vector or on round-off drift along the null vector.
-void removeFloatingMeans(const PoissonSystem& sys, std::vector<double>& x) {
-  if (sys.floatingComponentCount == 0) return;
-  std::vector<double> sum(sys.floatingComponentCount, 0.0);
-  std::vector<double> count(sys.floatingComponentCount, 0.0);
-  for (std::size_t r = 0; r < sys.size(); ++r) {
-    if (const std::int32_t c = sys.floatingComponent[r]; c >= 0) {
-      sum[c] += x[r];
-      count[c] += 1.0;
-    }
-  }
-  for (std::size_t r = 0; r < sys.size(); ++r)
-    if (const std::int32_t c = sys.floatingComponent[r]; c >= 0) x[r] -= sum[c] / count[c];
-}
-
 double trueResidualNorm(const PoissonSystem& sys, const std::vector<double>& x,
                         std::vector<double>& scratch) {
   sys.multiply(x, scratch);
@@ -130,10 +116,6 @@ PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const Press
   if (s.maxIterations < 0)
     throw std::runtime_error("pressure.max_iterations must be >= 0, got " +
                              std::to_string(s.maxIterations));
-  if (s.preconditioner == Preconditioner::Multigrid)
-    throw std::runtime_error(
-        "pressure.preconditioner 'multigrid' is not available in this build; use 'mic0' or "
-        "'none'");
 
   PcgResult result;
   const double bNorm = std::sqrt(dot(sys.rhs, sys.rhs));
@@ -158,10 +140,22 @@ PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const Press
 
   if (rel > s.tolerance) {
     std::unique_ptr<Mic0> mic;
+    MultigridPreconditioner* multigrid = nullptr;
     if (s.preconditioner == Preconditioner::Mic0) mic = std::make_unique<Mic0>(sys);
+    if (s.preconditioner == Preconditioner::Multigrid) {
+      // One hierarchy per calling thread, rebuilt for every system in the memory of the last:
+      // faulting in fresh pages for it took longer than the setup's arithmetic and than several
+      // V-cycles (bench_pressure BM_MultigridSetup). It holds ~40 bytes per cell of the largest
+      // grid solved on the thread.
+      thread_local MultigridPreconditioner hierarchy;
+      hierarchy.build(sys);
+      multigrid = &hierarchy;
+    }
     const auto precondition = [&] {
       if (mic) {
         mic->apply(r, z);
+      } else if (multigrid) {
+        multigrid->apply(r, z);
       } else {
         z = r;
       }
@@ -194,7 +188,7 @@ PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const Press
     }
   }
   result.converged = rel <= s.tolerance;
-  removeFloatingMeans(sys, x);
+  sys.removeFloatingMeans(x);
   result.residual = trueResidualNorm(sys, x, t) / bNorm;
   return result;
 }

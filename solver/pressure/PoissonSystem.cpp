@@ -132,6 +132,21 @@ void PoissonSystem::multiply(const std::vector<double>& x, std::vector<double>& 
                     });
 }
 
+void PoissonSystem::removeFloatingMeans(std::vector<double>& x) const {
+  if (floatingComponentCount == 0) return;
+  // Serial sums in row order: the same result on any number of threads.
+  std::vector<double> sum(floatingComponentCount, 0.0);
+  std::vector<double> count(floatingComponentCount, 0.0);
+  for (std::size_t r = 0; r < size(); ++r) {
+    if (const std::int32_t c = floatingComponent[r]; c >= 0) {
+      sum[c] += x[r];
+      count[c] += 1.0;
+    }
+  }
+  for (std::size_t r = 0; r < size(); ++r)
+    if (const std::int32_t c = floatingComponent[r]; c >= 0) x[r] -= sum[c] / count[c];
+}
+
 Eigen::SparseMatrix<double> PoissonSystem::toEigen() const {
   std::vector<Eigen::Triplet<double>> entries;
   entries.reserve(7 * size());

@@ -29,6 +29,10 @@ struct PoissonSystem {
   /// y = A x
   void multiply(const std::vector<double>& x, std::vector<double>& y) const;
   Eigen::SparseMatrix<double> toEigen() const;
+  /// Subtracts from x its mean over each floating component. The pressure there is defined up to
+  /// a constant; pinning it to zero mean makes the answer independent of the start vector and of
+  /// round-off drift along the null vector.
+  void removeFloatingMeans(std::vector<double>& x) const;
 
   const std::vector<double>& off(int axis) const {
     return axis == 0 ? offX : (axis == 1 ? offY : offZ);

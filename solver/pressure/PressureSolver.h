@@ -31,9 +31,10 @@ struct PressureResult {
 /// Makes `velocity` discretely divergence-free on liquid cells. Writes the pressure (Pa, 0 in air
 /// and solid) and marks in `valid` the faces whose velocity the projection defined (faces with
 /// liquid on a side and open area > 0). Faces with no open area (inside solids, and every face on
-/// a wall side whatever faceOpen says there) take the solid velocity and are valid too. Throws
-/// std::runtime_error on mismatched grids, dt or density <= 0, or an unavailable preconditioner
-/// (Preconditioner::Multigrid); a solve that stops at maxIterations returns converged = false.
+/// a wall side whatever faceOpen says there) take the solid velocity and are valid too. The PCG
+/// uses in.settings.preconditioner: MIC(0), the multigrid V-cycle of Multigrid.h or none. Throws
+/// std::runtime_error on mismatched grids, dt or density <= 0; a solve that stops at
+/// maxIterations returns converged = false.
 PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellField& pressure,
                                FaceMask& valid);
 

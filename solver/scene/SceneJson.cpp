@@ -21,9 +21,8 @@ constexpr Choice<Method> kMethods[] = {{"pic", Method::Pic},
                                        {"flip", Method::Flip},
                                        {"apic", Method::Apic},
                                        {"nbflip", Method::NbFlip}};
-// "multigrid" joins this list when the multigrid preconditioner lands; until then a scene asking
-// for it is refused here rather than failing at its first pressure solve.
 constexpr Choice<Preconditioner> kPreconditioners[] = {{"mic0", Preconditioner::Mic0},
+                                                       {"multigrid", Preconditioner::Multigrid},
                                                        {"none", Preconditioner::None}};
 constexpr Choice<Boundary> kBoundaries[] = {{"wall", Boundary::Wall}, {"open", Boundary::Open}};
 constexpr Choice<ShapeKind> kShapes[] = {

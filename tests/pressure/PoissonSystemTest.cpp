@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <limits>
+#include <map>
 
 #include <tbb/global_control.h>
 
@@ -58,8 +59,9 @@ TEST(PoissonSystem, PcgMatchesEigenDirectSolve) {
 
   PressureSettings settings;
   settings.tolerance = 1e-10;
-  int iterations[2] = {0, 0};
-  for (const Preconditioner pc : {Preconditioner::Mic0, Preconditioner::None}) {
+  std::map<Preconditioner, int> iterations;
+  for (const Preconditioner pc :
+       {Preconditioner::Mic0, Preconditioner::None, Preconditioner::Multigrid}) {
     settings.preconditioner = pc;
     std::vector<double> x(sys.size(), 0.0);
     const PcgResult r = solvePcg(sys, x, settings);
@@ -68,10 +70,14 @@ TEST(PoissonSystem, PcgMatchesEigenDirectSolve) {
     EXPECT_LT(relativeDifference(Eigen::Map<const Eigen::VectorXd>(x.data(), x.size()), exact),
               1e-6)
         << preconditionerName(pc);
-    iterations[pc == Preconditioner::None] = r.iterations;
+    iterations[pc] = r.iterations;
   }
-  // MIC(0) must pay for itself: markedly fewer iterations than plain CG.
-  EXPECT_LT(iterations[0] * 2, iterations[1]) << iterations[0] << " vs " << iterations[1];
+  // Each preconditioner must pay for itself: MIC(0) markedly fewer iterations than plain CG,
+  // multigrid fewer than MIC(0).
+  const int mic = iterations[Preconditioner::Mic0], none = iterations[Preconditioner::None];
+  const int mg = iterations[Preconditioner::Multigrid];
+  EXPECT_LT(mic * 2, none) << mic << " vs " << none;
+  EXPECT_LT(mg, mic) << mg << " vs " << mic;
 }
 
 TEST(PoissonSystem, PcgIsIndependentOfTheStartVector) {
@@ -131,10 +137,6 @@ TEST(PoissonSystem, RejectsBadInput) {
   const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
   x.assign(sys.size() + 1, 0.0);
   EXPECT_THROW(solvePcg(sys, x, s.settings), std::runtime_error);
-  x.assign(sys.size(), 0.0);
-  PressureSettings mg;
-  mg.preconditioner = Preconditioner::Multigrid;
-  EXPECT_THROW(solvePcg(sys, x, mg), std::runtime_error);
 }
 
 }  // namespace

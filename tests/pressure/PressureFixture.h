@@ -10,6 +10,8 @@
 
 namespace nbflip::test {
 
+constexpr double kGravity = 9.81;
+
 struct PressureScene {
   GridGeometry g;
   std::array<Boundary, 6> boundary{};
@@ -57,6 +59,18 @@ struct PressureScene {
       for (std::size_t n = 0; n < velocity[a].size(); ++n)
         velocity[a][n] = uni(rng);
   }
+  /// One explicit gravity step on still liquid: v = -g dt on every y-face with liquid on a side.
+  void applyGravityStep() {
+    const Vec3i d = velocity.v().dims();
+    for (int k = 0; k < d.z(); ++k)
+      for (int j = 0; j < d.y(); ++j)
+        for (int i = 0; i < d.x(); ++i) {
+          const bool liquidBelow = j > 0 && phi(i, j - 1, k) < 0.0f;
+          const bool liquidAbove = j < g.cells.y() && phi(i, j, k) < 0.0f;
+          if (liquidBelow || liquidAbove)
+            velocity.v()(i, j, k) = static_cast<float>(-kGravity * dt);
+        }
+  }
   PressureInput input() const {
     return PressureInput{phi, open, solidVelocity, boundary, dt, density, settings};
   }
@@ -93,6 +107,22 @@ inline double boxSdf(const Vec3d& x, const Vec3d& lo, const Vec3d& hi) {
   const Vec3d half = 0.5 * (hi - lo);
   const Vec3d q = (x - c).cwiseAbs() - half;
   return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
+}
+
+/// A dam-break-like system on n^3 cells of the unit cube: a liquid box filling the corner
+/// x < 0.5, y < 0.5 over the full depth, walls but an open top, dt = 1/120 s, right after one
+/// gravity step (the rhs of the first projection) or with a random velocity (every frequency).
+inline PressureScene damBreakScene(int n, bool randomVelocity) {
+  PressureScene s(Vec3i(n, n, n), 1.0 / n, true);
+  s.dt = 1.0 / 120;
+  s.setLiquid(
+      [](const Vec3d& x) { return boxSdf(x, Vec3d(-1.0, -1.0, -1.0), Vec3d(0.5, 0.5, 2.0)); });
+  if (randomVelocity) {
+    s.randomVelocity(1);
+  } else {
+    s.applyGravityStep();
+  }
+  return s;
 }
 
 }  // namespace nbflip::test

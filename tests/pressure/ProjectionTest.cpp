@@ -53,21 +53,6 @@ double divergenceBound(const PressureScene& s, const DivergenceReport& d, double
   return s.settings.tolerance * d.normBefore + storage;
 }
 
-constexpr double kGravity = 9.81;
-
-/// One explicit gravity step on still liquid: v = -g dt on every y-face with liquid on a side.
-void applyGravityStep(PressureScene& s) {
-  const Vec3i d = s.velocity.v().dims();
-  for (int k = 0; k < d.z(); ++k)
-    for (int j = 0; j < d.y(); ++j)
-      for (int i = 0; i < d.x(); ++i) {
-        const bool liquidBelow = j > 0 && s.phi(i, j - 1, k) < 0.0f;
-        const bool liquidAbove = j < s.g.cells.y() && s.phi(i, j, k) < 0.0f;
-        if (liquidBelow || liquidAbove)
-          s.velocity.v()(i, j, k) = static_cast<float>(-kGravity * s.dt);
-      }
-}
-
 struct HydrostaticErrors {
   double worstRelative = 0.0;  ///< max |p - rho g (d - y)| / (rho g (d - y)) over unknowns
   double maxSpeed = 0.0;       ///< max |u| over the faces the projection made valid
@@ -111,7 +96,7 @@ TEST(Projection, HydrostaticTankHasRhoGDepthPressureAndNoVelocity) {
   // After one gravity step; ghost fluid reproduces a linear pressure exactly, so the answer is
   // p = rho g (d - y).
   PressureScene s = stillTank();
-  applyGravityStep(s);
+  s.applyGravityStep();
   const Projected p = project(s);
   ASSERT_TRUE(p.result.converged);
   EXPECT_EQ(p.result.unknowns, 8u * 8u * 8u);
@@ -132,7 +117,7 @@ TEST(Projection, HydrostaticAroundObstaclesStaysAtRest) {
     return std::min(sphereSdf(x, Vec3d(0.23, 0.21, 0.27), 0.13),
                     sphereSdf(x, Vec3d(0.31, 0.52, 0.26), 0.11));
   });
-  applyGravityStep(s);
+  s.applyGravityStep();
   const Projected p = project(s);
   ASSERT_TRUE(p.result.converged);
   EXPECT_LT(p.result.unknowns, 8u * 8u * 8u);
@@ -147,7 +132,7 @@ TEST(Projection, BrimFullTankHasZeroPressureOnItsOpenTop) {
   PressureScene s(Vec3i(4, 8, 4), 0.125, true);
   s.setLiquid([](const Vec3d&) { return -1.0; });
   s.settings.tolerance = 1e-10;
-  applyGravityStep(s);
+  s.applyGravityStep();
   const Projected p = project(s);
   ASSERT_TRUE(p.result.converged);
   const HydrostaticErrors e = hydrostaticErrors(s, p, 1.0);

@@ -266,11 +266,7 @@ TEST(SceneJson, BadEnumValuesListTheChoices) {
   EXPECT_NO_THROW(Json(r.errors[0].reason).dump());
   expectOnlyError(with(minimalDoc(), "/solver/pressure/preconditioner", "ilu"),
                   "/solver/pressure/preconditioner",
-                  "must be one of \"mic0\" or \"none\", got \"ilu\"");
-  // Not yet built: refused at validation, not at the first pressure solve.
-  expectOnlyError(with(minimalDoc(), "/solver/pressure/preconditioner", "multigrid"),
-                  "/solver/pressure/preconditioner",
-                  "must be one of \"mic0\" or \"none\", got \"multigrid\"");
+                  "must be one of \"mic0\", \"multigrid\" or \"none\", got \"ilu\"");
   expectOnlyError(with(minimalDoc(), "/domain/boundary/x-", "slip"), "/domain/boundary/x-",
                   "must be one of \"wall\" or \"open\"");
   expectOnlyError(with(minimalDoc(), "/output/surface_mesh", "stl"), "/output/surface_mesh",
@@ -283,6 +279,14 @@ TEST(SceneJson, BadEnumValuesListTheChoices) {
                          {"max", {1, 1, 1}},
                          {"motion", {{"type", "spline"}}}}}),
                   "/obstacles/0/motion/type", "\"linear\" or \"keyframes\"");
+}
+
+TEST(SceneJson, MultigridPreconditionerIsAcceptedAndKept) {
+  const SceneParseResult r =
+      parseScene(with(minimalDoc(), "/solver/pressure/preconditioner", "multigrid"));
+  ASSERT_TRUE(r.ok()) << r.errors[0].reason;
+  EXPECT_EQ(r.scene->solver.pressure.preconditioner, Preconditioner::Multigrid);
+  EXPECT_EQ(toJson(*r.scene)["solver"]["pressure"]["preconditioner"], "multigrid");
 }
 
 TEST(SceneJson, KeysOfAnotherShapeAreErrors) {

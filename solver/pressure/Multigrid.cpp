@@ -1,0 +1,364 @@
+#include "solver/pressure/Multigrid.h"
+
+#include <algorithm>
+#include <array>
+#include <stdexcept>
+#include <string>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace nbflip {
+namespace {
+
+using Level = MultigridPreconditioner::Level;
+
+/// Red-black Gauss-Seidel sweeps before and (in the reverse colour order) after the coarse-grid
+/// correction. Two each was the fewest giving the flat iteration counts of MultigridTest; more cost
+/// more per cycle than they save in CG iterations.
+constexpr int kSmoothingSweeps = 2;
+/// Symmetric sweeps standing in for a direct solve on the coarsest level (at most 4 cells a side,
+/// where a few dozen sweeps already reduce the error well below what the fine levels leave).
+constexpr int kCoarsestSweeps = 16;
+/// Coarsening stops once no axis has more cells than this.
+constexpr int kCoarsestCells = 4;
+/// A coarse diagonal this small relative to its children's is round-off of cancelling internal
+/// couplings: the cell is then a pocket coupled to nothing outside it (see coarsen()).
+constexpr double kVanishingDiagonal = 1e-12;
+
+/// Cell-centred linear interpolation along one axis: a fine cell takes 3/4 of its own parent and
+/// 1/4 of the parent on its side; as a function of the distance from the coarse centre in fine
+/// cells (restriction stencil of fine cells 2P-1 .. 2P+2).
+constexpr std::array<double, 4> kRestrictWeights = {0.25, 0.75, 0.75, 0.25};
+
+template <class F>
+void forEachPlane(const Level& level, const F& f) {
+  tbb::parallel_for(tbb::blocked_range<int>(0, level.cells.z()),
+                    [&](const tbb::blocked_range<int>& r) {
+                      for (int k = r.begin(); k < r.end(); ++k)
+                        f(k);
+                    });
+}
+
+/// Calls f(c) for every storage index of a span cell (unknowns and the gaps between them) in
+/// parallel over z-planes.
+template <class F>
+void forEachSpanCell(const Level& level, const F& f) {
+  forEachPlane(level, [&](int k) {
+    for (int j = 0; j < level.cells.y(); ++j) {
+      const std::size_t line = static_cast<std::size_t>(j + k * level.cells.y());
+      const std::size_t row = level.index(0, j, k);
+      for (int i = level.spanBegin[line]; i < level.spanEnd[line]; ++i)
+        f(row + static_cast<std::size_t>(i));
+    }
+  });
+}
+
+/// Sizes `L` for `cells` with every coefficient zero, reusing its vectors' capacity.
+void resetLevel(Level& L, const Vec3i& cells) {
+  L.cells = cells;
+  L.storage = cells + Vec3i(3, 3, 3);
+  L.sy = static_cast<std::size_t>(L.storage.x());
+  L.sz = L.sy * static_cast<std::size_t>(L.storage.y());
+  const std::size_t n = L.sz * static_cast<std::size_t>(L.storage.z());
+  L.diag.assign(n, 0.0);
+  for (std::vector<float>& o : L.off)
+    o.assign(n, 0.0f);
+  L.invWeight.assign(n, 0.0f);
+  L.x.assign(n, 0.0);
+  L.b.assign(n, 0.0);
+}
+
+/// The spans of unknowns per (j, k) line, once the diagonal is final.
+void computeSpans(Level& L) {
+  const std::size_t lines = static_cast<std::size_t>(L.cells.y()) * L.cells.z();
+  L.spanBegin.assign(lines, 0);
+  L.spanEnd.assign(lines, 0);
+  forEachPlane(L, [&](int k) {
+    for (int j = 0; j < L.cells.y(); ++j) {
+      const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
+      const std::size_t row = L.index(0, j, k);
+      int first = -1, last = -1;
+      for (int i = 0; i < L.cells.x(); ++i)
+        if (L.isUnknown(row + static_cast<std::size_t>(i))) {
+          if (first < 0) first = i;
+          last = i;
+        }
+      if (last >= 0) {
+        L.spanBegin[line] = first;
+        L.spanEnd[line] = last + 1;
+      }
+    }
+  });
+}
+
+std::size_t strideOf(const Level& L, int axis) {
+  return axis == 0 ? 1 : (axis == 1 ? L.sy : L.sz);
+}
+
+/// The next coarser level: 2x2x2 children per cell, a cell an unknown if a child couples to
+/// anything outside the cell. Coarse operator = P0^T A P0 / 2 with P0 the piecewise-constant
+/// injection: each coarse face couples by half the sum of the 4 fine couplings crossing it, and
+/// each coarse diagonal is half the sum of its children's Dirichlet (ghost-fluid) excess plus its
+/// couplings. In the interior this is exactly the 7-point operator rediscretised at 2h (times the
+/// 8 of the unscaled restriction), at fractional solid faces the face coefficient is the average
+/// open area, and at the free surface it keeps the fine ghost-fluid weights. It is chosen over a
+/// rediscretisation from cell labels because the PoissonSystem already holds all the boundary
+/// information in its coefficients (no theta or solid fractions to re-derive per level), and
+/// over the full Galerkin product with trilinear transfers because that has 27-point coarse
+/// stencils. Symmetric and diagonally dominant by construction, so every level is positive
+/// (semi)definite like the fine one.
+void coarsen(const Level& f, Level& c) {
+  const Vec3i nc((f.cells.x() + 1) / 2, (f.cells.y() + 1) / 2, (f.cells.z() + 1) / 2);
+  resetLevel(c, nc);
+  forEachPlane(c, [&](int K) {
+    for (int J = 0; J < nc.y(); ++J)
+      for (int I = 0; I < nc.x(); ++I) {
+        const std::size_t cc = c.index(I, J, K);
+        // Fine children beyond the fine box are halo cells (all zero), so no bounds tests.
+        const std::size_t first = f.index(2 * I, 2 * J, 2 * K);
+        double diagSum = 0.0, internal = 0.0;
+        for (int dk = 0; dk < 2; ++dk)
+          for (int dj = 0; dj < 2; ++dj)
+            for (int di = 0; di < 2; ++di) {
+              const std::size_t fc = first + di + dj * f.sy + dk * f.sz;
+              diagSum += f.diag[fc];
+              if (di == 0) internal += f.off[0][fc];
+              if (dj == 0) internal += f.off[1][fc];
+              if (dk == 0) internal += f.off[2][fc];
+            }
+        const double diag = 0.5 * (diagSum + 2.0 * internal);
+        if (!(diag > kVanishingDiagonal * diagSum)) continue;
+        c.diag[cc] = diag;
+        const std::array<int, 3> coarse = {I, J, K};
+        for (int a = 0; a < 3; ++a) {
+          if (coarse[a] + 1 >= nc[a]) continue;
+          // The 4 children on the +a side of this cell, coupled to those of the next cell.
+          const std::size_t base = first + strideOf(f, a);
+          const std::size_t s1 = strideOf(f, (a + 1) % 3), s2 = strideOf(f, (a + 2) % 3);
+          c.off[a][cc] = static_cast<float>(0.5 * (double(f.off[a][base]) + f.off[a][base + s1] +
+                                                   f.off[a][base + s2] + f.off[a][base + s1 + s2]));
+        }
+      }
+  });
+  // A coupling towards a vanished pocket cell is 0 already (the pocket couples to nothing
+  // outside itself), so the coarse matrix is consistent without a second pass.
+  computeSpans(c);
+}
+
+/// Weight sums of the trilinear prolongation from `c` to `f` restricted to the parents that are
+/// unknowns: dividing by them makes the interpolation reproduce constants next to walls and the
+/// free surface (where parents are missing), and restriction is its exact transpose because it
+/// uses the same scaled weights.
+void computeProlongationWeights(Level& f, const Level& c) {
+  forEachPlane(f, [&](int k) {
+    for (int j = 0; j < f.cells.y(); ++j)
+      for (int i = 0; i < f.cells.x(); ++i) {
+        const std::size_t fc = f.index(i, j, k);
+        if (!f.isUnknown(fc)) continue;
+        const std::array<int, 3> fine = {i, j, k};
+        double sum = 0.0;
+        for (int corner = 0; corner < 8; ++corner) {
+          std::array<int, 3> p{};
+          double w = 1.0;
+          for (int a = 0; a < 3; ++a) {
+            const bool other = (corner >> a) & 1;
+            p[a] = (fine[a] >> 1) + (other ? ((fine[a] & 1) ? 1 : -1) : 0);
+            w *= other ? 0.25 : 0.75;
+          }
+          if (c.isUnknown(c.index(p[0], p[1], p[2]))) sum += w;
+        }
+        f.invWeight[fc] = sum > 0.0 ? static_cast<float>(1.0 / sum) : 0.0f;
+      }
+  });
+}
+
+/// Forward = red then black; reverse = black then red, the adjoint, so pre- and post-smoothing
+/// together are symmetric.
+void smooth(Level& level, int sweeps, bool reverse);
+
+/// Red-black Gauss-Seidel half sweep over the cells of one colour ((i + j + k) % 2 == colour):
+/// each update reads only cells of the other colour, so planes run in parallel and the result is
+/// the same on any number of threads.
+void sweepColour(Level& L, int colour) {
+  forEachPlane(L, [&](int k) {
+    const double* diag = L.diag.data();
+    const float* ox = L.off[0].data();
+    const float* oy = L.off[1].data();
+    const float* oz = L.off[2].data();
+    const double* b = L.b.data();
+    double* x = L.x.data();
+    const std::size_t sy = L.sy, sz = L.sz;
+    for (int j = 0; j < L.cells.y(); ++j) {
+      const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
+      const int begin = L.spanBegin[line];
+      const int i0 = begin + (((begin + j + k) ^ colour) & 1);
+      const std::size_t row = L.index(0, j, k);
+      for (int i = i0; i < L.spanEnd[line]; i += 2) {
+        const std::size_t c = row + static_cast<std::size_t>(i);
+        const double s = b[c] - ox[c - 1] * x[c - 1] - ox[c] * x[c + 1] - oy[c - sy] * x[c - sy] -
+                         oy[c] * x[c + sy] - oz[c - sz] * x[c - sz] - oz[c] * x[c + sz];
+        // Gaps between unknowns in a span (diag 0) keep x = 0.
+        x[c] = diag[c] > 0.0 ? s / diag[c] : 0.0;
+      }
+    }
+  });
+}
+
+void smooth(Level& level, int sweeps, bool reverse) {
+  for (int s = 0; s < sweeps; ++s) {
+    sweepColour(level, reverse ? 1 : 0);
+    sweepColour(level, reverse ? 0 : 1);
+  }
+}
+
+/// scaled = (b - A x) / (prolongation weight sum), 0 off the unknowns (scaled must be zero
+/// outside the spans already).
+void residual(const Level& L, std::vector<double>& scaled) {
+  const std::size_t sy = L.sy, sz = L.sz;
+  forEachSpanCell(L, [&](std::size_t c) {
+    const std::vector<double>& x = L.x;
+    const double r = L.b[c] - L.diag[c] * x[c] - L.off[0][c - 1] * x[c - 1] -
+                     L.off[0][c] * x[c + 1] - L.off[1][c - sy] * x[c - sy] -
+                     L.off[1][c] * x[c + sy] - L.off[2][c - sz] * x[c - sz] -
+                     L.off[2][c] * x[c + sz];
+    scaled[c] = r * L.invWeight[c];
+  });
+}
+
+/// c.b = P^T r: each coarse unknown gathers the 4x4x4 fine cells whose interpolation uses it.
+void restrictResidual(const Level& f, const std::vector<double>& scaled, Level& c) {
+  forEachSpanCell(c, [&](std::size_t cc) {
+    if (!c.isUnknown(cc)) return;
+    // Storage index -> logical coarse coordinates.
+    const int I = static_cast<int>(cc % c.sy) - 1;
+    const int J = static_cast<int>((cc / c.sy) % static_cast<std::size_t>(c.storage.y())) - 1;
+    const int K = static_cast<int>(cc / c.sz) - 1;
+    const std::size_t first = f.index(2 * I - 1, 2 * J - 1, 2 * K - 1);
+    double sum = 0.0;
+    for (int dk = 0; dk < 4; ++dk)
+      for (int dj = 0; dj < 4; ++dj) {
+        const double* r = scaled.data() + first + dj * f.sy + dk * f.sz;
+        const double line = kRestrictWeights[0] * r[0] + kRestrictWeights[1] * r[1] +
+                            kRestrictWeights[2] * r[2] + kRestrictWeights[3] * r[3];
+        sum += kRestrictWeights[dj] * kRestrictWeights[dk] * line;
+      }
+    c.b[cc] = sum;
+  });
+}
+
+/// f.x += P c.x (trilinear from the 8 nearest coarse centres; missing parents hold x = 0 and
+/// invWeight rescales the rest).
+void prolongAdd(const Level& c, Level& f) {
+  forEachPlane(f, [&](int k) {
+    for (int j = 0; j < f.cells.y(); ++j) {
+      const std::size_t line = static_cast<std::size_t>(j + k * f.cells.y());
+      for (int i = f.spanBegin[line]; i < f.spanEnd[line]; ++i) {
+        const std::size_t fc = f.index(i, j, k);
+        if (f.invWeight[fc] == 0.0) continue;
+        const std::size_t own = c.index(i >> 1, j >> 1, k >> 1);
+        const std::ptrdiff_t dx = (i & 1) ? 1 : -1;
+        const std::ptrdiff_t dy = ((j & 1) ? 1 : -1) * static_cast<std::ptrdiff_t>(c.sy);
+        const std::ptrdiff_t dz = ((k & 1) ? 1 : -1) * static_cast<std::ptrdiff_t>(c.sz);
+        const double* x = c.x.data() + own;
+        const double near = 0.75 * x[0] + 0.25 * x[dx];
+        const double nearY = 0.75 * x[dy] + 0.25 * x[dy + dx];
+        const double nearZ = 0.75 * x[dz] + 0.25 * x[dz + dx];
+        const double farYZ = 0.75 * x[dz + dy] + 0.25 * x[dz + dy + dx];
+        const double planeK = 0.75 * near + 0.25 * nearY;
+        const double planeOther = 0.75 * nearZ + 0.25 * farYZ;
+        f.x[fc] += f.invWeight[fc] * (0.75 * planeK + 0.25 * planeOther);
+      }
+    }
+  });
+}
+
+}  // namespace
+
+void MultigridPreconditioner::build(const PoissonSystem& sys) {
+  if (sys.unknownOfCell.size() != static_cast<std::size_t>(sys.cells.prod()))
+    throw std::runtime_error("MultigridPreconditioner: the system's unknownOfCell has " +
+                             std::to_string(sys.unknownOfCell.size()) + " entries for " +
+                             std::to_string(sys.cells.prod()) + " cells");
+  sys_ = &sys;
+  if (levels_.empty()) levels_.resize(1);
+  Level& fine = levels_.front();
+  resetLevel(fine, sys.cells);
+  rowStorage_.resize(sys.size());
+  const std::size_t nx = static_cast<std::size_t>(sys.cells.x());
+  const std::size_t ny = static_cast<std::size_t>(sys.cells.y());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sys.size(), 4096),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t r = range.begin(); r < range.end(); ++r) {
+                        const std::size_t cell = static_cast<std::size_t>(sys.cellOfUnknown[r]);
+                        const std::size_t c = fine.index(static_cast<int>(cell % nx),
+                                                         static_cast<int>((cell / nx) % ny),
+                                                         static_cast<int>(cell / (nx * ny)));
+                        rowStorage_[r] = c;
+                        fine.diag[c] = sys.diag[r];
+                        for (int a = 0; a < 3; ++a)
+                          fine.off[a][c] = static_cast<float>(sys.off(a)[r]);
+                      }
+                    });
+  computeSpans(fine);
+  levelCount_ = 1;
+  while (levels_[levelCount_ - 1].cells.maxCoeff() > kCoarsestCells) {
+    if (levels_.size() == static_cast<std::size_t>(levelCount_)) levels_.emplace_back();
+    coarsen(levels_[levelCount_ - 1], levels_[levelCount_]);
+    computeProlongationWeights(levels_[levelCount_ - 1], levels_[levelCount_]);
+    ++levelCount_;
+  }
+  scaledResidual_.assign(levels_.front().diag.size(), 0.0);
+}
+
+void MultigridPreconditioner::cycle(int l) {
+  Level& L = levels_[l];
+  std::fill(L.x.begin(), L.x.end(), 0.0);
+  if (l + 1 == levelCount_) {
+    smooth(L, kCoarsestSweeps, false);
+    smooth(L, kCoarsestSweeps, true);
+    return;
+  }
+  smooth(L, kSmoothingSweeps, false);
+  // One scratch serves every level (each uses it only between its residual and restriction);
+  // restriction reads cells off the spans too, so each level clears what it wrote.
+  residual(L, scaledResidual_);
+  Level& C = levels_[l + 1];
+  restrictResidual(L, scaledResidual_, C);
+  forEachSpanCell(L, [&](std::size_t c) { scaledResidual_[c] = 0.0; });
+  cycle(l + 1);
+  prolongAdd(C, L);
+  smooth(L, kSmoothingSweeps, true);
+}
+
+void MultigridPreconditioner::apply(const std::vector<double>& r, std::vector<double>& z) {
+  if (!sys_) throw std::runtime_error("MultigridPreconditioner::apply before build");
+  const std::size_t n = sys_->size();
+  if (r.size() != n)
+    throw std::runtime_error("MultigridPreconditioner::apply: r has " + std::to_string(r.size()) +
+                             " entries, the system " + std::to_string(n));
+  // On a floating component M^-1 is applied between two projections onto the zero-mean vectors
+  // (Q M^-1 Q), which keeps it symmetric and keeps CG off the null vector.
+  const std::vector<double>* in = &r;
+  if (sys_->floatingComponentCount > 0) {
+    projected_ = r;
+    sys_->removeFloatingMeans(projected_);
+    in = &projected_;
+  }
+  Level& fine = levels_.front();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t i = range.begin(); i < range.end(); ++i)
+                        fine.b[rowStorage_[i]] = (*in)[i];
+                    });
+  cycle(0);
+  z.resize(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t i = range.begin(); i < range.end(); ++i)
+                        z[i] = fine.x[rowStorage_[i]];
+                    });
+  if (sys_->floatingComponentCount > 0) sys_->removeFloatingMeans(z);
+}
+
+}  // namespace nbflip

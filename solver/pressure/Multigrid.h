@@ -1,0 +1,75 @@
+#pragma once
+// Geometric multigrid V-cycle as a preconditioner for CG on the assembled pressure system, after
+// McAdams, Sifakis & Teran 2010, "A parallel multigrid Poisson solver for fluids simulation on
+// large grids". Unlike MIC(0), whose triangular sweeps are recurrences over the cell order and so
+// run on one thread, every step of the cycle (red-black Gauss-Seidel, residual, transfers) is a
+// per-cell update that runs in parallel over z-planes, and the iteration count stays nearly flat
+// as the grid is refined.
+//
+// Hand-written rather than a library: the only algebraic multigrid in Debian 12 is hypre, which is
+// MPI-based, and its setup (coarsening and Galerkin products on a general sparse matrix) would be
+// paid again every substep because the liquid moves; this geometric hierarchy is built in a few
+// linear passes straight from the 7-point system.
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "solver/pressure/PoissonSystem.h"
+
+namespace nbflip {
+
+/// z = M^-1 r for the PoissonSystem it was built from: one symmetric V-cycle from a zero guess.
+/// M^-1 is symmetric positive definite (on the complement of the floating components' constant
+/// vectors), as CG requires. Deterministic and independent of the thread count: every parallel
+/// step writes each cell from values no other step of the same pass writes.
+class MultigridPreconditioner {
+ public:
+  /// An empty hierarchy; build() before apply().
+  MultigridPreconditioner() = default;
+  /// Builds the level hierarchy for `sys`, which must outlive this object's use.
+  explicit MultigridPreconditioner(const PoissonSystem& sys) { build(sys); }
+
+  /// (Re)builds the hierarchy (fine level = `sys` itself), reusing the memory of a previous build
+  /// where it is large enough: fresh pages cost more to fault in than the whole setup computes.
+  void build(const PoissonSystem& sys);
+
+  /// z = M^-1 r; r and z are in row order and have sys.size() entries (z is resized).
+  void apply(const std::vector<double>& r, std::vector<double>& z);
+
+  /// Number of grid levels, the fine one included.
+  int levels() const { return levelCount_; }
+
+  /// One level of the hierarchy on a cell box, stored with a halo of non-unknown cells (one layer
+  /// below, two above every axis) so neighbour and transfer stencils need no bounds tests.
+  /// Coefficients are floats (a preconditioner needs no more, and the sweeps are bandwidth
+  /// bound); the vectors are doubles so that M^-1 is symmetric to round-off.
+  struct Level {
+    Vec3i cells = Vec3i::Zero();  ///< logical cells per axis
+    Vec3i storage = Vec3i::Zero();
+    std::size_t sy = 0, sz = 0;    ///< strides of y and z in storage (x is 1)
+    std::vector<double> diag;      ///< A(c, c); 0 where c is no unknown
+    std::vector<float> off[3];     ///< A(c, c + axis) (<= 0), 0 where either side is no unknown
+    std::vector<float> invWeight;  ///< 1 / (sum of the prolongation weights of existing parents)
+    std::vector<double> x, b;      ///< correction and right-hand side of this level
+    /// Per (j, k) line: the first and one-past-last logical i holding an unknown.
+    std::vector<int> spanBegin, spanEnd;
+
+    std::size_t index(int i, int j, int k) const {
+      return static_cast<std::size_t>(i + 1) + static_cast<std::size_t>(j + 1) * sy +
+             static_cast<std::size_t>(k + 1) * sz;
+    }
+    bool isUnknown(std::size_t c) const { return diag[c] > 0.0; }
+  };
+
+ private:
+  void cycle(int l);
+
+  const PoissonSystem* sys_ = nullptr;
+  std::vector<Level> levels_;  ///< may hold more levels than in use, from an earlier build
+  int levelCount_ = 0;
+  std::vector<double> scaledResidual_;   ///< scratch: a level's residual / prolongation weight sum
+  std::vector<double> projected_;        ///< r with the floating components' means removed
+  std::vector<std::size_t> rowStorage_;  ///< row -> storage index on the fine level
+};
+
+}  // namespace nbflip
