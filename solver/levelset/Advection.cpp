@@ -17,6 +17,36 @@ namespace {
 // Trilinear sampling of one Field3<float> with Field3::interpolate's semantics (constant
 // extension past the border), with the per-sample index arithmetic hoisted: advection samples
 // the velocity nine times per point, and this is the inner loop of the step.
+// One axis of a trilinear stencil, clamped like Field3::interpolate (constant extension past the
+// border): samples lo and hi, weight w of hi.
+struct AxisStencil {
+  int lo, hi;
+  double w;
+};
+
+AxisStencil axisStencil(double q, int n) {
+  q = std::clamp(q, 0.0, double(n - 1));
+  const int lo = std::min(static_cast<int>(q), n - 1);
+  return {lo, std::min(lo + 1, n - 1), q - lo};
+}
+
+// Trilinear value of a float array of dims (nx, ny, .) from per-axis stencils.
+double trilinear(const float* data, std::size_t sy, std::size_t sz, const AxisStencil& x,
+                 const AxisStencil& y, const AxisStencil& z) {
+  const std::size_t x0 = x.lo, x1 = x.hi;
+  const std::size_t y0 = sy * y.lo, y1 = sy * y.hi;
+  const std::size_t z0 = sz * z.lo, z1 = sz * z.hi;
+  auto edge = [&](std::size_t yy, std::size_t zz) {
+    const double a = data[x0 + yy + zz], b = data[x1 + yy + zz];
+    return a + (b - a) * x.w;
+  };
+  const double c0 = edge(y0, z0) + (edge(y1, z0) - edge(y0, z0)) * y.w;
+  const double c1 = edge(y0, z1) + (edge(y1, z1) - edge(y0, z1)) * y.w;
+  return c0 + (c1 - c0) * z.w;
+}
+
+// Trilinear sampling of one Field3<float> with Field3::interpolate's semantics, with the index
+// arithmetic hoisted out of the per-sample work.
 class Sampler {
  public:
   explicit Sampler(const Field3<float>& f)
@@ -28,24 +58,10 @@ class Sampler {
         shift_(f.geometry().origin * invH_ + sampleOffset(f.location())) {}
 
   double operator()(const Vec3d& world) const {
-    int lo[3], hi[3];
-    double w[3];
-    for (int a = 0; a < 3; ++a) {
-      const double q = std::clamp(world[a] * invH_ - shift_[a], 0.0, double(n_[a] - 1));
-      lo[a] = std::min(static_cast<int>(q), n_[a] - 1);
-      hi[a] = std::min(lo[a] + 1, n_[a] - 1);
-      w[a] = q - lo[a];
-    }
-    const std::size_t x0 = lo[0], x1 = hi[0];
-    const std::size_t y0 = sy_ * lo[1], y1 = sy_ * hi[1];
-    const std::size_t z0 = sz_ * lo[2], z1 = sz_ * hi[2];
-    auto edge = [&](std::size_t y, std::size_t z) {
-      const double a = data_[x0 + y + z], b = data_[x1 + y + z];
-      return a + (b - a) * w[0];
-    };
-    const double c0 = edge(y0, z0) + (edge(y1, z0) - edge(y0, z0)) * w[1];
-    const double c1 = edge(y0, z1) + (edge(y1, z1) - edge(y0, z1)) * w[1];
-    return c0 + (c1 - c0) * w[2];
+    AxisStencil s[3];
+    for (int a = 0; a < 3; ++a)
+      s[a] = axisStencil(world[a] * invH_ - shift_[a], n_[a]);
+    return trilinear(data_, sy_, sz_, s[0], s[1], s[2]);
   }
 
  private:
@@ -56,13 +72,40 @@ class Sampler {
   Vec3d shift_;
 };
 
+// The MAC velocity at a point. Advection samples it up to nine times per point (the inner loop of
+// the step), so the three components share their per-axis stencils: along axis a, component a
+// sits on the faces (offset 0) and the other two at the cell centres (offset 1/2), so six axis
+// stencils serve the nine a separate sampler per component would compute.
 class VelocitySampler {
  public:
-  explicit VelocitySampler(const MacGrid& v) : u_(v.u()), v_(v.v()), w_(v.w()) {}
-  Vec3d operator()(const Vec3d& x) const { return Vec3d(u_(x), v_(x), w_(x)); }
+  explicit VelocitySampler(const MacGrid& v) : cells_(v.geometry().cells) {
+    const GridGeometry& g = v.geometry();
+    invH_ = 1.0 / g.h;
+    originH_ = g.origin * invH_;
+    for (int a = 0; a < 3; ++a) {
+      data_[a] = v[a].array().data();
+      sy_[a] = static_cast<std::size_t>(v[a].dims().x());
+      sz_[a] = sy_[a] * v[a].dims().y();
+    }
+  }
+  Vec3d operator()(const Vec3d& x) const {
+    AxisStencil face[3], cell[3];
+    for (int a = 0; a < 3; ++a) {
+      const double q = x[a] * invH_ - originH_[a];
+      face[a] = axisStencil(q, cells_[a] + 1);
+      cell[a] = axisStencil(q - 0.5, cells_[a]);
+    }
+    return Vec3d(trilinear(data_[0], sy_[0], sz_[0], face[0], cell[1], cell[2]),
+                 trilinear(data_[1], sy_[1], sz_[1], cell[0], face[1], cell[2]),
+                 trilinear(data_[2], sy_[2], sz_[2], cell[0], cell[1], face[2]));
+  }
 
  private:
-  Sampler u_, v_, w_;
+  Vec3i cells_;
+  double invH_;
+  Vec3d originH_;
+  const float* data_[3];
+  std::size_t sy_[3], sz_[3];
 };
 
 Vec3d ralston3(const VelocitySampler& velocity, const Vec3d& x, double dt) {
