@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <iostream>
@@ -56,6 +57,9 @@ struct ChildResult {
   double cpuSeconds = 0.0;
   double wallSeconds = 0.0;
   std::uint64_t peakRssBytes = 0;
+  /// The machine's 1-minute load average as the child started and ended: timings taken while it
+  /// exceeds the core count measure the neighbours as much as the solver.
+  double loadStart = 0.0, loadEnd = 0.0;
 
   bool ok() const { return WIFEXITED(status) && WEXITSTATUS(status) == 0; }
   std::string describe() const {
@@ -66,6 +70,11 @@ struct ChildResult {
     return "wait status " + std::to_string(status);
   }
 };
+
+double loadAverage() {
+  double load[1] = {std::numeric_limits<double>::quiet_NaN()};
+  return getloadavg(load, 1) == 1 ? load[0] : std::numeric_limits<double>::quiet_NaN();
+}
 
 /// This executable, so that the children are the same build as the parent.
 std::string selfExecutable() {
@@ -87,11 +96,12 @@ ChildResult spawnChild(const std::vector<std::string>& args) {
 
   std::cout.flush();
   std::cerr.flush();
+  ChildResult r;
+  r.loadStart = loadAverage();
   const auto start = std::chrono::steady_clock::now();
   pid_t pid = 0;
   if (const int err = posix_spawn(&pid, exe.c_str(), nullptr, nullptr, argv.data(), environ))
     throw std::runtime_error("cannot start " + exe + ": " + std::strerror(err));
-  ChildResult r;
   rusage usage{};
   while (wait4(pid, &r.status, 0, &usage) < 0) {
     if (errno != EINTR) throw std::runtime_error(std::string("wait4: ") + std::strerror(errno));
@@ -100,6 +110,7 @@ ChildResult spawnChild(const std::vector<std::string>& args) {
   const auto seconds = [](const timeval& t) { return t.tv_sec + 1e-6 * t.tv_usec; };
   r.cpuSeconds = seconds(usage.ru_utime) + seconds(usage.ru_stime);
   r.peakRssBytes = static_cast<std::uint64_t>(usage.ru_maxrss) * 1024u;  // Linux: kilobytes
+  r.loadEnd = loadAverage();
   return r;
 }
 
@@ -290,7 +301,9 @@ json totalsJson(const MethodRun& m, const Totals& t) {
           {"kinetic_energy_final", t.energyFinal},
           {"peak_rss_bytes", m.child.peakRssBytes},
           {"cpu_seconds", m.child.cpuSeconds},
-          {"process_wall_seconds", m.child.wallSeconds}};
+          {"process_wall_seconds", m.child.wallSeconds},
+          {"load_average_1min",
+           {{"start", number(m.child.loadStart)}, {"end", number(m.child.loadEnd)}}}};
 }
 
 /// NB-FLIP over FLIP for the headline quantities and every phase.
@@ -529,6 +542,23 @@ void writeScalingMarkdown(std::ostringstream& md, const Report& r) {
   md << "\n![Solver seconds per frame and peak memory against resolution](scaling.png)\n";
 }
 
+/// The machine's load during the runs, and a warning when it exceeded the cores.
+std::string loadNote(const MethodRun runs[2]) {
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  double peak = 0.0;
+  std::ostringstream s;
+  s << "Machine load (1-minute average, start -> end of each run, " << cores << " cores):";
+  for (int m = 0; m < 2; ++m) {
+    s << " " << kMethodLabels[m] << " " << fmt("%.1f", runs[m].child.loadStart) << " -> "
+      << fmt("%.1f", runs[m].child.loadEnd) << (m == 0 ? "," : ".");
+    peak = std::max({peak, runs[m].child.loadStart, runs[m].child.loadEnd});
+  }
+  if (peak > cores)
+    s << " *Other work competed for the cores: seconds are noisy (CPU seconds and the per-phase "
+         "ratios of equal work, such as pressure at equal PCG iterations, show how much).*";
+  return s.str() + "\n\n";
+}
+
 std::string markdown(const Report& r) {
   const Scene& scene = r.settings.scene;
   const MethodRun* runs = r.runs;
@@ -545,7 +575,9 @@ std::string markdown(const Report& r) {
      << " particles than FLIP (paper: " << fmt("%.1f%%", kPaperParticleReduction * 100)
      << " fewer, Fig. 18) and " << lessOrMore(1.0 - r.ratios.seconds, "less", "more")
      << " solver time per frame (paper: " << fmt("%.1f%%", kPaperTimeReduction * 100)
-     << " less, Fig. 22).** Peak memory: NB-FLIP " << fmt("%.2f", r.ratios.memory) << " x FLIP.\n\n"
+     << " less, Fig. 22).** Peak memory: NB-FLIP " << fmt("%.2f", r.ratios.memory)
+     << " x FLIP; CPU seconds: NB-FLIP " << fmt("%.2f", r.ratios.cpu) << " x FLIP.\n\n"
+     << loadNote(runs)
      << "Definitions: a frame's *solver seconds* are its wall seconds less the output phase "
         "(writing frame files and checkpoints): `wall_seconds - phase_seconds.output`. Frame 0 "
         "is the initial state and took no step, so time sums and means cover frames 1..N; "

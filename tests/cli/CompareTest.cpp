@@ -110,24 +110,32 @@ std::vector<json> statsLines(const fs::path& file) {
   return lines;
 }
 
-/// Runs `nbflip compare` on the example dam break into a fresh directory named after `tag` and
-/// this process; the report is parsed when the run wrote one.
+/// A fresh directory under the system temp dir, named after `tag` and this process, removed
+/// with the object.
+struct ScratchDir {
+  fs::path path;
+  explicit ScratchDir(const std::string& tag)
+      : path(fs::temp_directory_path() /
+             ("nbflip_compare_" + tag + "_" + std::to_string(getpid()))) {
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~ScratchDir() { fs::remove_all(path); }
+};
+
+/// Runs `nbflip compare` on the example dam break into a scratch directory; the report is
+/// parsed when the run wrote one.
 struct CompareRun {
-  fs::path dir;
+  ScratchDir dir;
   Outcome outcome;
   json report;
 
-  CompareRun(const std::string& tag, const std::string& options)
-      : dir(fs::temp_directory_path() /
-            ("nbflip_compare_" + tag + "_" + std::to_string(getpid()))) {
-    fs::remove_all(dir);
-    fs::create_directories(dir);
+  CompareRun(const std::string& tag, const std::string& options) : dir(tag) {
     outcome = nbflip("compare " + kDamBreak.string() + " --out " + out().string() + " " + options,
-                     dir / "log.txt");
+                     dir.path / "log.txt");
     if (fs::exists(out() / "report.json")) report = json::parse(slurp(out() / "report.json"));
   }
-  ~CompareRun() { fs::remove_all(dir); }
-  fs::path out() const { return dir / "out"; }
+  fs::path out() const { return dir.path / "out"; }
 };
 
 /// One compare run shared by the tests that read its report: dam_break at 16 cells across
@@ -325,22 +333,14 @@ TEST(CompareScalingTest, ExponentsAreTheLeastSquaresFitOfTheListedPoints) {
 
 class CompareInputTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("nbflip_compare_in_" + std::to_string(getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
   /// Runs compare into dir_/out; a refused input must not have started any run.
   Outcome compare(const std::string& args) {
     return nbflip("compare " + args + " --out " + (dir_ / "out").string(), dir_ / "log.txt");
   }
   bool anyRunStarted() const { return fs::exists(dir_ / "out" / "flip"); }
 
-  fs::path dir_;
+  ScratchDir scratch_{::testing::UnitTest::GetInstance()->current_test_info()->name()};
+  const fs::path& dir_ = scratch_.path;
 };
 
 TEST_F(CompareInputTest, AMissingOrInvalidSceneExits2WithTheValidatorsMessages) {
