@@ -27,6 +27,18 @@ NOT_COUNTERS = {
 }
 
 
+COUNTER_SUFFIX = " (counter)"
+
+
+def keep_repeated_keys(pairs):
+    """json object hook: a user counter named like a standard field (bench_pressure's PCG
+    "iterations") is written after it under the same key; keep both, the counter renamed."""
+    out = {}
+    for key, value in pairs:
+        out[key + COUNTER_SUFFIX if key in out else key] = value
+    return out
+
+
 def split_name(name):
     """(benchmark, resolution or None, method or None) of a Google Benchmark run name."""
     parts, resolution, method = [], None, None
@@ -68,8 +80,9 @@ def milliseconds(ms):
 def counters_text(entry):
     out = []
     for key, value in entry.items():
-        if key in NOT_COUNTERS or not isinstance(value, (int, float)):
+        if key in NOT_COUNTERS or not isinstance(value, (int, float)) or isinstance(value, bool):
             continue
+        key = key.removesuffix(COUNTER_SUFFIX)
         if key.startswith("phase_"):
             out.append(f"{key[len('phase_'):]} {milliseconds(value * 1e3)} ms")
         else:
@@ -85,7 +98,7 @@ def load(directory):
     files = sorted(pathlib.Path(directory).glob("*.json"))
     for path in files:
         try:
-            doc = json.loads(path.read_text())
+            doc = json.loads(path.read_text(), object_pairs_hook=keep_repeated_keys)
         except (OSError, json.JSONDecodeError) as e:
             raise SystemExit(f"{path}: not a Google Benchmark JSON file ({e})")
         program = path.stem
