@@ -110,7 +110,7 @@ NbflipSolver::NbflipSolver(const Scene& scene, const ShapeBuildOptions& shapeOpt
   particleVelocity_ = MacGrid(g);
   particleWeight_ = FaceWeights(g);
   particleMask_ = FaceMask(g);
-  particlePhi_ = makeCellField(g);
+  phiScratch_ = makeCellField(g);
   pressurePhi_ = makeCellField(g);
   savedVelocity_ = MacGrid(g);
   validFaces_ = FaceMask(g);
@@ -465,8 +465,6 @@ void NbflipSolver::emitLiquid(double t) {
 void NbflipSolver::transferParticlesToGrid() {
   sortParticlesByCell(particles_, geometry_, bins_);
   particlesToGrid(particles_, bins_, particleVelocity_, particleWeight_, particleMask_);
-  particleLevelSet(particles_, bins_, particleRadius(),
-                   static_cast<float>(redistanceBandCells() * geometry_.h), particlePhi_);
 }
 
 void NbflipSolver::updateLevelSet() {
@@ -487,15 +485,14 @@ void NbflipSolver::combineWithParticlePhi(const CellField* gridPhi, float gridSh
   // morphological closing removes the difference: redistance the union (true distances inside, so
   // no hole can reopen), then erode by delta = radius - 0.64 spacing.
   const float delta = static_cast<float>(surfaceErosion());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
-                    [&](const auto& r) {
-                      for (std::size_t c = r.begin(); c < r.end(); ++c) {
-                        float phi = particlePhi_[c];
-                        if (gridPhi) phi = std::min(phi, (*gridPhi)[c] + gridShift - delta);
-                        liquidPhi_[c] = phi;
-                      }
-                    });
-  smoothSurface(liquidPhi_, particlePhi_);
+  // The particles are still sorted as P2G left them (bins_).
+  const float far = static_cast<float>(redistanceBandCells() * geometry_.h);
+  if (gridPhi)
+    particleLevelSetMin(particles_, bins_, particleRadius(), far, *gridPhi, gridShift - delta,
+                        liquidPhi_);
+  else
+    particleLevelSet(particles_, bins_, particleRadius(), far, liquidPhi_);
+  smoothSurface(liquidPhi_, phiScratch_);
   redistance(liquidPhi_, redistanceBandCells());
   // Erode, and no liquid inside solids: phi >= -solid_phi.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),

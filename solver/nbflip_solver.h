@@ -145,7 +145,7 @@ class NbflipSolver {
   MacGrid particleVelocity_;  ///< u^p
   FaceWeights particleWeight_;
   FaceMask particleMask_;
-  CellField particlePhi_;  ///< phi^p
+  CellField phiScratch_;   ///< scratch for the level-set smoothing
   CellField pressurePhi_;  ///< phi extended into solid cells for the Poisson system
   MacGrid savedVelocity_;  ///< u* before forces and pressure (FLIP delta reference)
   FaceMask validFaces_;

@@ -45,8 +45,15 @@ std::vector<Offset> searchOffsets(double reach, int& extent) {
 
 // The union of spheres at every cell centre, from particle positions grouped by cell: the
 // particles of cell c are binned[start[c] .. start[c+1]). `near` marks the cells holding any.
+// With a cap, the result is min(cap + capShift, union) per cell, and the cap prunes the search:
+// a cell whose cap is below -radius (no sphere can go deeper) needs none.
+struct Cap {
+  const CellField* field = nullptr;
+  float shift = 0.0f;
+};
+
 void unionOfSpheres(const Vec3f* binned, const std::uint32_t* start, Array3<unsigned char>& near,
-                    double radius, float farValue, CellField& phi) {
+                    double radius, float farValue, const Cap& cap, CellField& phi) {
   const GridGeometry& g = phi.geometry();
   const Vec3i n = phi.dims();
   const double h = g.h;
@@ -62,21 +69,31 @@ void unionOfSpheres(const Vec3f* binned, const std::uint32_t* start, Array3<unsi
   parallelForRows(n, [&](int j, int k) {
     for (int i = 0; i < n.x(); ++i) {
       const std::size_t cell = phi.index(i, j, k);
-      if (!near[cell]) {
-        phi[cell] = farValue;
+      const float bound = cap.field ? (*cap.field)[cell] + cap.shift : farValue;
+      if (!near[cell] || bound <= -radius) {
+        phi[cell] = std::min(bound, farValue);
         continue;
       }
       const Vec3f x = g.cellCenter(i, j, k).cast<float>();
-      double best2 = reach2;
+      // Particles farther than the cap's distance cannot lower the result.
+      const double capReach = static_cast<double>(bound) + radius;
+      double best2 = std::min(reach2, capReach * capReach);
+      bool hit = false;  // a particle nearer than both reach and the cap
       for (const Offset& o : offsets) {
         if (o.boxDistance2 * h2 >= best2) break;
         const Vec3i c = Vec3i(i, j, k) + o.d;
         if (!phi.inBounds(c.x(), c.y(), c.z())) continue;
         const std::size_t b = phi.index(c.x(), c.y(), c.z());
-        for (std::uint32_t p = start[b]; p < start[b + 1]; ++p)
-          best2 = std::min(best2, static_cast<double>((binned[p] - x).squaredNorm()));
+        for (std::uint32_t p = start[b]; p < start[b + 1]; ++p) {
+          const double d2 = (binned[p] - x).squaredNorm();
+          if (d2 < best2) {
+            best2 = d2;
+            hit = true;
+          }
+        }
       }
-      phi[cell] = best2 < reach2 ? static_cast<float>(std::sqrt(best2) - radius) : farValue;
+      const float value = hit ? static_cast<float>(std::sqrt(best2) - radius) : farValue;
+      phi[cell] = std::min(bound, value);
     }
   });
 }
@@ -105,6 +122,13 @@ void requireValidInput(const Particles& particles, double radius, const CellFiel
                              " has a non-finite position");
 }
 
+void requireMatchingBins(const Particles& particles, const ParticleBins& bins,
+                         const CellField& phi) {
+  if (bins.cells != phi.dims() || bins.start.size() != phi.size() + 1 ||
+      bins.start.back() != particles.size())
+    throw std::runtime_error("particleLevelSet: the bins do not match the grid or the particles");
+}
+
 Array3<unsigned char> occupiedCells(const std::uint32_t* start, const Vec3i& n) {
   Array3<unsigned char> near(n, 0);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, near.size()),
@@ -127,17 +151,26 @@ void particleLevelSet(const Particles& particles, double radius, float farValue,
   sorted.velocity.resize(particles.size());
   const ParticleBins bins = sortParticlesByCell(sorted, phi.geometry());
   Array3<unsigned char> near = occupiedCells(bins.start.data(), phi.dims());
-  unionOfSpheres(sorted.position.data(), bins.start.data(), near, radius, farValue, phi);
+  unionOfSpheres(sorted.position.data(), bins.start.data(), near, radius, farValue, Cap{}, phi);
 }
 
 void particleLevelSet(const Particles& particles, const ParticleBins& bins, double radius,
                       float farValue, CellField& phi) {
   requireValidInput(particles, radius, phi);
-  if (bins.cells != phi.dims() || bins.start.size() != phi.size() + 1 ||
-      bins.start.back() != particles.size())
-    throw std::runtime_error("particleLevelSet: the bins do not match the grid or the particles");
+  requireMatchingBins(particles, bins, phi);
   Array3<unsigned char> near = occupiedCells(bins.start.data(), phi.dims());
-  unionOfSpheres(particles.position.data(), bins.start.data(), near, radius, farValue, phi);
+  unionOfSpheres(particles.position.data(), bins.start.data(), near, radius, farValue, Cap{}, phi);
+}
+
+void particleLevelSetMin(const Particles& particles, const ParticleBins& bins, double radius,
+                         float farValue, const CellField& cap, float capShift, CellField& phi) {
+  requireValidInput(particles, radius, phi);
+  requireMatchingBins(particles, bins, phi);
+  if (cap.dims() != phi.dims() || cap.location() != Location::CellCenter)
+    throw std::runtime_error("particleLevelSetMin: the cap field does not match phi's grid");
+  Array3<unsigned char> near = occupiedCells(bins.start.data(), phi.dims());
+  unionOfSpheres(particles.position.data(), bins.start.data(), near, radius, farValue,
+                 Cap{&cap, capShift}, phi);
 }
 
 }  // namespace nbflip

@@ -123,6 +123,31 @@ TEST(ParticleLevelSet, SortedBinsGiveTheSameAsUnsortedParticles) {
   EXPECT_THROW(particleLevelSet(p, other, 0.05, kFar, binned), std::runtime_error);
 }
 
+TEST(ParticleLevelSet, MinWithACapEqualsTheMinOfTheUnionAndTheCap) {
+  const GridGeometry g = cubeGrid(16, 0.0625);
+  Particles p = sphereOfParticles(g, Vec3d(0.45, 0.55, 0.5), 0.3);
+  const ParticleBins bins = sortParticlesByCell(p, g);
+  const double radius = 0.05;
+  CellField cap = makeCellField(g);  // a plane: deep below y = 0.4, far above it
+  for (int k = 0; k < 16; ++k)
+    for (int j = 0; j < 16; ++j)
+      for (int i = 0; i < 16; ++i)
+        cap(i, j, k) = static_cast<float>(cap.position(i, j, k).y() - 0.4);
+  CellField unionPhi = makeCellField(g), capped = makeCellField(g);
+  particleLevelSet(p, bins, radius, kFar, unionPhi);
+  const float shift = 0.03f;
+  particleLevelSetMin(p, bins, radius, kFar, cap, shift, capped);
+  int pruned = 0;
+  for (std::size_t n = 0; n < cap.size(); ++n) {
+    ASSERT_EQ(capped[n], std::min(cap[n] + shift, unionPhi[n])) << "cell " << n;
+    pruned += cap[n] + shift <= -radius;
+  }
+  EXPECT_GT(pruned, 500);  // the plane's deep part is where no search was needed
+  EXPECT_THROW(
+      particleLevelSetMin(p, bins, radius, kFar, makeCellField(cubeGrid(8, 0.125)), shift, capped),
+      std::runtime_error);
+}
+
 TEST(ParticleLevelSet, RejectsBadInput) {
   CellField phi = makeCellField(cubeGrid(4, 0.25));
   Particles p;
