@@ -97,12 +97,16 @@ void BM_Assemble(benchmark::State& state) {
 }
 
 // Args: {cells per side, random velocity?}
+// The warm-up keeps the first build of the per-thread multigrid hierarchy (page faults) out of
+// the timings, as in a simulation, where every substep after the first reuses its memory.
 BENCHMARK(BM_Mic0Pcg)
     ->ArgsProduct({{32, 64, 96, 128}, {0, 1}})
+    ->MinWarmUpTime(0.05)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_MultigridPcg)
     ->ArgsProduct({{32, 64, 96, 128}, {0, 1}})
+    ->MinWarmUpTime(0.05)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_PlainCg)

@@ -14,9 +14,9 @@ namespace {
 using Level = MultigridPreconditioner::Level;
 
 /// Red-black Gauss-Seidel sweeps before and (in the reverse colour order) after the coarse-grid
-/// correction. Two each was the fewest giving the flat iteration counts of MultigridTest; more cost
-/// more per cycle than they save in CG iterations.
-constexpr int kSmoothingSweeps = 2;
+/// correction. Measured on the 128^3 dam break of bench_pressure, 1 thread: 1 sweep needs 13 CG
+/// iterations (0.40 s), 2 need 8 (0.37 s), 3 need 6 (0.33 s).
+constexpr int kSmoothingSweeps = 3;
 /// Symmetric sweeps standing in for a direct solve on the coarsest level (at most 4 cells a side,
 /// where a few dozen sweeps already reduce the error well below what the fine levels leave).
 constexpr int kCoarsestSweeps = 16;
@@ -112,8 +112,18 @@ void coarsen(const Level& f, Level& c) {
   const Vec3i nc((f.cells.x() + 1) / 2, (f.cells.y() + 1) / 2, (f.cells.z() + 1) / 2);
   resetLevel(c, nc);
   forEachPlane(c, [&](int K) {
-    for (int J = 0; J < nc.y(); ++J)
-      for (int I = 0; I < nc.x(); ++I) {
+    for (int J = 0; J < nc.y(); ++J) {
+      // Coarse cells over the spans of the (up to) 4 fine lines below this coarse line.
+      int begin = f.cells.x(), end = 0;
+      for (int dk = 0; dk < 2 && 2 * K + dk < f.cells.z(); ++dk)
+        for (int dj = 0; dj < 2 && 2 * J + dj < f.cells.y(); ++dj) {
+          const std::size_t line =
+              static_cast<std::size_t>(2 * J + dj + (2 * K + dk) * f.cells.y());
+          if (f.spanBegin[line] >= f.spanEnd[line]) continue;
+          begin = std::min(begin, f.spanBegin[line]);
+          end = std::max(end, f.spanEnd[line]);
+        }
+      for (int I = begin / 2; I < (end + 1) / 2; ++I) {
         const std::size_t cc = c.index(I, J, K);
         // Fine children beyond the fine box are halo cells (all zero), so no bounds tests.
         const std::size_t first = f.index(2 * I, 2 * J, 2 * K);
@@ -140,6 +150,7 @@ void coarsen(const Level& f, Level& c) {
                                                    f.off[a][base + s2] + f.off[a][base + s1 + s2]));
         }
       }
+    }
   });
   // A coupling towards a vanished pocket cell is 0 already (the pocket couples to nothing
   // outside itself), so the coarse matrix is consistent without a second pass.
@@ -152,8 +163,9 @@ void coarsen(const Level& f, Level& c) {
 /// uses the same scaled weights.
 void computeProlongationWeights(Level& f, const Level& c) {
   forEachPlane(f, [&](int k) {
-    for (int j = 0; j < f.cells.y(); ++j)
-      for (int i = 0; i < f.cells.x(); ++i) {
+    for (int j = 0; j < f.cells.y(); ++j) {
+      const std::size_t line = static_cast<std::size_t>(j + k * f.cells.y());
+      for (int i = f.spanBegin[line]; i < f.spanEnd[line]; ++i) {
         const std::size_t fc = f.index(i, j, k);
         if (!f.isUnknown(fc)) continue;
         const std::array<int, 3> fine = {i, j, k};
@@ -170,17 +182,21 @@ void computeProlongationWeights(Level& f, const Level& c) {
         }
         f.invWeight[fc] = sum > 0.0 ? static_cast<float>(1.0 / sum) : 0.0f;
       }
+    }
   });
 }
 
 /// Forward = red then black; reverse = black then red, the adjoint, so pre- and post-smoothing
 /// together are symmetric.
-void smooth(Level& level, int sweeps, bool reverse);
+/// x = 0 beforehand when zeroGuess (x itself is then never read).
+void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess);
 
 /// Red-black Gauss-Seidel half sweep over the cells of one colour ((i + j + k) % 2 == colour):
 /// each update reads only cells of the other colour, so planes run in parallel and the result is
 /// the same on any number of threads.
-void sweepColour(Level& L, int colour) {
+/// With zeroGuess the sweep acts as if x were 0 beforehand (the first sweep of a cycle), which
+/// spares clearing x: every span cell of the colour is written from b alone.
+void sweepColour(Level& L, int colour, bool zeroGuess) {
   forEachPlane(L, [&](int k) {
     const double* diag = L.diag.data();
     const float* ox = L.off[0].data();
@@ -196,8 +212,10 @@ void sweepColour(Level& L, int colour) {
       const std::size_t row = L.index(0, j, k);
       for (int i = i0; i < L.spanEnd[line]; i += 2) {
         const std::size_t c = row + static_cast<std::size_t>(i);
-        const double s = b[c] - ox[c - 1] * x[c - 1] - ox[c] * x[c + 1] - oy[c - sy] * x[c - sy] -
-                         oy[c] * x[c + sy] - oz[c - sz] * x[c - sz] - oz[c] * x[c + sz];
+        const double s = zeroGuess ? b[c]
+                                   : b[c] - ox[c - 1] * x[c - 1] - ox[c] * x[c + 1] -
+                                         oy[c - sy] * x[c - sy] - oy[c] * x[c + sy] -
+                                         oz[c - sz] * x[c - sz] - oz[c] * x[c + sz];
         // Gaps between unknowns in a span (diag 0) keep x = 0.
         x[c] = diag[c] > 0.0 ? s / diag[c] : 0.0;
       }
@@ -205,10 +223,10 @@ void sweepColour(Level& L, int colour) {
   });
 }
 
-void smooth(Level& level, int sweeps, bool reverse) {
+void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess) {
   for (int s = 0; s < sweeps; ++s) {
-    sweepColour(level, reverse ? 1 : 0);
-    sweepColour(level, reverse ? 0 : 1);
+    sweepColour(level, reverse ? 1 : 0, zeroGuess && s == 0);
+    sweepColour(level, reverse ? 0 : 1, false);
   }
 }
 
@@ -312,14 +330,15 @@ void MultigridPreconditioner::build(const PoissonSystem& sys) {
 }
 
 void MultigridPreconditioner::cycle(int l) {
+  // Each level starts from x = 0 (the cycle is a linear map of b). Cells outside the spans stay
+  // 0 from the build; the first half sweep writes every span cell of its colour from b alone.
   Level& L = levels_[l];
-  std::fill(L.x.begin(), L.x.end(), 0.0);
   if (l + 1 == levelCount_) {
-    smooth(L, kCoarsestSweeps, false);
-    smooth(L, kCoarsestSweeps, true);
+    smooth(L, kCoarsestSweeps, false, true);
+    smooth(L, kCoarsestSweeps, true, false);
     return;
   }
-  smooth(L, kSmoothingSweeps, false);
+  smooth(L, kSmoothingSweeps, false, true);
   // One scratch serves every level (each uses it only between its residual and restriction);
   // restriction reads cells off the spans too, so each level clears what it wrote.
   residual(L, scaledResidual_);
@@ -328,7 +347,7 @@ void MultigridPreconditioner::cycle(int l) {
   forEachSpanCell(L, [&](std::size_t c) { scaledResidual_[c] = 0.0; });
   cycle(l + 1);
   prolongAdd(C, L);
-  smooth(L, kSmoothingSweeps, true);
+  smooth(L, kSmoothingSweeps, true, false);
 }
 
 void MultigridPreconditioner::apply(const std::vector<double>& r, std::vector<double>& z) {
