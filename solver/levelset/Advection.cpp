@@ -9,41 +9,11 @@
 #include <stdexcept>
 #include <string>
 
+#include "solver/grid/MacStencil.h"
 #include "solver/levelset/GridLoops.h"
 
 namespace nbflip {
 namespace {
-
-// Trilinear sampling of one Field3<float> with Field3::interpolate's semantics (constant
-// extension past the border), with the per-sample index arithmetic hoisted: advection samples
-// the velocity nine times per point, and this is the inner loop of the step.
-// One axis of a trilinear stencil, clamped like Field3::interpolate (constant extension past the
-// border): samples lo and hi, weight w of hi.
-struct AxisStencil {
-  int lo, hi;
-  double w;
-};
-
-AxisStencil axisStencil(double q, int n) {
-  q = std::clamp(q, 0.0, double(n - 1));
-  const int lo = std::min(static_cast<int>(q), n - 1);
-  return {lo, std::min(lo + 1, n - 1), q - lo};
-}
-
-// Trilinear value of a float array of dims (nx, ny, .) from per-axis stencils.
-double trilinear(const float* data, std::size_t sy, std::size_t sz, const AxisStencil& x,
-                 const AxisStencil& y, const AxisStencil& z) {
-  const std::size_t x0 = x.lo, x1 = x.hi;
-  const std::size_t y0 = sy * y.lo, y1 = sy * y.hi;
-  const std::size_t z0 = sz * z.lo, z1 = sz * z.hi;
-  auto edge = [&](std::size_t yy, std::size_t zz) {
-    const double a = data[x0 + yy + zz], b = data[x1 + yy + zz];
-    return a + (b - a) * x.w;
-  };
-  const double c0 = edge(y0, z0) + (edge(y1, z0) - edge(y0, z0)) * y.w;
-  const double c1 = edge(y0, z1) + (edge(y1, z1) - edge(y0, z1)) * y.w;
-  return c0 + (c1 - c0) * z.w;
-}
 
 // Trilinear sampling of one Field3<float> with Field3::interpolate's semantics, with the index
 // arithmetic hoisted out of the per-sample work.
@@ -72,40 +42,15 @@ class Sampler {
   Vec3d shift_;
 };
 
-// The MAC velocity at a point. Advection samples it up to nine times per point (the inner loop of
-// the step), so the three components share their per-axis stencils: along axis a, component a
-// sits on the faces (offset 0) and the other two at the cell centres (offset 1/2), so six axis
-// stencils serve the nine a separate sampler per component would compute.
+// The MAC velocity at a point; advection samples it up to nine times per point.
 class VelocitySampler {
  public:
-  explicit VelocitySampler(const MacGrid& v) : cells_(v.geometry().cells) {
-    const GridGeometry& g = v.geometry();
-    invH_ = 1.0 / g.h;
-    originH_ = g.origin * invH_;
-    for (int a = 0; a < 3; ++a) {
-      data_[a] = v[a].array().data();
-      sy_[a] = static_cast<std::size_t>(v[a].dims().x());
-      sz_[a] = sy_[a] * v[a].dims().y();
-    }
-  }
-  Vec3d operator()(const Vec3d& x) const {
-    AxisStencil face[3], cell[3];
-    for (int a = 0; a < 3; ++a) {
-      const double q = x[a] * invH_ - originH_[a];
-      face[a] = axisStencil(q, cells_[a] + 1);
-      cell[a] = axisStencil(q - 0.5, cells_[a]);
-    }
-    return Vec3d(trilinear(data_[0], sy_[0], sz_[0], face[0], cell[1], cell[2]),
-                 trilinear(data_[1], sy_[1], sz_[1], cell[0], face[1], cell[2]),
-                 trilinear(data_[2], sy_[2], sz_[2], cell[0], cell[1], face[2]));
-  }
+  explicit VelocitySampler(const MacGrid& v) : grid_(v), layout_(v.geometry()) {}
+  Vec3d operator()(const Vec3d& x) const { return MacStencil(layout_, x).sample(layout_, grid_); }
 
  private:
-  Vec3i cells_;
-  double invH_;
-  Vec3d originH_;
-  const float* data_[3];
-  std::size_t sy_[3], sz_[3];
+  const MacGrid& grid_;
+  MacLayout layout_;
 };
 
 Vec3d ralston3(const VelocitySampler& velocity, const Vec3d& x, double dt) {

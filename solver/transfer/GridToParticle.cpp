@@ -4,6 +4,8 @@
 
 #include <tbb/parallel_for.h>
 
+#include "solver/grid/MacStencil.h"
+
 namespace nbflip {
 
 void gridToParticlesFlip(const MacGrid& newVelocity, const MacGrid& oldVelocity, double flipRatio,
@@ -13,15 +15,13 @@ void gridToParticlesFlip(const MacGrid& newVelocity, const MacGrid& oldVelocity,
         newVelocity.geometry().h != oldVelocity.geometry().h ||
         newVelocity.geometry().origin != oldVelocity.geometry().origin)
       throw std::invalid_argument("gridToParticlesFlip: the new and old grids differ");
+  const MacLayout layout(newVelocity.geometry());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, particles.size(), 4096), [&](const auto& r) {
     for (std::size_t p = r.begin(); p < r.end(); ++p) {
       const Vec3d x = particles.position[p].cast<double>();
-      Vec3d uNew, uOld;
-      for (int a = 0; a < 3; ++a) {  // both grids share the samples: one stencil per component
-        const TrilinearStencil s = newVelocity[a].stencil(x);
-        uNew[a] = newVelocity[a].interpolate(s);
-        uOld[a] = oldVelocity[a].interpolate(s);
-      }
+      const MacStencil st(layout, x);  // both grids share their samples, hence the stencil
+      const Vec3d uNew = st.sample(layout, newVelocity);
+      const Vec3d uOld = st.sample(layout, oldVelocity);
       const Vec3d flip = particles.velocity[p].cast<double>() + uNew - uOld;
       particles.velocity[p] = (flipRatio * flip + (1.0 - flipRatio) * uNew).cast<float>();
     }

@@ -4,6 +4,8 @@
 
 #include <tbb/parallel_for.h>
 
+#include "solver/grid/MacStencil.h"
+
 namespace nbflip {
 
 namespace {
@@ -18,36 +20,50 @@ constexpr int kSlab = 2;
 struct FaceAccumulator {
   MacGrid& sum;
   FaceWeights& weight;
+  MacLayout layout;
 };
 
+// Adds one particle's weighted velocity to the 2x2x2 faces around it, per component. With APIC
+// the value at each face is the particle's affine field v + C (x_face - x_p).
+template <bool kApic>
 void splatParticle(const Particles& particles, std::size_t p, FaceAccumulator& acc) {
   const Vec3d x = particles.position[p].cast<double>();
   const Vec3f& v = particles.velocity[p];
-  const bool apic = particles.hasAffine();
+  const MacStencil st(acc.layout, x);
+  const double h = acc.sum.geometry().h;
   for (int a = 0; a < 3; ++a) {
-    auto& sum = acc.sum[a];
-    auto& wsum = acc.weight[a];
-    const TrilinearStencil s = sum.stencil(x);
-    const int is[2] = {s.i0, s.i1};
-    const int js[2] = {s.j0, s.j1};
-    const int ks[2] = {s.k0, s.k1};
-    const double wx[2] = {1.0 - s.fx, s.fx};
-    const double wy[2] = {1.0 - s.fy, s.fy};
-    const double wz[2] = {1.0 - s.fz, s.fz};
+    float* sum = acc.sum[a].array().data();
+    float* wsum = acc.weight[a].array().data();
+    const std::size_t sy = acc.layout.rowStride(a), sz = acc.layout.slabStride(a);
+    const AxisStencil& sx = st.along(a, 0);
+    const AxisStencil& sy0 = st.along(a, 1);
+    const AxisStencil& sz0 = st.along(a, 2);
+    const int is[2] = {sx.lo, sx.hi}, js[2] = {sy0.lo, sy0.hi}, ks[2] = {sz0.lo, sz0.hi};
+    const double wx[2] = {1.0 - sx.w, sx.w};
+    const double wy[2] = {1.0 - sy0.w, sy0.w};
+    const double wz[2] = {1.0 - sz0.w, sz0.w};
+    Vec3d row = Vec3d::Zero(), base = Vec3d::Zero();
+    if constexpr (kApic) {
+      row = particles.affine[p].row(a).cast<double>().transpose();
+      // Face (i, j, k) of component a sits at origin + h ((i, j, k) + offset); dx = that - x.
+      base = acc.sum.geometry().origin + h * sampleOffset(faceLocation(a)) - x;
+    }
     for (int dk = 0; dk < 2; ++dk)
-      for (int dj = 0; dj < 2; ++dj)
+      for (int dj = 0; dj < 2; ++dj) {
+        const double wjk = wy[dj] * wz[dk];
+        const std::size_t rowIndex = sy * js[dj] + sz * ks[dk];
         for (int di = 0; di < 2; ++di) {
-          const double w = wx[di] * wy[dj] * wz[dk];
+          // Zero weights (the far corner at a clamped border) add nothing but must not add NaN
+          // either, so they are skipped like the rest of an empty stencil.
+          const double w = wx[di] * wjk;
           if (w <= 0.0) continue;
           double value = v[a];
-          if (apic) {
-            const Vec3d dx = sum.position(is[di], js[dj], ks[dk]) - x;
-            value += particles.affine[p].row(a).cast<double>().dot(dx);
-          }
-          const std::size_t f = sum.index(is[di], js[dj], ks[dk]);
+          if constexpr (kApic) value += row.dot(base + h * Vec3d(is[di], js[dj], ks[dk]));
+          const std::size_t f = rowIndex + is[di];
           sum[f] += static_cast<float>(w * value);
           wsum[f] += static_cast<float>(w);
         }
+      }
   }
 }
 
@@ -59,7 +75,8 @@ void particlesToGrid(const Particles& particles, const ParticleBins& bins, MacGr
   velocity.fill(0.0f);
   weight.fill(0.0f);
   mask.fill(0);
-  FaceAccumulator acc{velocity, weight};
+  FaceAccumulator acc{velocity, weight, MacLayout(g)};
+  const bool apic = particles.hasAffine();
 
   const int nz = g.cells.z();
   const int slabs = (nz + kSlab - 1) / kSlab;
@@ -72,8 +89,12 @@ void particlesToGrid(const Particles& particles, const ParticleBins& bins, MacGr
       const int z1 = std::min(nz, z0 + kSlab);
       const std::uint32_t pBegin = bins.begin(layer * z0);
       const std::uint32_t pEnd = bins.begin(layer * z1);
-      for (std::uint32_t p = pBegin; p < pEnd; ++p)
-        splatParticle(particles, p, acc);
+      if (apic)
+        for (std::uint32_t p = pBegin; p < pEnd; ++p)
+          splatParticle<true>(particles, p, acc);
+      else
+        for (std::uint32_t p = pBegin; p < pEnd; ++p)
+          splatParticle<false>(particles, p, acc);
     });
   }
 

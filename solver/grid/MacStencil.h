@@ -1,0 +1,97 @@
+#pragma once
+// Trilinear stencils of the three MAC velocity components at one point, computed together: along
+// axis a, component a sits on the faces (offset 0) and the other two components at the cell
+// centres (offset 1/2), so six per-axis stencils serve all three components where separate
+// Field3::stencil calls would compute nine. Particle advection, P2G and G2P evaluate these per
+// particle (the inner loops of the step). Clamping follows Field3::interpolate: past the border the
+// border values extend.
+#include <algorithm>
+#include <cstddef>
+
+#include "solver/grid/MacGrid.h"
+
+namespace nbflip {
+
+/// One axis of a trilinear stencil: samples lo and hi (equal at a clamped border), weight w of hi.
+struct AxisStencil {
+  int lo, hi;
+  double w;
+};
+
+inline AxisStencil axisStencil(double q, int n) {
+  q = std::clamp(q, 0.0, double(n - 1));
+  const int lo = std::min(static_cast<int>(q), n - 1);
+  return {lo, std::min(lo + 1, n - 1), q - lo};
+}
+
+/// Trilinear value of a float array with row stride sy and slab stride sz.
+inline double trilinear(const float* data, std::size_t sy, std::size_t sz, const AxisStencil& x,
+                        const AxisStencil& y, const AxisStencil& z) {
+  const std::size_t x0 = x.lo, x1 = x.hi;
+  const std::size_t y0 = sy * y.lo, y1 = sy * y.hi;
+  const std::size_t z0 = sz * z.lo, z1 = sz * z.hi;
+  auto edge = [&](std::size_t yy, std::size_t zz) {
+    const double a = data[x0 + yy + zz], b = data[x1 + yy + zz];
+    return a + (b - a) * x.w;
+  };
+  const double c0 = edge(y0, z0) + (edge(y1, z0) - edge(y0, z0)) * y.w;
+  const double c1 = edge(y0, z1) + (edge(y1, z1) - edge(y0, z1)) * y.w;
+  return c0 + (c1 - c0) * z.w;
+}
+
+/// Where the samples of a MAC grid are: cells, 1/h and origin/h, and each face array's strides.
+class MacLayout {
+ public:
+  explicit MacLayout(const GridGeometry& g) : cells_(g.cells), invH_(1.0 / g.h) {
+    originH_ = g.origin * invH_;
+    for (int a = 0; a < 3; ++a) {
+      const Vec3i d = faceDims(g.cells, a);
+      sy_[a] = static_cast<std::size_t>(d.x());
+      sz_[a] = sy_[a] * d.y();
+    }
+  }
+  const Vec3i& cells() const { return cells_; }
+  double invH() const { return invH_; }
+  const Vec3d& originH() const { return originH_; }
+  std::size_t rowStride(int component) const { return sy_[component]; }
+  std::size_t slabStride(int component) const { return sz_[component]; }
+
+ private:
+  static Vec3i faceDims(const Vec3i& cells, int a) {
+    Vec3i d = cells;
+    d[a] += 1;
+    return d;
+  }
+  Vec3i cells_;
+  double invH_;
+  Vec3d originH_;
+  std::size_t sy_[3], sz_[3];
+};
+
+/// The stencils of all three components at world point x.
+struct MacStencil {
+  AxisStencil face[3], cell[3];
+
+  MacStencil(const MacLayout& layout, const Vec3d& x) {
+    for (int a = 0; a < 3; ++a) {
+      const double q = x[a] * layout.invH() - layout.originH()[a];
+      face[a] = axisStencil(q, layout.cells()[a] + 1);
+      cell[a] = axisStencil(q - 0.5, layout.cells()[a]);
+    }
+  }
+  /// Component c's stencil along axis b.
+  const AxisStencil& along(int c, int b) const { return c == b ? face[b] : cell[b]; }
+
+  /// Component c of the face field `data` (laid out as `layout` says) at the point.
+  double sample(const MacLayout& layout, int c, const float* data) const {
+    return trilinear(data, layout.rowStride(c), layout.slabStride(c), along(c, 0), along(c, 1),
+                     along(c, 2));
+  }
+  /// The velocity of `v` at the point.
+  Vec3d sample(const MacLayout& layout, const MacGrid& v) const {
+    return Vec3d(sample(layout, 0, v[0].array().data()), sample(layout, 1, v[1].array().data()),
+                 sample(layout, 2, v[2].array().data()));
+  }
+};
+
+}  // namespace nbflip
