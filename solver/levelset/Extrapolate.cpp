@@ -41,11 +41,13 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers)
   const Vec3i dims = field.dims();
 
   // Each ring reads only values valid before it, so the result is independent of visiting order.
-  std::vector<std::size_t> front = gatherSamples(dims, [&](int, int, int, std::size_t n) {
+  // The first ring scans every sample, so its neighbour test works from (i, j, k) directly.
+  const std::size_t sy = static_cast<std::size_t>(dims.x()), sz = sy * dims.y();
+  std::vector<std::size_t> front = gatherSamples(dims, [&](int i, int j, int k, std::size_t n) {
     if (valid[n]) return false;
-    bool touches = false;
-    forEachNeighbour(n, dims, [&](std::size_t m) { touches = touches || valid[m] != 0; });
-    return touches;
+    return (i > 0 && valid[n - 1]) || (i + 1 < dims.x() && valid[n + 1]) ||
+           (j > 0 && valid[n - sy]) || (j + 1 < dims.y() && valid[n + sy]) ||
+           (k > 0 && valid[n - sz]) || (k + 1 < dims.z() && valid[n + sz]);
   });
   std::vector<float> value;
   std::vector<unsigned char> queued(valid.array().values().size(), 0);

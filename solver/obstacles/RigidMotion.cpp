@@ -20,7 +20,7 @@ Mat3d rotationFromDegrees(const Vec3d& deg) {
 }
 
 RigidMotion::RigidMotion(const TransformSettings& transform, const MotionSettings& motion)
-    : transform_(transform), motion_(motion) {
+    : transform_(transform), motion_(motion), base_(rotationFromDegrees(transform.rotateDeg)) {
   std::sort(motion_.keys.begin(), motion_.keys.end(),
             [](const Keyframe& a, const Keyframe& b) { return a.t < b.t; });
   if (motion_.type == MotionSettings::Type::Keyframes && motion_.keys.empty())
@@ -29,7 +29,7 @@ RigidMotion::RigidMotion(const TransformSettings& transform, const MotionSetting
 
 RigidPose RigidMotion::pose(double t) const {
   RigidPose p;
-  const Mat3d base = rotationFromDegrees(transform_.rotateDeg);
+  const Mat3d& base = base_;
   switch (motion_.type) {
     case MotionSettings::Type::None:
       p.rotation = base;

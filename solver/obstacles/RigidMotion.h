@@ -40,6 +40,8 @@ class RigidMotion {
  private:
   TransformSettings transform_;
   MotionSettings motion_;
+  /// The static rotation, computed once: shapes ask for their pose at every SDF query.
+  Mat3d base_ = Mat3d::Identity();
 };
 
 }  // namespace nbflip
