@@ -7,6 +7,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -36,9 +38,11 @@ using nlohmann::json;
 namespace {
 
 constexpr int kOk = 0, kFailure = 1;
-// The paper's section 5: NB-FLIP against FLIP on its dam-break scenes.
-constexpr double kPaperParticleReduction = 0.862;  // Fig. 18
-constexpr double kPaperTimeReduction = 0.361;      // Fig. 22
+// The paper's section 5: particles summed over 500 frames, 51,872,474 NB-FLIP against 376,245,524
+// FLIP (Fig. 18); time per frame over the first 250 frames, 0.638 s against 0.998 s (Fig. 22).
+constexpr double kPaperParticleReduction = 0.862;
+constexpr double kPaperTimeReduction = 0.361;
+constexpr double kPaperSecondsPerFrame[2] = {0.998, 0.638};
 constexpr int kScalingMin = 8, kScalingMax = 512;
 constexpr std::size_t kMaxTableRows = 60;
 constexpr double kMiB = 1024.0 * 1024.0;
@@ -132,7 +136,6 @@ struct FrameRow {
 };
 
 struct MethodRun {
-  std::string method;  ///< "flip" or "nbflip"
   fs::path dir;
   std::vector<FrameRow> rows;  ///< frame 0 (the initial state) first
   ChildResult child;
@@ -249,7 +252,7 @@ double ratio(double a, double b) {
   return b > 0.0 ? a / b : std::numeric_limits<double>::quiet_NaN();
 }
 
-/// NaN as JSON null (nlohmann would otherwise write null anyway, but say so on purpose).
+/// A missing ratio (NaN) as an explicit JSON null.
 json number(double v) {
   return std::isfinite(v) ? json(v) : json(nullptr);
 }
@@ -335,6 +338,7 @@ struct ScalingPoint {
   double secondsPerFrame[2]{};
   std::uint64_t peakRssBytes[2]{};
   double particlesMean[2]{};
+  double substepsPerFrame[2]{};  ///< over the timed frames: the CFL limit grows with N
   std::size_t framesTimed = 0;
 };
 
@@ -344,8 +348,10 @@ std::size_t firstTimedRow(const MethodRun& m) {
   return steppedCount(m) >= 3 ? 2 : 1;
 }
 
+/// Growth exponents per method. Seconds per substep strips the CFL-driven growth of the substep
+/// count out of seconds per frame, leaving the cost of one step.
 struct Fit {
-  double seconds[2], memory[2];
+  double seconds[2], secondsPerSubstep[2], memory[2];
 };
 
 Fit fitScaling(const std::vector<ScalingPoint>& points) {
@@ -354,12 +360,14 @@ Fit fitScaling(const std::vector<ScalingPoint>& points) {
   for (const ScalingPoint& p : points)
     n.push_back(p.resolution);
   for (int m = 0; m < 2; ++m) {
-    std::vector<double> s, mem;
+    std::vector<double> s, sub, mem;
     for (const ScalingPoint& p : points) {
       s.push_back(p.secondsPerFrame[m]);
+      sub.push_back(ratio(p.secondsPerFrame[m], p.substepsPerFrame[m]));
       mem.push_back(static_cast<double>(p.peakRssBytes[m]));
     }
     fit.seconds[m] = fitPowerLawExponent(n, s);
+    fit.secondsPerSubstep[m] = fitPowerLawExponent(n, sub);
     fit.memory[m] = fitPowerLawExponent(n, mem);
   }
   return fit;
@@ -383,9 +391,11 @@ json scalingJson(const std::vector<ScalingPoint>& points, int frames) {
                      {"seconds_per_frame", p.secondsPerFrame[m]},
                      {"peak_rss_bytes", p.peakRssBytes[m]},
                      {"particles_mean", p.particlesMean[m]},
+                     {"substeps_per_frame", p.substepsPerFrame[m]},
                      {"frames_timed", p.framesTimed}});
     j["methods"][kMethods[m]] = {{"points", pts},
                                  {"seconds_exponent", number(fit.seconds[m])},
+                                 {"seconds_per_substep_exponent", number(fit.secondsPerSubstep[m])},
                                  {"memory_exponent", number(fit.memory[m])}};
   }
   for (const ScalingPoint& p : points)
@@ -520,10 +530,12 @@ void writeScalingMarkdown(std::ostringstream& md, const Report& r) {
      << r.settings.scalingFrames
      << " frames (`scaling/<method>_<N>/`). Seconds are mean solver seconds per frame over frames "
         "2..N when at least 3 frames were stepped (the first step pays one-off costs), else "
-        "1..N; memory is the child's peak resident set. Exponents k are least-squares fits of "
-        "log y = k log N + c.\n\n";
+        "1..N; memory is the child's peak resident set (it includes the process's fixed ~60 MiB of "
+        "code and libraries, which flattens its exponent). Exponents k are least-squares fits of "
+        "log y = k log N + c. Short runs time the start of the flow only.\n\n";
   tableHeader(md, {"N", "grid", "FLIP s/frame", "NB-FLIP s/frame", "NB/FLIP time", "FLIP peak MiB",
-                   "NB-FLIP peak MiB", "NB/FLIP memory", "FLIP particles", "NB-FLIP particles"});
+                   "NB-FLIP peak MiB", "NB/FLIP memory", "FLIP particles", "NB-FLIP particles",
+                   "substeps/frame FLIP, NB-FLIP"});
   for (const ScalingPoint& p : r.scaling) {
     const std::string grid = std::to_string(p.cells[0]) + "x" + std::to_string(p.cells[1]) + "x" +
                              std::to_string(p.cells[2]);
@@ -532,12 +544,15 @@ void writeScalingMarkdown(std::ostringstream& md, const Report& r) {
                   fmt("%.3f", ratio(p.secondsPerFrame[1], p.secondsPerFrame[0])),
                   fmt("%.1f", p.peakRssBytes[0] / kMiB), fmt("%.1f", p.peakRssBytes[1] / kMiB),
                   fmt("%.3f", ratio(double(p.peakRssBytes[1]), double(p.peakRssBytes[0]))),
-                  fmt("%.0f", p.particlesMean[0]), fmt("%.0f", p.particlesMean[1])});
+                  fmt("%.0f", p.particlesMean[0]), fmt("%.0f", p.particlesMean[1]),
+                  fmt("%.2f", p.substepsPerFrame[0]) + ", " + fmt("%.2f", p.substepsPerFrame[1])});
   }
   md << "\n";
   tableHeader(md, {"growth exponent k", "FLIP", "NB-FLIP"});
   tableRow(md,
            {"seconds per frame ~ N^k", fmt("%.2f", fit.seconds[0]), fmt("%.2f", fit.seconds[1])});
+  tableRow(md, {"seconds per substep ~ N^k", fmt("%.2f", fit.secondsPerSubstep[0]),
+                fmt("%.2f", fit.secondsPerSubstep[1])});
   tableRow(md, {"peak memory ~ N^k", fmt("%.2f", fit.memory[0]), fmt("%.2f", fit.memory[1])});
   md << "\n![Solver seconds per frame and peak memory against resolution](scaling.png)\n";
 }
@@ -688,7 +703,11 @@ json reportJson(const Report& r) {
                      {"seconds_per_frame", number(1.0 - r.ratios.seconds)}};
   j["paper"] = {{"particle_reduction", kPaperParticleReduction},
                 {"time_per_frame_reduction", kPaperTimeReduction},
-                {"source", "section 5, Fig. 18 (particles) and Fig. 22 (time per frame)"}};
+                {"seconds_per_frame",
+                 {{"flip", kPaperSecondsPerFrame[0]}, {"nbflip", kPaperSecondsPerFrame[1]}}},
+                {"source",
+                 "section 5: Fig. 18 (particles, 500 frames) and Fig. 22 (time per "
+                 "frame, first 250 frames)"}};
   if (!r.scaling.empty()) j["scaling"] = scalingJson(r.scaling, r.settings.scalingFrames);
   return j;
 }
@@ -714,7 +733,6 @@ std::optional<MethodRun> runMethod(const CompareSettings& s, int m, const fs::pa
   if (resolution > 0) args.insert(args.end(), {"--resolution", std::to_string(resolution)});
   if (s.threads > 0) args.insert(args.end(), {"--threads", std::to_string(s.threads)});
   MethodRun run;
-  run.method = kMethods[m];
   run.dir = dir;
   run.child = spawnChild(args);
   if (!run.child.ok()) {
@@ -827,6 +845,8 @@ int runCompare(const CompareSettings& s) {
       p.secondsPerFrame[m] = meanFrom(*r, first, [](const FrameRow& f) { return f.seconds; });
       p.peakRssBytes[m] = r->child.peakRssBytes;
       p.particlesMean[m] = meanFrom(*r, 0, [](const FrameRow& f) { return double(f.particles); });
+      p.substepsPerFrame[m] =
+          meanFrom(*r, first, [](const FrameRow& f) { return double(f.substeps); });
       p.framesTimed = r->rows.size() - first;
     }
     points.push_back(p);

@@ -306,7 +306,7 @@ TEST(CompareScalingTest, ExponentsAreTheLeastSquaresFitOfTheListedPoints) {
     SCOPED_TRACE(m);
     const json& pts = sc["methods"][m]["points"];
     ASSERT_EQ(pts.size(), 2u);
-    std::vector<double> lx, ls, lm;
+    std::vector<double> lx, ls, lm, lsub;
     for (const json& p : pts) {
       const int res = p["resolution"];
       // Two stepped frames (< 3): both are timed.
@@ -314,20 +314,28 @@ TEST(CompareScalingTest, ExponentsAreTheLeastSquaresFitOfTheListedPoints) {
       const std::vector<json> lines = statsLines(
           out / "scaling" / (std::string(m) + "_" + std::to_string(res)) / "stats.jsonl");
       ASSERT_EQ(lines.size(), 3u);
-      double s = 0;
-      for (std::size_t i = 1; i < lines.size(); ++i)
+      double s = 0, substeps = 0;
+      for (std::size_t i = 1; i < lines.size(); ++i) {
         s += lines[i]["wall_seconds"].get<double>() -
              lines[i]["phase_seconds"]["output"].get<double>();
+        substeps += lines[i]["substeps"].get<double>();
+      }
       expectNear(s / 2, p["seconds_per_frame"].get<double>(), "seconds at " + std::to_string(res));
+      expectNear(substeps / 2, p["substeps_per_frame"].get<double>(), "substeps");
       lx.push_back(std::log(res));
       ls.push_back(std::log(p["seconds_per_frame"].get<double>()));
       lm.push_back(std::log(p["peak_rss_bytes"].get<double>()));
+      lsub.push_back(
+          std::log(p["seconds_per_frame"].get<double>() / p["substeps_per_frame"].get<double>()));
     }
     // Two points: the least-squares slope is the slope through them.
     expectNear((ls[1] - ls[0]) / (lx[1] - lx[0]),
                sc["methods"][m]["seconds_exponent"].get<double>(), "seconds exponent");
     expectNear((lm[1] - lm[0]) / (lx[1] - lx[0]), sc["methods"][m]["memory_exponent"].get<double>(),
                "memory exponent");
+    expectNear((lsub[1] - lsub[0]) / (lx[1] - lx[0]),
+               sc["methods"][m]["seconds_per_substep_exponent"].get<double>(),
+               "seconds per substep exponent");
   }
 }
 
