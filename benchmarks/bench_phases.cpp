@@ -94,7 +94,9 @@ void sortParticles(benchmark::State& state, Method method) {
   const NbflipSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
   Particles p;
   for (auto _ : state) {
-    // Each sort starts from the particle order the step's P2G sees (after advection, resampled).
+    // Each sort starts from the order a substep leaves: sorted at its P2G, then G2P (and, for
+    // NB-FLIP, resampling appends new particles). The step's own sort also sees one advection
+    // more, so particles that crossed cells make it somewhat slower than this.
     state.PauseTiming();
     p = s.particles();
     state.ResumeTiming();
