@@ -28,8 +28,9 @@ demo: build
 demo-cli: build
 	$(BUILD)/cli/nbflip run client_examples/scenes/dam_break.json --out out/dam_break_cli
 
+# Google Benchmarks, one table (BENCH_FLAGS=--quick: 64^3 only).
 bench: build
-	scripts/bench.sh $(BUILD)
+	scripts/bench.sh $(BUILD) $(BENCH_FLAGS)
 
 format:
 	find solver server cli tests benchmarks -name '*.cpp' -o -name '*.h' | xargs clang-format -i
