@@ -23,8 +23,9 @@ constexpr int kCoarsestSweeps = 16;
 /// Coarsening stops once no axis has more cells than this.
 constexpr int kCoarsestCells = 4;
 /// A coarse diagonal this small relative to its children's is round-off of cancelling internal
-/// couplings: the cell is then a pocket coupled to nothing outside it (see coarsen()).
-constexpr double kVanishingDiagonal = 1e-12;
+/// couplings (float couplings, 6e-8 relative): the cell is then a pocket coupled to nothing
+/// outside it (see coarsen()) and is left out of its level.
+constexpr double kVanishingDiagonal = 1e-5;
 
 /// Cell-centred linear interpolation along one axis: a fine cell takes 3/4 of its own parent and
 /// 1/4 of the parent on its side; as a function of the distance from the coarse centre in fine

@@ -18,10 +18,15 @@
 
 namespace nbflip {
 
-/// z = M^-1 r for the PoissonSystem it was built from: one symmetric V-cycle from a zero guess.
-/// M^-1 is symmetric positive definite (on the complement of the floating components' constant
-/// vectors), as CG requires. Deterministic and independent of the thread count: every parallel
-/// step writes each cell from values no other step of the same pass writes.
+/// z = M^-1 r for the PoissonSystem it was built from: one V-cycle from a zero guess. Levels by
+/// 2x coarsening of the cell box (a coarse cell is an unknown if a child is), coarse operators by
+/// face-coupling sums (see coarsen() in Multigrid.cpp), trilinear prolongation (renormalised over
+/// the parents that exist), restriction its exact transpose, red-black Gauss-Seidel smoothing
+/// forwards before and backwards after the correction. That makes M^-1 symmetric, and positive
+/// definite whatever the coarse levels do, since the smoother alone is (its part of M^-1 is
+/// S^T D S); on the complement of the floating components' constant vectors, as CG requires.
+/// Deterministic and independent of the thread count: every parallel step writes each cell
+/// from values no other step of the same pass writes.
 class MultigridPreconditioner {
  public:
   /// An empty hierarchy; build() before apply().
