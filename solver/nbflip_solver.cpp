@@ -118,7 +118,12 @@ NbflipSolver::NbflipSolver(const Scene& scene, const ShapeBuildOptions& shapeOpt
 }
 
 int NbflipSolver::redistanceBandCells() const {
-  return static_cast<int>(std::ceil(scene_.solver.narrowBand.width + scene_.solver.cfl)) + 2;
+  // What reads phi away from the surface: the particle band (R, plus a cell so that "deeper than
+  // R" is still told apart after phi^0 + h), and grid advection's region, cfl + 2 cells into the
+  // air (plus a cell so that its test sees a distance, not the clamp). Farther out only the sign
+  // matters. The same count bounds the velocity extrapolation: particles move at most cfl cells.
+  const double width = scene_.solver.narrowBand.width, cfl = scene_.solver.cfl;
+  return static_cast<int>(std::ceil(std::max(width + 2.0, cfl + 3.0)));
 }
 
 // ---------------------------------------------------------------------------------------------
