@@ -25,25 +25,31 @@ void parallelForRows(const Vec3i& dims, const Body& body) {
 }
 
 /// The linear indices n (x fastest) for which pick(i, j, k, n) is true, in increasing order
-/// whatever the thread count: rows are gathered in parallel, then concatenated in row order.
+/// whatever the thread count. Two parallel passes over the rows (count, then write at the row's
+/// offset), so the only allocations are the row counts and the result: pick runs twice per
+/// sample (it must be a pure test), which is cheaper than a vector per row (tens of thousands of
+/// small allocations).
 template <class Pick>
 std::vector<std::size_t> gatherSamples(const Vec3i& dims, const Pick& pick) {
   const int ny = dims.y(), rows = dims.y() * dims.z();
   const std::size_t nx = static_cast<std::size_t>(dims.x());
-  std::vector<std::vector<std::size_t>> perRow(rows);
+  std::vector<std::size_t> offset(static_cast<std::size_t>(rows) + 1, 0);
   parallelForRows(dims, [&](int j, int k) {
     const std::size_t base = nx * static_cast<std::size_t>(j + ny * k);
-    auto& out = perRow[j + ny * k];
+    std::size_t count = 0;
     for (int i = 0; i < dims.x(); ++i)
-      if (pick(i, j, k, base + i)) out.push_back(base + i);
+      count += pick(i, j, k, base + i) ? 1 : 0;
+    offset[static_cast<std::size_t>(j + ny * k) + 1] = count;
   });
-  std::vector<std::size_t> offset(rows + 1, 0);
   for (int r = 0; r < rows; ++r)
-    offset[r + 1] = offset[r] + perRow[r].size();
+    offset[r + 1] += offset[r];
   std::vector<std::size_t> all(offset[rows]);
-  tbb::parallel_for(tbb::blocked_range<int>(0, rows), [&](const tbb::blocked_range<int>& r) {
-    for (int row = r.begin(); row < r.end(); ++row)
-      std::copy(perRow[row].begin(), perRow[row].end(), all.begin() + offset[row]);
+  parallelForRows(dims, [&](int j, int k) {
+    const std::size_t base = nx * static_cast<std::size_t>(j + ny * k);
+    std::size_t out = offset[static_cast<std::size_t>(j + ny * k)];
+    if (out == offset[static_cast<std::size_t>(j + ny * k) + 1]) return;
+    for (int i = 0; i < dims.x(); ++i)
+      if (pick(i, j, k, base + i)) all[out++] = base + i;
   });
   return all;
 }
