@@ -195,7 +195,7 @@ void NbflipSolver::initialize() {
   FaceMask valid(g);
   for (int a = 0; a < 3; ++a) {
     forEachSample(valid[a], [&](int i, int j, int k) {
-      valid[a](i, j, k) = liquidPhi_.interpolate(valid[a].position(i, j, k)) < h ? 1 : 0;
+      valid[a](i, j, k) = cellFieldAtFace(liquidPhi_, a, i, j, k) < h ? 1 : 0;
     });
   }
   extrapolate(velocity_, valid, redistanceBandCells());
