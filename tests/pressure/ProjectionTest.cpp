@@ -242,7 +242,8 @@ TEST(Projection, SingularClosedFullBoxConverges) {
     for (int i = 0; i < 10; ++i)
       s.solidVelocity.v()(i, 0, k) = 0.2f;
   s.randomVelocity(3);
-  for (const Preconditioner pc : {Preconditioner::Mic0, Preconditioner::None}) {
+  for (const Preconditioner pc :
+       {Preconditioner::Mic0, Preconditioner::None, Preconditioner::Multigrid}) {
     PressureScene t = s;
     t.settings.preconditioner = pc;
     const PoissonSystem sys = assemblePoisson(t.velocity, t.input());
@@ -282,11 +283,16 @@ TEST(Projection, FloatingAndAnchoredComponentsSideBySide) {
     floating += sys.floatingComponent[r] >= 0 ? 1 : 0;
   }
   EXPECT_EQ(floating, 4 * 10 * 6);  // x cells 0..3 (the slab covers 0.38..0.62)
-  const Projected p = project(s);
-  EXPECT_TRUE(p.result.converged);
-  const DivergenceReport d = divergenceOnUnknowns(s, p);
-  // The sealed side's flux is all internal, so its rhs was compatible up to float round-off.
-  EXPECT_LT(d.maxAfter, divergenceBound(s, d, 1.0) + 1e-5);
+  // Multigrid's coarse cells straddle the slab and mix the two components.
+  for (const Preconditioner pc : {Preconditioner::Mic0, Preconditioner::Multigrid}) {
+    PressureScene t = s;
+    t.settings.preconditioner = pc;
+    const Projected p = project(t);
+    EXPECT_TRUE(p.result.converged) << preconditionerName(pc);
+    const DivergenceReport d = divergenceOnUnknowns(t, p);
+    // The sealed side's flux is all internal, so its rhs was compatible up to float round-off.
+    EXPECT_LT(d.maxAfter, divergenceBound(t, d, 1.0) + 1e-5) << preconditionerName(pc);
+  }
 }
 
 }  // namespace
