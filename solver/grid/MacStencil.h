@@ -24,19 +24,22 @@ inline AxisStencil axisStencil(double q, int n) {
   return {lo, std::min(lo + 1, n - 1), q - lo};
 }
 
-/// Trilinear value of a float array with row stride sy and slab stride sz.
+/// Trilinear value of a float array with row stride sy and slab stride sz. The blend runs in
+/// float, the precision of the data: no conversions in the innermost loop of advection.
 inline double trilinear(const float* data, std::size_t sy, std::size_t sz, const AxisStencil& x,
                         const AxisStencil& y, const AxisStencil& z) {
   const std::size_t x0 = x.lo, x1 = x.hi;
   const std::size_t y0 = sy * y.lo, y1 = sy * y.hi;
   const std::size_t z0 = sz * z.lo, z1 = sz * z.hi;
+  const float wx = static_cast<float>(x.w), wy = static_cast<float>(y.w);
+  const float wz = static_cast<float>(z.w);
   auto edge = [&](std::size_t yy, std::size_t zz) {
-    const double a = data[x0 + yy + zz], b = data[x1 + yy + zz];
-    return a + (b - a) * x.w;
+    const float a = data[x0 + yy + zz], b = data[x1 + yy + zz];
+    return a + (b - a) * wx;
   };
-  const double c0 = edge(y0, z0) + (edge(y1, z0) - edge(y0, z0)) * y.w;
-  const double c1 = edge(y0, z1) + (edge(y1, z1) - edge(y0, z1)) * y.w;
-  return c0 + (c1 - c0) * z.w;
+  const float c0 = edge(y0, z0) + (edge(y1, z0) - edge(y0, z0)) * wy;
+  const float c1 = edge(y0, z1) + (edge(y1, z1) - edge(y0, z1)) * wy;
+  return c0 + (c1 - c0) * wz;
 }
 
 /// Where the samples of a MAC grid are: cells, 1/h and origin/h, and each face array's strides.
