@@ -41,7 +41,7 @@ struct TimeSettings {
 struct PressureSettings {
   double tolerance = 1e-6;  ///< relative residual ||r|| / ||b||
   int maxIterations = 1000;
-  Preconditioner preconditioner = Preconditioner::Mic0;
+  Preconditioner preconditioner = Preconditioner::Multigrid;  ///< O(1) iterations, parallel
 };
 
 struct NarrowBandSettings {

@@ -71,7 +71,7 @@ TEST(SceneJson, MinimalSceneGetsEveryDefault) {
   EXPECT_EQ(s.solver.maxSubsteps, 16);
   EXPECT_DOUBLE_EQ(s.solver.pressure.tolerance, 1e-6);
   EXPECT_EQ(s.solver.pressure.maxIterations, 1000);
-  EXPECT_EQ(s.solver.pressure.preconditioner, Preconditioner::Mic0);
+  EXPECT_EQ(s.solver.pressure.preconditioner, Preconditioner::Multigrid);
   EXPECT_DOUBLE_EQ(s.solver.density, 1000.0);
   EXPECT_EQ(s.solver.seed, 1u);
   ASSERT_EQ(s.fluids.size(), 1u);
@@ -723,7 +723,7 @@ TEST(SceneJson, NormalisedDocumentFillsDefaults) {
   EXPECT_EQ(out["obstacles"][0]["motion"]["keys"][0]["translate"], Json::array({0.1, 0.0, 0.0}));
   EXPECT_EQ(out["obstacles"][0]["motion"]["keys"][0]["rotate_deg"], Json::array({0.0, 0.0, 0.0}));
   EXPECT_EQ(out["fluids"][0]["transform"]["scale"], Json::array({1.0, 1.0, 1.0}));
-  EXPECT_EQ(out["solver"]["pressure"]["preconditioner"], "mic0");
+  EXPECT_EQ(out["solver"]["pressure"]["preconditioner"], "multigrid");
   EXPECT_EQ(out["output"]["surface_mesh"], "obj");
   expectSameScene(parseOk(out), s);
 }
