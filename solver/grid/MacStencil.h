@@ -82,6 +82,27 @@ struct MacStencil {
       cell[a] = axisStencil(q - 0.5, layout.cells()[a]);
     }
   }
+  MacStencil() = default;
+  /// The stencils at sample `idx` of a field at location `loc` on the same grid: every
+  /// component then sits on the sample (weight 0) or halfway between two samples (weight 1/2),
+  /// so integer logic replaces the world-to-index conversion and its clamping. Equal to
+  /// MacStencil(layout, position of the sample) up to round-off.
+  static MacStencil atSample(const MacLayout& layout, Location loc, const Vec3i& idx) {
+    MacStencil st;
+    const Vec3d off = sampleOffset(loc);
+    for (int b = 0; b < 3; ++b) {
+      const int i = idx[b], n = layout.cells()[b];
+      // Component b along b: faces at offset 0. A sample at offset 1/2 (a cell centre along b)
+      // lies between faces i and i + 1, which both exist.
+      st.face[b] = off[b] == 0.0 ? AxisStencil{i, i, 0.0} : AxisStencil{i, i + 1, 0.5};
+      // The other components along b: cell centres. A sample on a b-face lies between cells
+      // i - 1 and i, clamped at the domain sides.
+      st.cell[b] = off[b] == 0.0 ? AxisStencil{std::max(i - 1, 0), std::min(i, n - 1), 0.5}
+                                 : AxisStencil{i, i, 0.0};
+    }
+    return st;
+  }
+
   /// Component c's stencil along axis b.
   const AxisStencil& along(int c, int b) const { return c == b ? face[b] : cell[b]; }
 

@@ -47,6 +47,11 @@ class VelocitySampler {
  public:
   explicit VelocitySampler(const MacGrid& v) : grid_(v), layout_(v.geometry()) {}
   Vec3d operator()(const Vec3d& x) const { return MacStencil(layout_, x).sample(layout_, grid_); }
+  /// The velocity at sample idx of a field at `loc` on the velocity's own grid.
+  Vec3d atSample(Location loc, const Vec3i& idx) const {
+    return MacStencil::atSample(layout_, loc, idx).sample(layout_, grid_);
+  }
+  const GridGeometry& geometry() const { return grid_.geometry(); }
 
  private:
   const MacGrid& grid_;
@@ -64,8 +69,7 @@ Vec3d ralston3(const VelocitySampler& velocity, const Vec3d& x, double dt) {
 // three. The grid fields NB-FLIP advects are smooth (the deep interior's velocity, a signed
 // distance), where second order is as accurate as the trilinear sampling that follows, and this
 // is the largest cost of advect_grid; particles keep the third-order trace.
-Vec3d midpoint2(const VelocitySampler& velocity, const Vec3d& x, double dt) {
-  const Vec3d k1 = velocity(x);
+Vec3d midpoint2(const VelocitySampler& velocity, const Vec3d& x, const Vec3d& k1, double dt) {
   return x - dt * velocity(x - 0.5 * dt * k1);
 }
 
@@ -91,6 +95,12 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
     if (!sameGrid) return region->phi.interpolate(x);
     return faceAxis >= 0 ? cellFieldAtFace(region->phi, faceAxis, i, j, k) : region->phi(i, j, k);
   };
+  // The first velocity sample of the trace is at the sample itself; on the velocity's own grid
+  // it comes from MacStencil::atSample, without the general point's index arithmetic.
+  const GridGeometry& vg = velocity.geometry();
+  const bool onVelocityGrid = vg.h == dst.geometry().h && vg.origin == dst.geometry().origin &&
+                              vg.cells == dst.geometry().cells;
+  const Location loc = dst.location();
   parallelForRows(dst.dims(), [&](int j, int k) {
     for (int i = 0; i < dst.dims().x(); ++i) {
       const Vec3d x = dst.position(i, j, k);
@@ -98,7 +108,8 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
         dst(i, j, k) = src(i, j, k);
         continue;
       }
-      dst(i, j, k) = static_cast<float>(sample(midpoint2(velocity, x, dt)));
+      const Vec3d k1 = onVelocityGrid ? velocity.atSample(loc, Vec3i(i, j, k)) : velocity(x);
+      dst(i, j, k) = static_cast<float>(sample(midpoint2(velocity, x, k1, dt)));
     }
   });
 }

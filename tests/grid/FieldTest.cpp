@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "solver/grid/MacGrid.h"
+#include "solver/grid/MacStencil.h"
 
 namespace nbflip {
 namespace {
@@ -82,6 +83,28 @@ TEST(MacGrid, CellFieldAtFaceIsTheTrilinearValueThere) {
           ASSERT_NEAR(cellFieldAtFace(phi, a, i, j, k), phi.interpolate(faces.position(i, j, k)),
                       1e-6)
               << "axis " << a << " face " << i << " " << j << " " << k;
+  }
+}
+
+TEST(MacStencil, AtASampleEqualsTheGeneralStencilAtItsPosition) {
+  const GridGeometry g = smallGrid();
+  MacGrid v(g);
+  for (int a = 0; a < 3; ++a)
+    for (std::size_t n = 0; n < v[a].size(); ++n)
+      v[a][n] = static_cast<float>(std::cos(1.3 * n + a) + 0.02 * n);
+  const MacLayout layout(g);
+  for (const Location loc :
+       {Location::CellCenter, Location::FaceX, Location::FaceY, Location::FaceZ}) {
+    const Field3<float> samples(g, loc);
+    for (int k = 0; k < samples.dims().z(); ++k)
+      for (int j = 0; j < samples.dims().y(); ++j)
+        for (int i = 0; i < samples.dims().x(); ++i) {  // border samples included
+          const Vec3d fast = MacStencil::atSample(layout, loc, Vec3i(i, j, k)).sample(layout, v);
+          const Vec3d general = MacStencil(layout, samples.position(i, j, k)).sample(layout, v);
+          const Vec3d reference = v.velocity(samples.position(i, j, k));
+          ASSERT_LT((fast - general).cwiseAbs().maxCoeff(), 1e-6) << i << " " << j << " " << k;
+          ASSERT_LT((fast - reference).cwiseAbs().maxCoeff(), 1e-5) << i << " " << j << " " << k;
+        }
   }
 }
 
