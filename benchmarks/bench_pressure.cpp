@@ -117,11 +117,18 @@ BENCHMARK(BM_MultigridVCycle)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)-
 BENCHMARK(BM_MultigridSetup)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 // Args: {cells per side, Preconditioner}
 BENCHMARK(BM_Project)
-    ->Args({64, static_cast<int>(Preconditioner::Mic0)})
-    ->Args({64, static_cast<int>(Preconditioner::Multigrid)})
+    ->ArgsProduct({{64, 128},
+                   {static_cast<int>(Preconditioner::Mic0),
+                    static_cast<int>(Preconditioner::Multigrid)}})
+    ->MinWarmUpTime(0.05)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
-BENCHMARK(BM_Assemble)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Assemble)
+    ->Arg(64)
+    ->Arg(128)
+    ->MinWarmUpTime(0.05)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace nbflip

@@ -2,7 +2,7 @@
 // preconditioner (Bridson, "Fluid Simulation for Computer Graphics", 2nd ed., ch. 5) or a
 // multigrid V-cycle (Multigrid.h).
 #include <cmath>
-#include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -12,6 +12,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include "solver/pressure/Multigrid.h"
+#include "solver/pressure/PcgWorkspace.h"
 #include "solver/pressure/PoissonSystem.h"
 
 namespace nbflip {
@@ -48,7 +49,11 @@ class Mic0 {
   static constexpr double kTau = 0.97;
   static constexpr double kSigma = 0.25;
 
-  explicit Mic0(const PoissonSystem& sys) : sys_(sys), precon_(sys.size()), q_(sys.size()) {
+  /// Factorises `sys` into `pivots` and keeps `scratch` for the sweeps (both resized).
+  Mic0(const PoissonSystem& sys, std::vector<double>& pivots, std::vector<double>& scratch)
+      : sys_(sys), precon_(pivots), q_(scratch) {
+    precon_.resize(sys.size());
+    q_.resize(sys.size());
     // Each pivot needs the finished pivots of its lower neighbours: sequential by nature.
     for (std::size_t r = 0; r < sys.size(); ++r) {
       double e = sys.diag[r];
@@ -90,8 +95,8 @@ class Mic0 {
 
  private:
   const PoissonSystem& sys_;
-  std::vector<double> precon_;
-  std::vector<double> q_;
+  std::vector<double>& precon_;
+  std::vector<double>& q_;
 };
 
 double trueResidualNorm(const PoissonSystem& sys, const std::vector<double>& x,
@@ -106,6 +111,14 @@ double trueResidualNorm(const PoissonSystem& sys, const std::vector<double>& x,
 }  // namespace
 
 PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const PressureSettings& s) {
+  // One workspace per calling thread: the multigrid hierarchy alone took longer to fault in
+  // fresh than its setup's arithmetic and several V-cycles (bench_pressure BM_MultigridSetup).
+  thread_local PcgWorkspace workspace;
+  return solvePcg(sys, x, s, workspace);
+}
+
+PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const PressureSettings& s,
+                   PcgWorkspace& ws) {
   const std::size_t n = sys.size();
   if (x.size() != n)
     throw std::runtime_error("solvePcg: start vector has " + std::to_string(x.size()) +
@@ -130,7 +143,13 @@ PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const Press
     return result;
   }
 
-  std::vector<double> r(n), z(n), p(n), t(n);
+  // Every entry of r, z, p and t is written before it is read, so no clearing.
+  std::vector<double>& r = ws.r;
+  std::vector<double>& z = ws.z;
+  std::vector<double>& p = ws.p;
+  std::vector<double>& t = ws.t;
+  r.resize(n);
+  z.resize(n);
   sys.multiply(x, t);
   tbb::parallel_for(Range(0, n, kGrain), [&](const Range& range) {
     for (std::size_t i = range.begin(); i < range.end(); ++i)
@@ -139,17 +158,13 @@ PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const Press
   double rel = std::sqrt(dot(r, r)) / bNorm;
 
   if (rel > s.tolerance) {
-    std::unique_ptr<Mic0> mic;
+    std::optional<Mic0> mic;
     MultigridPreconditioner* multigrid = nullptr;
-    if (s.preconditioner == Preconditioner::Mic0) mic = std::make_unique<Mic0>(sys);
+    if (s.preconditioner == Preconditioner::Mic0) mic.emplace(sys, ws.micPivots, ws.micScratch);
     if (s.preconditioner == Preconditioner::Multigrid) {
-      // One hierarchy per calling thread, rebuilt for every system in the memory of the last:
-      // faulting in fresh pages for it took longer than the setup's arithmetic and than several
-      // V-cycles (bench_pressure BM_MultigridSetup). It holds ~40 bytes per cell of the largest
-      // grid solved on the thread.
-      thread_local MultigridPreconditioner hierarchy;
-      hierarchy.build(sys);
-      multigrid = &hierarchy;
+      // Rebuilt for every system in the memory of the last (~40 bytes per cell).
+      ws.multigrid.build(sys);
+      multigrid = &ws.multigrid;
     }
     const auto precondition = [&] {
       if (mic) {

@@ -25,58 +25,130 @@ void requireDims(const char* what, const Vec3i& got, const Vec3i& want) {
                              " for the liquid level set's grid");
 }
 
-Vec3i cellCoords(std::size_t c, const Vec3i& n) {
-  const std::size_t nx = static_cast<std::size_t>(n.x());
-  const std::size_t ny = static_cast<std::size_t>(n.y());
-  return Vec3i(static_cast<int>(c % nx), static_cast<int>((c / nx) % ny),
-               static_cast<int>(c / (nx * ny)));
+/// The samples one row of cells (fixed j, k; i along x) reads, with its neighbours' rows and the
+/// rows of its faces found once per row, and the domain walls resolved per row: the assembly's
+/// inner loops then run along x over contiguous memory with no index arithmetic.
+class CellRow {
+ public:
+  CellRow(const MacGrid& velocity, const PressureInput& in, int j, int k)
+      : nx_(in.liquidPhi.dims().x()) {
+    const Vec3i n = in.liquidPhi.dims();
+    const std::array<int, 3> at = {0, j, k};
+    phi_ = &in.liquidPhi(0, j, k);
+    for (int a = 0; a < 3; ++a)
+      for (int side = 0; side < 2; ++side) {
+        // The face on `side` of the row's cells along a, and the neighbour cell beyond it.
+        Vec3i face(0, j, k), nb(0, j, k);
+        face[a] += side;
+        nb[a] += side ? 1 : -1;
+        open_[a][side] = &in.faceOpen[a](face.x(), face.y(), face.z());
+        u_[a][side] = &velocity[a](face.x(), face.y(), face.z());
+        us_[a][side] = &in.solidVelocity[a](face.x(), face.y(), face.z());
+        // Along x the wall face and the missing neighbour are the row's ends only (see below).
+        const bool beyond = a > 0 && (side ? at[a] + 1 >= n[a] : at[a] == 0);
+        nbPhi_[a][side] = a == 0 || beyond ? nullptr : &in.liquidPhi(nb.x(), nb.y(), nb.z());
+        wall_[a][side] = in.boundary[2 * a + side] == Boundary::Wall &&
+                         (a == 0 || (side ? at[a] + 1 == n[a] : at[a] == 0));
+      }
+  }
+
+  int size() const { return nx_; }
+  double phi(int i) const { return phi_[i]; }
+  /// Open fraction of cell i's face on `side` along a, 0 on wall faces (PressureStencil::open).
+  double open(int a, int side, int i) const {
+    const bool rowEnd = a > 0 || i == (side ? nx_ - 1 : 0);
+    return wall_[a][side] && rowEnd ? 0.0 : double(open_[a][side][i]);
+  }
+  /// PressureStencil::flux of that face.
+  double flux(int a, int side, int i) const {
+    const double w = open(a, side, i);
+    return w * u_[a][side][i] + (1.0 - w) * us_[a][side][i];
+  }
+  /// Whether the neighbour beyond that face is a cell of the grid.
+  bool neighbourInside(int a, int side, int i) const {
+    return a == 0 ? (side ? i + 1 < nx_ : i > 0) : nbPhi_[a][side] != nullptr;
+  }
+  /// Its liquid level set (neighbourInside must hold).
+  double neighbourPhi(int a, int side, int i) const {
+    return a == 0 ? phi_[i + (side ? 1 : -1)] : nbPhi_[a][side][i];
+  }
+
+ private:
+  int nx_;
+  const float* phi_;
+  const float* nbPhi_[3][2];
+  const float* open_[3][2];
+  const float* u_[3][2];
+  const float* us_[3][2];
+  bool wall_[3][2];
+};
+
+/// Calls f(j, k) for every row of cells, z-planes in parallel.
+template <class F>
+void forEachRowInParallel(const Vec3i& n, const F& f) {
+  tbb::parallel_for(tbb::blocked_range<int>(0, n.z()), [&](const tbb::blocked_range<int>& r) {
+    for (int k = r.begin(); k < r.end(); ++k)
+      for (int j = 0; j < n.y(); ++j)
+        f(j, k);
+  });
+}
+
+/// Union-find root with path halving; parent[x] <= x throughout (the root of a set is its
+/// smallest row), so roots do not depend on the order of the unions.
+std::int32_t findRoot(std::vector<std::int32_t>& parent, std::int32_t x) {
+  while (parent[x] != x) {
+    parent[x] = parent[parent[x]];
+    x = parent[x];
+  }
+  return x;
 }
 
 /// Labels the connected components (through nonzero couplings) that contain no Dirichlet row
 /// and removes the rhs mean on each: A is symmetric with null vector 1 there, so b must be
-/// orthogonal to 1 for A p = b to have a solution (a closed, completely full container).
-void makeFloatingComponentsCompatible(PoissonSystem& sys, const std::vector<char>& anchored) {
+/// orthogonal to 1 for A p = b to have a solution (a closed, completely full container). Finds
+/// the components by union-find over the upward couplings, in sys.floatingComponent as the
+/// parent array; `anchored` (row -> has an air face) is overwritten.
+void makeFloatingComponentsCompatible(PoissonSystem& sys, std::vector<char>& anchored) {
   const std::size_t n = sys.size();
-  std::vector<std::int32_t> label(n, -1);
-  std::vector<std::int32_t> stack;
-  std::vector<std::size_t> members;
-  sys.floatingComponent.assign(n, -1);
-  sys.floatingComponentCount = 0;
-  std::int32_t next = 0;
-  for (std::size_t seed = 0; seed < n; ++seed) {
-    if (label[seed] >= 0) continue;
-    const std::int32_t id = next++;
-    bool hasDirichlet = false;
-    members.clear();
-    stack.assign(1, static_cast<std::int32_t>(seed));
-    label[seed] = id;
-    while (!stack.empty()) {
-      const std::size_t r = static_cast<std::size_t>(stack.back());
-      stack.pop_back();
-      members.push_back(r);
-      hasDirichlet = hasDirichlet || anchored[r];
-      for (int a = 0; a < 3; ++a) {
-        const std::int32_t lo = sys.lowerRow(r, a);
-        const std::int32_t hi = sys.off(a)[r] != 0.0 ? sys.upperRow(r, a) : -1;
-        for (const std::int32_t m : {lo, hi}) {
-          if (m < 0 || label[m] >= 0) continue;
-          if (m == lo && sys.off(a)[m] == 0.0) continue;  // uncoupled (or wrapped) neighbour
-          label[m] = id;
-          stack.push_back(m);
-        }
-      }
+  std::vector<std::int32_t>& parent = sys.floatingComponent;
+  parent.resize(n);
+  for (std::size_t r = 0; r < n; ++r)
+    parent[r] = static_cast<std::int32_t>(r);
+  for (std::size_t r = 0; r < n; ++r)
+    for (int a = 0; a < 3; ++a) {
+      if (sys.off(a)[r] == 0.0) continue;
+      const std::int32_t lo = findRoot(parent, static_cast<std::int32_t>(r));
+      const std::int32_t hi = findRoot(parent, sys.upperRow(r, a));
+      if (lo != hi) parent[std::max(lo, hi)] = std::min(lo, hi);
     }
-    if (hasDirichlet) continue;
-    double mean = 0.0;
-    for (const std::size_t r : members)
-      mean += sys.rhs[r];
-    mean /= static_cast<double>(members.size());
-    const std::int32_t floating = sys.floatingComponentCount++;
-    for (const std::size_t r : members) {
-      sys.rhs[r] -= mean;
-      sys.floatingComponent[r] = floating;
+  // In row order every parent is final before its children: one step reaches the root. Each
+  // root then collects whether any of its rows has an air face.
+  for (std::size_t r = 0; r < n; ++r) {
+    parent[r] = parent[parent[r]];
+    if (anchored[r]) anchored[parent[r]] = 1;
+  }
+  // Floating ids in order of their first row; a root is relabelled before its other rows read it.
+  sys.floatingComponentCount = 0;
+  for (std::size_t r = 0; r < n; ++r) {
+    const std::int32_t root = parent[r];
+    if (anchored[root]) {
+      parent[r] = -1;
+    } else {
+      parent[r] =
+          root == static_cast<std::int32_t>(r) ? sys.floatingComponentCount++ : parent[root];
     }
   }
+  if (sys.floatingComponentCount == 0) return;
+  // Rare (a sealed, completely full container): plain allocation is fine here.
+  std::vector<double> sum(sys.floatingComponentCount, 0.0);
+  std::vector<double> count(sys.floatingComponentCount, 0.0);
+  for (std::size_t r = 0; r < n; ++r)
+    if (const std::int32_t c = sys.floatingComponent[r]; c >= 0) {
+      sum[c] += sys.rhs[r];
+      count[c] += 1.0;
+    }
+  for (std::size_t r = 0; r < n; ++r)
+    if (const std::int32_t c = sys.floatingComponent[r]; c >= 0) sys.rhs[r] -= sum[c] / count[c];
 }
 
 }  // namespace
@@ -167,77 +239,94 @@ Eigen::SparseMatrix<double> PoissonSystem::toEigen() const {
 }
 
 PoissonSystem assemblePoisson(const MacGrid& velocity, const PressureInput& in) {
-  PressureStencil::validate(velocity, in);
-  const PressureStencil st(in);
-  const Vec3i& n = st.cells();
-  const std::size_t cellCount = in.liquidPhi.geometry().cellCount();
-
   PoissonSystem sys;
-  sys.cells = n;
-  sys.unknownOfCell.assign(cellCount, -1);
-  // Which cells are unknowns: liquid with some open face (in parallel; the test is the costly
-  // part). Rows then follow the cell order (x fastest), which the MIC(0) sweeps and lowerRow()
-  // rely on.
-  std::vector<char> isUnknown(cellCount, 0);
-  forEachIndexInParallel(n, [&](const Vec3i& ijk) {
-    if (!(st.phi(ijk) < 0.0)) return;
-    bool anyOpen = false;
-    for (int a = 0; a < 3 && !anyOpen; ++a) {
-      Vec3i up = ijk;
-      up[a] += 1;
-      anyOpen = st.open(a, ijk) > 0.0 || st.open(a, up) > 0.0;
-    }
-    isUnknown[in.liquidPhi.index(ijk.x(), ijk.y(), ijk.z())] = anyOpen ? 1 : 0;
-  });
-  for (std::size_t c = 0; c < cellCount; ++c) {
-    if (!isUnknown[c]) continue;
-    sys.unknownOfCell[c] = static_cast<std::int32_t>(sys.cellOfUnknown.size());
-    sys.cellOfUnknown.push_back(static_cast<std::int32_t>(c));
-  }
-
-  const std::size_t rows = sys.cellOfUnknown.size();
-  sys.diag.assign(rows, 0.0);
-  sys.offX.assign(rows, 0.0);
-  sys.offY.assign(rows, 0.0);
-  sys.offZ.assign(rows, 0.0);
-  sys.rhs.assign(rows, 0.0);
-  std::array<std::vector<double>*, 3> off = {&sys.offX, &sys.offY, &sys.offZ};
-  std::vector<char> anchored(rows, 0);
-  const double scale = in.dt / (in.density * st.h() * st.h());
-
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 1024),
-                    [&](const tbb::blocked_range<std::size_t>& range) {
-                      for (std::size_t r = range.begin(); r < range.end(); ++r) {
-                        const Vec3i ijk =
-                            cellCoords(static_cast<std::size_t>(sys.cellOfUnknown[r]), n);
-                        double diag = 0.0;
-                        double netFlux = 0.0;
-                        for (int a = 0; a < 3; ++a) {
-                          for (const int dir : {-1, 1}) {
-                            Vec3i face = ijk;
-                            Vec3i nb = ijk;
-                            if (dir > 0) face[a] += 1;
-                            nb[a] += dir;
-                            netFlux += dir * st.flux(velocity, a, face);
-                            const double open = st.open(a, face);
-                            if (open <= 0.0) continue;
-                            const double c = open * scale;
-                            if (st.inside(nb) && st.phi(nb) < 0.0) {
-                              diag += c;
-                              if (dir > 0) (*off[a])[r] = -c;
-                            } else {
-                              diag += c / st.theta(ijk, nb);
-                              anchored[r] = 1;
-                            }
-                          }
-                        }
-                        sys.diag[r] = diag;
-                        sys.rhs[r] = -netFlux / st.h();
-                      }
-                    });
-
-  makeFloatingComponentsCompatible(sys, anchored);
+  assemblePoisson(velocity, in, sys);
   return sys;
+}
+
+void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSystem& sys) {
+  PressureStencil::validate(velocity, in);
+  const Vec3i n = in.liquidPhi.geometry().cells;
+  const double h = in.liquidPhi.geometry().h;
+  sys.cells = n;
+  sys.unknownOfCell.resize(in.liquidPhi.geometry().cellCount());
+  std::vector<std::size_t>& planeRows = sys.scratch.planeRows;
+  planeRows.assign(static_cast<std::size_t>(n.z()) + 1, 0);
+
+  // Which cells are unknowns: liquid with some open face, marked 0 (else -1) and counted per
+  // z-plane, in parallel. Rows then follow the cell order (x fastest), which the MIC(0) sweeps
+  // and lowerRow() rely on: each plane's rows start after the previous planes' count.
+  forEachRowInParallel(n, [&](int j, int k) {
+    const CellRow row(velocity, in, j, k);
+    std::int32_t* mark = sys.unknownOfCell.data() + in.liquidPhi.index(0, j, k);
+    std::size_t count = 0;
+    for (int i = 0; i < row.size(); ++i) {
+      bool anyOpen = false;
+      if (row.phi(i) < 0.0)
+        for (int a = 0; a < 3 && !anyOpen; ++a)
+          anyOpen = row.open(a, 0, i) > 0.0 || row.open(a, 1, i) > 0.0;
+      mark[i] = anyOpen ? 0 : -1;
+      count += anyOpen ? 1 : 0;
+    }
+    planeRows[static_cast<std::size_t>(k) + 1] += count;  // rows of one plane: one task
+  });
+  for (std::size_t k = 0; k < static_cast<std::size_t>(n.z()); ++k)
+    planeRows[k + 1] += planeRows[k];
+
+  const std::size_t rows = planeRows.back();
+  sys.cellOfUnknown.resize(rows);
+  sys.diag.resize(rows);
+  sys.offX.resize(rows);
+  sys.offY.resize(rows);
+  sys.offZ.resize(rows);
+  sys.rhs.resize(rows);
+  std::vector<char>& anchored = sys.scratch.anchored;
+  anchored.resize(rows);
+  const std::array<double*, 3> off = {sys.offX.data(), sys.offY.data(), sys.offZ.data()};
+  const double scale = in.dt / (in.density * h * h);
+
+  // Row numbers and coefficients, plane by plane (each plane's rows are its own).
+  tbb::parallel_for(tbb::blocked_range<int>(0, n.z()), [&](const tbb::blocked_range<int>& planes) {
+    for (int k = planes.begin(); k < planes.end(); ++k) {
+      std::size_t r = planeRows[static_cast<std::size_t>(k)];
+      for (int j = 0; j < n.y(); ++j) {
+        const CellRow row(velocity, in, j, k);
+        const std::size_t first = in.liquidPhi.index(0, j, k);
+        for (int i = 0; i < row.size(); ++i) {
+          if (sys.unknownOfCell[first + i] < 0) continue;
+          sys.unknownOfCell[first + i] = static_cast<std::int32_t>(r);
+          sys.cellOfUnknown[r] = static_cast<std::int32_t>(first + i);
+          double diag = 0.0;
+          double netFlux = 0.0;
+          bool dirichlet = false;
+          for (int a = 0; a < 3; ++a) {
+            off[a][r] = 0.0;
+            for (int side = 0; side < 2; ++side) {
+              netFlux += (side ? 1 : -1) * row.flux(a, side, i);
+              const double open = row.open(a, side, i);
+              if (open <= 0.0) continue;
+              const double c = open * scale;
+              const bool inside = row.neighbourInside(a, side, i);
+              if (inside && row.neighbourPhi(a, side, i) < 0.0) {
+                diag += c;
+                if (side) off[a][r] = -c;
+              } else {
+                diag += c / (inside ? PressureStencil::interfaceFraction(
+                                          row.phi(i), row.neighbourPhi(a, side, i))
+                                    : PressureStencil::kOpenSideTheta);
+                dirichlet = true;
+              }
+            }
+          }
+          sys.diag[r] = diag;
+          sys.rhs[r] = -netFlux / h;
+          anchored[r] = dirichlet ? 1 : 0;
+          ++r;
+        }
+      }
+    }
+  });
+  makeFloatingComponentsCompatible(sys, anchored);
 }
 
 }  // namespace nbflip

@@ -24,6 +24,12 @@ struct PoissonSystem {
   /// removed the rhs mean there and the solver returns the zero-mean solution.
   std::vector<std::int32_t> floatingComponent;
   int floatingComponentCount = 0;
+  /// Working memory of assemblePoisson, meaningless once it returns; kept with the system so
+  /// that assembling into it again allocates nothing when it has held a system as large.
+  struct AssemblyScratch {
+    std::vector<char> anchored;          ///< row, then component root -> has an air face
+    std::vector<std::size_t> planeRows;  ///< z-plane -> its first row (nz + 1 entries)
+  } scratch;
 
   std::size_t size() const { return diag.size(); }
   /// y = A x
@@ -59,6 +65,9 @@ struct PoissonSystem {
 
 /// Assembles the system for `in` (scaled so that A p = b has p in Pa).
 PoissonSystem assemblePoisson(const MacGrid& velocity, const PressureInput& in);
+/// The same, into `sys` (every field overwritten), reusing its memory: no allocation once `sys`
+/// has held a system at least as large, as in a simulation from one substep to the next.
+void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSystem& sys);
 
 struct PcgResult {
   int iterations = 0;
@@ -66,7 +75,9 @@ struct PcgResult {
   bool converged = false;
 };
 
-/// Preconditioned CG on `sys`, starting from x (its size must be sys.size()).
+/// Preconditioned CG on `sys`, starting from x (its size must be sys.size()). Keeps its vectors
+/// and the multigrid hierarchy in one PcgWorkspace per calling thread (up to ~100 bytes per cell
+/// of the largest grid solved on it); the overload in PcgWorkspace.h takes the caller's.
 PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const PressureSettings& s);
 
 }  // namespace nbflip

@@ -1,9 +1,12 @@
 #include "solver/pressure/PressureSolver.h"
 
 #include <algorithm>
+#include <cstddef>
+#include <cstdint>
 #include <stdexcept>
 #include <vector>
 
+#include "solver/pressure/PcgWorkspace.h"
 #include "solver/pressure/PoissonSystem.h"
 #include "solver/pressure/PressureStencil.h"
 
@@ -66,55 +69,181 @@ double openAreaFraction(const std::array<double, 4>& c) {
   return cornerTriangle(c, firstOpen) + cornerTriangle(c, (firstOpen + 2) % 4);
 }
 
+/// One row of faces of an axis (fixed j, k of the face grid; i along x) and the rows of the cells
+/// on its two sides, as indices into the cell arrays: cell lo + i is below face i, hi + i above.
+struct FaceRow {
+  const float* open;
+  const float* solidVelocity;
+  float* velocity;
+  unsigned char* valid;
+  std::ptrdiff_t lo, hi;
+};
+
+/// Faces without open area take the solid velocity (and are known).
+void closeFaces(const FaceRow& f, int begin, int end) {
+  for (int i = begin; i < end; ++i) {
+    f.velocity[i] = f.solidVelocity[i];
+    f.valid[i] = 1;
+  }
+}
+
+/// Subtracts the pressure gradient on faces [begin, end) of a row and marks them, in one pass.
+/// LoInside / HiInside: whether the cells below / above these faces are in the grid (the others'
+/// values are never read). Same arithmetic as PressureStencil's theta, face by face.
+template <bool LoInside, bool HiInside>
+void projectFaces(const FaceRow& f, int begin, int end, const float* phi, const double* p,
+                  double gradScale) {
+  for (int i = begin; i < end; ++i) {
+    if (f.open[i] <= 0.0f) {
+      f.velocity[i] = f.solidVelocity[i];
+      f.valid[i] = 1;
+      continue;
+    }
+    const bool loLiquid = LoInside && phi[f.lo + i] < 0.0f;
+    const bool hiLiquid = HiInside && phi[f.hi + i] < 0.0f;
+    if (!loLiquid && !hiLiquid) {
+      f.valid[i] = 0;
+      continue;
+    }
+    // Ghost fluid: the non-liquid side's pressure is the value that puts p = 0 at the
+    // interface, theta cells from the liquid centre (p is 0 off the unknowns).
+    double dp;
+    if (loLiquid && hiLiquid) {
+      dp = p[f.hi + i] - p[f.lo + i];
+    } else if (loLiquid) {
+      dp = -p[f.lo + i] / (HiInside
+                               ? PressureStencil::interfaceFraction(phi[f.lo + i], phi[f.hi + i])
+                               : PressureStencil::kOpenSideTheta);
+    } else {
+      dp =
+          p[f.hi + i] / (LoInside ? PressureStencil::interfaceFraction(phi[f.hi + i], phi[f.lo + i])
+                                  : PressureStencil::kOpenSideTheta);
+    }
+    f.velocity[i] = static_cast<float>(f.velocity[i] - gradScale * dp);
+    f.valid[i] = 1;
+  }
+}
+
+void projectFaces(bool loInside, bool hiInside, const FaceRow& f, int begin, int end,
+                  const float* phi, const double* p, double gradScale) {
+  if (loInside && hiInside) {
+    projectFaces<true, true>(f, begin, end, phi, p, gradScale);
+  } else if (loInside) {
+    projectFaces<true, false>(f, begin, end, phi, p, gradScale);
+  } else if (hiInside) {
+    projectFaces<false, true>(f, begin, end, phi, p, gradScale);
+  } else {
+    projectFaces<false, false>(f, begin, end, phi, p, gradScale);
+  }
+}
+
+bool sameGrid(const GridGeometry& a, const GridGeometry& b) {
+  return a.cells == b.cells && a.h == b.h && a.origin == b.origin;
+}
+
+template <class T>
+bool hasGrid(const Field3<T>& f, const GridGeometry& g, Location where) {
+  return f.location() == where && sameGrid(f.geometry(), g) &&
+         f.dims() == storageDims(where, g.cells);
+}
+
 }  // namespace
+
+struct PressureWorkspace::Buffers {
+  PoissonSystem system;
+  std::vector<double> solution;      ///< p in row order
+  std::vector<double> cellPressure;  ///< p in cell order, 0 off the unknowns
+  PcgWorkspace pcg;
+};
+
+PressureWorkspace::PressureWorkspace() : buffers_(std::make_unique<Buffers>()) {}
+PressureWorkspace::~PressureWorkspace() = default;
+PressureWorkspace::PressureWorkspace(PressureWorkspace&&) noexcept = default;
+PressureWorkspace& PressureWorkspace::operator=(PressureWorkspace&&) noexcept = default;
 
 PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellField& pressure,
                                FaceMask& valid) {
-  const PoissonSystem sys = assemblePoisson(velocity, in);
-  std::vector<double> p(sys.size(), 0.0);
-  const PcgResult pcg = solvePcg(sys, p, in.settings);
+  thread_local PressureWorkspace workspace;
+  return projectPressure(velocity, in, pressure, valid, workspace);
+}
+
+PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellField& pressure,
+                               FaceMask& valid, PressureWorkspace& workspace) {
+  PressureWorkspace::Buffers& ws = workspace.buffers();
+  PoissonSystem& sys = ws.system;
+  assemblePoisson(velocity, in, sys);
+  ws.solution.assign(sys.size(), 0.0);
+  const PcgResult pcg = solvePcg(sys, ws.solution, in.settings, ws.pcg);
 
   const GridGeometry& g = in.liquidPhi.geometry();
-  pressure = makeCellField(g, 0.0f);
-  for (std::size_t r = 0; r < sys.size(); ++r)
-    pressure[static_cast<std::size_t>(sys.cellOfUnknown[r])] = static_cast<float>(p[r]);
-  valid.reset(g, 0);
+  if (!hasGrid(pressure, g, Location::CellCenter)) pressure = makeCellField(g, 0.0f);
+  bool validFits = true;
+  for (int a = 0; a < 3; ++a)
+    validFits = validFits && hasGrid(valid[a], g, faceLocation(a));
+  if (!validFits) valid.reset(g, 0);
+
+  // The pressure in cell order, once, so that the face pass below reads it contiguously.
+  const std::size_t cellCount = g.cellCount();
+  ws.cellPressure.resize(cellCount);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cellCount, 4096),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t c = range.begin(); c < range.end(); ++c) {
+                        const std::int32_t row = sys.unknownOfCell[c];
+                        const double value = row >= 0 ? ws.solution[row] : 0.0;
+                        ws.cellPressure[c] = value;
+                        pressure[c] = static_cast<float>(value);
+                      }
+                    });
 
   const PressureStencil st(in);
   const double gradScale = in.dt / (in.density * st.h());
-  const auto pressureAt = [&](const Vec3i& c) {
-    // A cell field's index() is the cell order unknownOfCell is keyed by.
-    const std::int32_t row = sys.unknownOfCell[in.liquidPhi.index(c.x(), c.y(), c.z())];
-    return row >= 0 ? p[row] : 0.0;
+  const Vec3i& n = g.cells;
+  const float* phi = in.liquidPhi.array().data();
+  const double* p = ws.cellPressure.data();
+  const auto cellRow = [&](int j, int k) {
+    return static_cast<std::ptrdiff_t>(n.x()) * (j + static_cast<std::ptrdiff_t>(n.y()) * k);
   };
   for (int a = 0; a < 3; ++a) {
-    Field3<float>& u = velocity[a];
-    Field3<unsigned char>& mask = valid[a];
-    forEachIndexInParallel(u.dims(), [&](const Vec3i& face) {
-      const int i = face.x(), j = face.y(), k = face.z();
-      if (st.open(a, face) <= 0.0) {
-        u(i, j, k) = in.solidVelocity[a](i, j, k);
-        mask(i, j, k) = 1;
-        return;
-      }
-      Vec3i lo = face;
-      lo[a] -= 1;
-      const Vec3i& hi = face;
-      const bool loLiquid = st.inside(lo) && st.phi(lo) < 0.0;
-      const bool hiLiquid = st.inside(hi) && st.phi(hi) < 0.0;
-      if (!loLiquid && !hiLiquid) return;
-      // Ghost fluid: the non-liquid side's pressure is the value that puts p = 0 at the
-      // interface, theta cells from the liquid centre.
-      double dp;
-      if (loLiquid && hiLiquid) {
-        dp = pressureAt(hi) - pressureAt(lo);
-      } else if (loLiquid) {
-        dp = -pressureAt(lo) / st.theta(lo, hi);
-      } else {
-        dp = pressureAt(hi) / st.theta(hi, lo);
-      }
-      u(i, j, k) = static_cast<float>(u(i, j, k) - gradScale * dp);
-      mask(i, j, k) = 1;
+    const Vec3i dims = velocity[a].dims();
+    const bool wallLo = in.boundary[2 * a] == Boundary::Wall;
+    const bool wallHi = in.boundary[2 * a + 1] == Boundary::Wall;
+    tbb::parallel_for(tbb::blocked_range<int>(0, dims.z()), [&](const tbb::blocked_range<int>& r) {
+      for (int k = r.begin(); k < r.end(); ++k)
+        for (int j = 0; j < dims.y(); ++j) {
+          FaceRow f{&in.faceOpen[a](0, j, k),
+                    &in.solidVelocity[a](0, j, k),
+                    &velocity[a](0, j, k),
+                    &valid[a](0, j, k),
+                    0,
+                    0};
+          if (a == 0) {
+            // Along x the row's end faces are the domain sides.
+            f.lo = cellRow(j, k) - 1;
+            f.hi = cellRow(j, k);
+            projectFaces<true, true>(f, 1, n.x(), phi, p, gradScale);
+            if (wallLo) {
+              closeFaces(f, 0, 1);
+            } else {
+              projectFaces<false, true>(f, 0, 1, phi, p, gradScale);
+            }
+            if (wallHi) {
+              closeFaces(f, n.x(), n.x() + 1);
+            } else {
+              projectFaces<true, false>(f, n.x(), n.x() + 1, phi, p, gradScale);
+            }
+            continue;
+          }
+          // Along y and z a whole row of faces lies on one plane: a domain side or inside.
+          const int layer = a == 1 ? j : k;
+          const bool loInside = layer > 0, hiInside = layer < n[a];
+          if ((!loInside && wallLo) || (!hiInside && wallHi)) {
+            closeFaces(f, 0, n.x());
+            continue;
+          }
+          f.lo = a == 1 ? cellRow(j - 1, k) : cellRow(j, k - 1);
+          f.hi = cellRow(j, k);
+          projectFaces(loInside, hiInside, f, 0, n.x(), phi, p, gradScale);
+        }
     });
   }
 

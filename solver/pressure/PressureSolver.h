@@ -4,6 +4,7 @@
 // divergence as in the paper's Algorithm 2), solve it with PCG and subtract the pressure gradient.
 #include <array>
 #include <cstddef>
+#include <memory>
 
 #include "solver/grid/MacGrid.h"
 #include "solver/scene/Scene.h"
@@ -28,13 +29,36 @@ struct PressureResult {
   std::size_t unknowns = 0;  ///< liquid cells in the system
 };
 
+/// The memory projectPressure works in (the Poisson system, the PCG vectors, the multigrid
+/// hierarchy, the pressure in cell order), kept by the caller from one solve to the next so that
+/// every solve after the first allocates nothing: the fresh pages cost more than the arithmetic
+/// of the setup and several CG iterations. Holds ~150 bytes per cell of the largest grid solved
+/// in it. Its contents between solves are meaningless: results never depend on them. Move-only.
+class PressureWorkspace {
+ public:
+  PressureWorkspace();
+  ~PressureWorkspace();
+  PressureWorkspace(PressureWorkspace&&) noexcept;
+  PressureWorkspace& operator=(PressureWorkspace&&) noexcept;
+
+  struct Buffers;  ///< defined in PressureSolver.cpp, out of the way of the solver's includes
+  Buffers& buffers() { return *buffers_; }
+
+ private:
+  std::unique_ptr<Buffers> buffers_;
+};
+
 /// Makes `velocity` discretely divergence-free on liquid cells. Writes the pressure (Pa, 0 in air
 /// and solid) and marks in `valid` the faces whose velocity the projection defined (faces with
 /// liquid on a side and open area > 0). Faces with no open area (inside solids, and every face on
 /// a wall side whatever faceOpen says there) take the solid velocity and are valid too. The PCG
 /// uses in.settings.preconditioner: MIC(0), the multigrid V-cycle of Multigrid.h or none. Throws
 /// std::runtime_error on mismatched grids, dt or density <= 0; a solve that stops at
-/// maxIterations returns converged = false.
+/// maxIterations returns converged = false. `pressure` and `valid` are refilled in place when
+/// they already have the liquid level set's grid; everything else lives in `workspace`.
+PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellField& pressure,
+                               FaceMask& valid, PressureWorkspace& workspace);
+/// The same in one workspace per calling thread, kept until the thread ends.
 PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellField& pressure,
                                FaceMask& valid);
 

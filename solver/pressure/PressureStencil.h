@@ -66,9 +66,11 @@ class PressureStencil {
   /// Distance, in cells, from the centre of liquid cell `c` to the p = 0 interface towards the
   /// non-liquid neighbour `n` (ghost fluid, Gibou et al. 2002; Enright et al. 2003).
   double theta(const Vec3i& c, const Vec3i& n) const {
-    if (!inside(n)) return kOpenSideTheta;
-    const double pc = phi(c);
-    return std::clamp(pc / (pc - phi(n)), kMinTheta, 1.0);
+    return inside(n) ? interfaceFraction(phi(c), phi(n)) : kOpenSideTheta;
+  }
+  /// theta from the level set at a liquid centre (pc < 0) and at its non-liquid neighbour.
+  static double interfaceFraction(double pc, double pn) {
+    return std::clamp(pc / (pc - pn), kMinTheta, 1.0);
   }
 
  private:
