@@ -192,43 +192,67 @@ void computeProlongationWeights(Level& f, const Level& c) {
 /// x = 0 beforehand when zeroGuess (x itself is then never read).
 void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess);
 
-/// Red-black Gauss-Seidel half sweep over the cells of one colour ((i + j + k) % 2 == colour):
-/// each update reads only cells of the other colour, so planes run in parallel and the result is
-/// the same on any number of threads.
-/// With zeroGuess the sweep acts as if x were 0 beforehand (the first sweep of a cycle), which
+/// Red-black Gauss-Seidel update of the cells of one colour ((i + j + k) % 2 == colour) on plane
+/// k: each update reads only cells of the other colour.
+/// With zeroGuess the update acts as if x were 0 beforehand (the first sweep of a cycle), which
 /// spares clearing x: every span cell of the colour is written from b alone.
-void sweepColour(Level& L, int colour, bool zeroGuess) {
-  forEachPlane(L, [&](int k) {
-    const double* diag = L.diag.data();
-    const float* ox = L.off[0].data();
-    const float* oy = L.off[1].data();
-    const float* oz = L.off[2].data();
-    const double* b = L.b.data();
-    double* x = L.x.data();
-    const std::size_t sy = L.sy, sz = L.sz;
-    for (int j = 0; j < L.cells.y(); ++j) {
-      const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
-      const int begin = L.spanBegin[line];
-      const int i0 = begin + (((begin + j + k) ^ colour) & 1);
-      const std::size_t row = L.index(0, j, k);
-      for (int i = i0; i < L.spanEnd[line]; i += 2) {
-        const std::size_t c = row + static_cast<std::size_t>(i);
-        const double s = zeroGuess ? b[c]
-                                   : b[c] - ox[c - 1] * x[c - 1] - ox[c] * x[c + 1] -
-                                         oy[c - sy] * x[c - sy] - oy[c] * x[c + sy] -
-                                         oz[c - sz] * x[c - sz] - oz[c] * x[c + sz];
-        // Gaps between unknowns in a span (diag 0) keep x = 0.
-        x[c] = diag[c] > 0.0 ? s / diag[c] : 0.0;
-      }
+void relaxPlane(Level& L, int k, int colour, bool zeroGuess) {
+  const double* diag = L.diag.data();
+  const float* ox = L.off[0].data();
+  const float* oy = L.off[1].data();
+  const float* oz = L.off[2].data();
+  const double* b = L.b.data();
+  double* x = L.x.data();
+  const std::size_t sy = L.sy, sz = L.sz;
+  for (int j = 0; j < L.cells.y(); ++j) {
+    const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
+    const int begin = L.spanBegin[line];
+    const int i0 = begin + (((begin + j + k) ^ colour) & 1);
+    const std::size_t row = L.index(0, j, k);
+    for (int i = i0; i < L.spanEnd[line]; i += 2) {
+      const std::size_t c = row + static_cast<std::size_t>(i);
+      const double s = zeroGuess ? b[c]
+                                 : b[c] - ox[c - 1] * x[c - 1] - ox[c] * x[c + 1] -
+                                       oy[c - sy] * x[c - sy] - oy[c] * x[c + sy] -
+                                       oz[c - sz] * x[c - sz] - oz[c] * x[c + sz];
+      // Gaps between unknowns in a span (diag 0) keep x = 0.
+      x[c] = diag[c] > 0.0 ? s / diag[c] : 0.0;
     }
+  }
+}
+
+/// Planes per chunk of a pipelined sweep (see sweep()): long enough that the deferred planes
+/// (2 per chunk) are a small share, short enough that a 64^3 level still has 8 chunks to share.
+constexpr int kSweepChunk = 8;
+
+/// One red-black sweep, colour `first` then the other, with the second colour on plane k - 1
+/// following the first on plane k at once, while those planes are still in cache: one pass over
+/// the level instead of two. Chunks of planes run in parallel; the second colour on a chunk's
+/// first and last planes needs the neighbouring chunks' first colour, so it waits for a short
+/// second pass. Every cell is updated from the same values as in two separate half sweeps (first
+/// colour from the old second, second from the new first), so the result is that of the plain
+/// sweep, on any number of threads.
+void sweep(Level& L, int first, bool zeroGuess) {
+  const int nz = L.cells.z();
+  const int chunks = (nz + kSweepChunk - 1) / kSweepChunk;
+  const int second = 1 - first;
+  tbb::parallel_for(0, chunks, [&](int chunk) {
+    const int k0 = chunk * kSweepChunk, k1 = std::min(nz, k0 + kSweepChunk);
+    for (int k = k0; k < k1; ++k) {
+      relaxPlane(L, k, first, zeroGuess);
+      if (k - 1 > k0) relaxPlane(L, k - 1, second, false);
+    }
+  });
+  tbb::parallel_for(0, chunks, [&](int chunk) {
+    const int k0 = chunk * kSweepChunk, k1 = std::min(nz, k0 + kSweepChunk);
+    relaxPlane(L, k0, second, false);
+    if (k1 - 1 > k0) relaxPlane(L, k1 - 1, second, false);
   });
 }
 
 void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess) {
-  for (int s = 0; s < sweeps; ++s) {
-    sweepColour(level, reverse ? 1 : 0, zeroGuess && s == 0);
-    sweepColour(level, reverse ? 0 : 1, false);
-  }
+  for (int s = 0; s < sweeps; ++s)
+    sweep(level, reverse ? 1 : 0, zeroGuess && s == 0);
 }
 
 /// scaled = (b - A x) / (prolongation weight sum), 0 off the unknowns (scaled must be zero
