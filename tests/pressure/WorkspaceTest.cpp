@@ -1,0 +1,174 @@
+// Reusing memory between solves (PressureWorkspace, assembling into a used PoissonSystem) must
+// not change a single bit of the results, and neither may the thread count.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include <tbb/global_control.h>
+
+#include "PressureFixture.h"
+#include "solver/pressure/PoissonSystem.h"
+
+namespace nbflip::test {
+namespace {
+
+/// Sphere obstacle in a tank with open x- and z+ sides and a free surface: every face kind
+/// (wall, open side, fractional solid, ghost fluid) appears.
+PressureScene mixedScene(const Vec3i& cells, unsigned seed) {
+  PressureScene s(cells, 1.0 / cells.maxCoeff(), true);
+  s.boundary[0] = Boundary::Open;
+  s.boundary[5] = Boundary::Open;
+  s.setSolid([](const Vec3d& x) { return sphereSdf(x, Vec3d(0.45, 0.3, 0.4), 0.17); });
+  s.setLiquid([](const Vec3d& x) { return x.y() - 0.55 - 0.1 * std::sin(6.0 * x.x()); });
+  s.randomVelocity(seed);
+  return s;
+}
+
+/// Left and right chambers sealed and brim-full, the middle one with a free surface: two
+/// floating components and one anchored, split by solid slabs around x = 0.3 and x = 0.7.
+PressureScene threeChambers() {
+  PressureScene s(Vec3i(20, 8, 5), 0.05, false);
+  s.setSolid([](const Vec3d& x) {
+    return std::min(std::fabs(x.x() - 0.3), std::fabs(x.x() - 0.7)) - 0.06;
+  });
+  s.setLiquid([](const Vec3d& x) { return x.x() > 0.3 && x.x() < 0.7 ? x.y() - 0.25 : -1.0; });
+  s.randomVelocity(4);
+  return s;
+}
+
+struct Outcome {
+  PressureResult result;
+  MacGrid velocity;
+  CellField pressure;
+  FaceMask valid;
+};
+
+void expectSame(const Outcome& a, const Outcome& b, const char* what) {
+  EXPECT_EQ(a.result.iterations, b.result.iterations) << what;
+  EXPECT_EQ(a.result.residual, b.result.residual) << what;
+  EXPECT_EQ(a.result.unknowns, b.result.unknowns) << what;
+  EXPECT_EQ(a.pressure.array().values(), b.pressure.array().values()) << what;
+  for (int axis = 0; axis < 3; ++axis) {
+    EXPECT_EQ(a.velocity[axis].array().values(), b.velocity[axis].array().values()) << what;
+    EXPECT_EQ(a.valid[axis].array().values(), b.valid[axis].array().values()) << what;
+  }
+}
+
+Outcome projectFresh(const PressureScene& s) {
+  PressureWorkspace ws;
+  Outcome o;
+  o.velocity = s.velocity;
+  o.result = projectPressure(o.velocity, s.input(), o.pressure, o.valid, ws);
+  return o;
+}
+
+/// Projects into `o`, whose pressure and valid fields may hold anything from an earlier solve.
+void projectInto(const PressureScene& s, PressureWorkspace& ws, Outcome& o) {
+  o.velocity = s.velocity;
+  o.result = projectPressure(o.velocity, s.input(), o.pressure, o.valid, ws);
+}
+
+TEST(PressureWorkspace, ReuseGivesBitIdenticalResults) {
+  for (const Preconditioner pc :
+       {Preconditioner::Multigrid, Preconditioner::Mic0, Preconditioner::None}) {
+    PressureScene big = mixedScene(Vec3i(24, 20, 16), 1);
+    PressureScene small = damBreakScene(12, true);
+    PressureScene floating = threeChambers();
+    for (PressureScene* s : {&big, &small, &floating})
+      s->settings.preconditioner = pc;
+    const Outcome wantBig = projectFresh(big);
+    const Outcome wantSmall = projectFresh(small);
+    const Outcome wantFloating = projectFresh(floating);
+    ASSERT_TRUE(wantBig.result.converged) << preconditionerName(pc);
+    ASSERT_TRUE(wantFloating.result.converged) << preconditionerName(pc);
+
+    // Large, then smaller and differently shaped, then floating, then large again in one
+    // workspace and one set of outputs (reallocated on each grid change).
+    PressureWorkspace ws;
+    Outcome got;
+    projectInto(big, ws, got);
+    expectSame(got, wantBig, preconditionerName(pc));
+    projectInto(small, ws, got);
+    expectSame(got, wantSmall, preconditionerName(pc));
+    projectInto(floating, ws, got);
+    expectSame(got, wantFloating, preconditionerName(pc));
+    projectInto(big, ws, got);
+    expectSame(got, wantBig, preconditionerName(pc));
+    // Same grid again, outputs refilled in place: stale values must all be overwritten.
+    got.pressure.fill(123.0f);
+    got.valid.fill(7);
+    projectInto(big, ws, got);
+    expectSame(got, wantBig, preconditionerName(pc));
+
+    // The per-thread workspace of the four-argument overload, warm from the scenes above.
+    Outcome legacy;
+    legacy.velocity = big.velocity;
+    legacy.result = projectPressure(legacy.velocity, big.input(), legacy.pressure, legacy.valid);
+    expectSame(legacy, wantBig, preconditionerName(pc));
+  }
+}
+
+TEST(PressureWorkspace, ResultDoesNotDependOnThreadCount) {
+  for (const Preconditioner pc : {Preconditioner::Multigrid, Preconditioner::Mic0}) {
+    PressureScene s = mixedScene(Vec3i(20, 24, 18), 2);
+    s.settings.preconditioner = pc;
+    const auto projectWith = [&](int threads) {
+      const tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+      return projectFresh(s);
+    };
+    expectSame(projectWith(1), projectWith(2), preconditionerName(pc));
+  }
+}
+
+void expectSameSystem(const PoissonSystem& a, const PoissonSystem& b) {
+  EXPECT_EQ(a.cells, b.cells);
+  EXPECT_EQ(a.unknownOfCell, b.unknownOfCell);
+  EXPECT_EQ(a.cellOfUnknown, b.cellOfUnknown);
+  EXPECT_EQ(a.diag, b.diag);
+  EXPECT_EQ(a.offX, b.offX);
+  EXPECT_EQ(a.offY, b.offY);
+  EXPECT_EQ(a.offZ, b.offZ);
+  EXPECT_EQ(a.rhs, b.rhs);
+  EXPECT_EQ(a.floatingComponent, b.floatingComponent);
+  EXPECT_EQ(a.floatingComponentCount, b.floatingComponentCount);
+}
+
+TEST(PoissonSystem, AssemblingIntoAUsedSystemMatchesAFreshOne) {
+  const PressureScene big = mixedScene(Vec3i(24, 20, 16), 3);
+  const PressureScene floating = threeChambers();
+  const PressureScene small = damBreakScene(10, false);
+  PoissonSystem reused;
+  for (const PressureScene* s : {&big, &floating, &small, &big}) {
+    assemblePoisson(s->velocity, s->input(), reused);
+    expectSameSystem(reused, assemblePoisson(s->velocity, s->input()));
+  }
+}
+
+TEST(PoissonSystem, FloatingComponentsAreNumberedInRowOrderAndMadeCompatible) {
+  const PressureScene s = threeChambers();
+  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+  ASSERT_EQ(sys.floatingComponentCount, 2);
+  // The slabs cover x in 0.24..0.36 and 0.64..0.76: cells 0..4 are the left chamber (row 0 is
+  // its corner, so it is component 0), cells 15..19 the right one, 8..11 the anchored middle.
+  std::vector<double> sum(2, 0.0), magnitude(2, 0.0);
+  std::vector<int> count(2, 0);
+  for (std::size_t r = 0; r < sys.size(); ++r) {
+    const int i = sys.cellOfUnknown[r] % 20;
+    const int want = i <= 4 ? 0 : (i >= 15 ? 1 : -1);
+    ASSERT_EQ(sys.floatingComponent[r], want) << "cell x " << i;
+    if (want < 0) continue;
+    sum[want] += sys.rhs[r];
+    magnitude[want] += std::fabs(sys.rhs[r]);
+    ++count[want];
+  }
+  for (int c = 0; c < 2; ++c) {
+    EXPECT_EQ(count[c], 5 * 8 * 5) << c;
+    EXPECT_GT(magnitude[c], 0.0) << c;
+    // b orthogonal to the constant null vector of the sealed chamber, up to round-off.
+    EXPECT_LT(std::fabs(sum[c]), 1e-12 * magnitude[c]) << c;
+  }
+}
+
+}  // namespace
+}  // namespace nbflip::test
