@@ -55,8 +55,29 @@ void forEachSpanCell(const Level& level, const F& f) {
   });
 }
 
-/// Sizes `L` for `cells` with every coefficient zero, reusing its vectors' capacity.
+/// Sizes `L` for `cells` with every coefficient and vector zero, reusing its memory. Everything a
+/// build and the cycles write lies on the spans of unknowns (gaps included), so when `L` already
+/// has this shape only the previous spans are cleared: the liquid usually fills a fraction of
+/// the box, and clearing all of it was most of the setup's time.
 void resetLevel(Level& L, const Vec3i& cells) {
+  const std::size_t lines = static_cast<std::size_t>(cells.y()) * cells.z();
+  if (L.cells == cells && L.spanBegin.size() == lines && L.spanEnd.size() == lines) {
+    forEachPlane(L, [&](int k) {
+      for (int j = 0; j < L.cells.y(); ++j) {
+        const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
+        const std::size_t begin = L.index(L.spanBegin[line], j, k);
+        const std::size_t end =
+            begin + static_cast<std::size_t>(std::max(0, L.spanEnd[line] - L.spanBegin[line]));
+        std::fill(L.diag.begin() + begin, L.diag.begin() + end, 0.0);
+        for (std::vector<float>& o : L.off)
+          std::fill(o.begin() + begin, o.begin() + end, 0.0f);
+        std::fill(L.invWeight.begin() + begin, L.invWeight.begin() + end, 0.0f);
+        std::fill(L.x.begin() + begin, L.x.begin() + end, 0.0);
+        std::fill(L.b.begin() + begin, L.b.begin() + end, 0.0);
+      }
+    });
+    return;
+  }
   L.cells = cells;
   L.storage = cells + Vec3i(3, 3, 3);
   L.sy = static_cast<std::size_t>(L.storage.x());
@@ -163,23 +184,27 @@ void coarsen(const Level& f, Level& c) {
 /// free surface (where parents are missing), and restriction is its exact transpose because it
 /// uses the same scaled weights.
 void computeProlongationWeights(Level& f, const Level& c) {
+  // Along each axis a fine cell has its own parent (weight 3/4) and the one on its side (1/4).
+  // Per fine line the y and z parents are fixed, so the 8 parents lie on 4 coarse lines; all
+  // weights and partial sums are multiples of 1/64, exact in any order.
+  static constexpr std::array<double, 4> kLineWeights = {0.75 * 0.75, 0.25 * 0.75, 0.75 * 0.25,
+                                                         0.25 * 0.25};
+  const double* parentDiag = c.diag.data();
   forEachPlane(f, [&](int k) {
+    const int K = k >> 1, Kside = K + ((k & 1) ? 1 : -1);
     for (int j = 0; j < f.cells.y(); ++j) {
       const std::size_t line = static_cast<std::size_t>(j + k * f.cells.y());
+      const int J = j >> 1, Jside = J + ((j & 1) ? 1 : -1);
+      const std::array<std::size_t, 4> parentLines = {
+          c.index(0, J, K), c.index(0, Jside, K), c.index(0, J, Kside), c.index(0, Jside, Kside)};
       for (int i = f.spanBegin[line]; i < f.spanEnd[line]; ++i) {
         const std::size_t fc = f.index(i, j, k);
         if (!f.isUnknown(fc)) continue;
-        const std::array<int, 3> fine = {i, j, k};
+        const std::ptrdiff_t side = (i & 1) ? 1 : -1;
         double sum = 0.0;
-        for (int corner = 0; corner < 8; ++corner) {
-          std::array<int, 3> p{};
-          double w = 1.0;
-          for (int a = 0; a < 3; ++a) {
-            const bool other = (corner >> a) & 1;
-            p[a] = (fine[a] >> 1) + (other ? ((fine[a] & 1) ? 1 : -1) : 0);
-            w *= other ? 0.25 : 0.75;
-          }
-          if (c.isUnknown(c.index(p[0], p[1], p[2]))) sum += w;
+        for (int l = 0; l < 4; ++l) {
+          const double* d = parentDiag + parentLines[l] + (i >> 1);
+          sum += kLineWeights[l] * ((d[0] > 0.0 ? 0.75 : 0.0) + (d[side] > 0.0 ? 0.25 : 0.0));
         }
         f.invWeight[fc] = sum > 0.0 ? static_cast<float>(1.0 / sum) : 0.0f;
       }
@@ -328,21 +353,24 @@ void MultigridPreconditioner::build(const PoissonSystem& sys) {
   Level& fine = levels_.front();
   resetLevel(fine, sys.cells);
   rowStorage_.resize(sys.size());
-  const std::size_t nx = static_cast<std::size_t>(sys.cells.x());
-  const std::size_t ny = static_cast<std::size_t>(sys.cells.y());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sys.size(), 4096),
-                    [&](const tbb::blocked_range<std::size_t>& range) {
-                      for (std::size_t r = range.begin(); r < range.end(); ++r) {
-                        const std::size_t cell = static_cast<std::size_t>(sys.cellOfUnknown[r]);
-                        const std::size_t c = fine.index(static_cast<int>(cell % nx),
-                                                         static_cast<int>((cell / nx) % ny),
-                                                         static_cast<int>(cell / (nx * ny)));
-                        rowStorage_[r] = c;
-                        fine.diag[c] = sys.diag[r];
-                        for (int a = 0; a < 3; ++a)
-                          fine.off[a][c] = static_cast<float>(sys.off(a)[r]);
-                      }
-                    });
+  // Row by row of cells: storage and cell indices both advance by 1 along x.
+  const int nx = sys.cells.x(), ny = sys.cells.y();
+  forEachPlane(fine, [&](int k) {
+    for (int j = 0; j < ny; ++j) {
+      const std::size_t cellRow =
+          static_cast<std::size_t>(nx) * (j + static_cast<std::size_t>(ny) * k);
+      const std::size_t storageRow = fine.index(0, j, k);
+      for (int i = 0; i < nx; ++i) {
+        const std::int32_t r = sys.unknownOfCell[cellRow + i];
+        if (r < 0) continue;
+        const std::size_t c = storageRow + i;
+        rowStorage_[r] = c;
+        fine.diag[c] = sys.diag[r];
+        for (int a = 0; a < 3; ++a)
+          fine.off[a][c] = static_cast<float>(sys.off(a)[r]);
+      }
+    }
+  });
   computeSpans(fine);
   levelCount_ = 1;
   while (levels_[levelCount_ - 1].cells.maxCoeff() > kCoarsestCells) {
@@ -351,7 +379,9 @@ void MultigridPreconditioner::build(const PoissonSystem& sys) {
     computeProlongationWeights(levels_[levelCount_ - 1], levels_[levelCount_]);
     ++levelCount_;
   }
-  scaledResidual_.assign(levels_.front().diag.size(), 0.0);
+  // Every level clears what it writes to the scratch (see cycle()), so it stays zero.
+  if (scaledResidual_.size() != levels_.front().diag.size())
+    scaledResidual_.assign(levels_.front().diag.size(), 0.0);
 }
 
 void MultigridPreconditioner::cycle(int l) {
