@@ -1,6 +1,7 @@
 // Preconditioned conjugate gradients on the 7-point pressure system with the MIC(0)
 // preconditioner (Bridson, "Fluid Simulation for Computer Graphics", 2nd ed., ch. 5) or a
 // multigrid V-cycle (Multigrid.h).
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <stdexcept>
@@ -150,11 +151,16 @@ PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const Press
   std::vector<double>& t = ws.t;
   r.resize(n);
   z.resize(n);
-  sys.multiply(x, t);
-  tbb::parallel_for(Range(0, n, kGrain), [&](const Range& range) {
-    for (std::size_t i = range.begin(); i < range.end(); ++i)
-      r[i] = sys.rhs[i] - t[i];
-  });
+  if (std::all_of(x.begin(), x.end(), [](double v) { return v == 0.0; })) {
+    // The usual zero start (projectPressure's): r = b exactly, without the product.
+    r = sys.rhs;
+  } else {
+    sys.multiply(x, t);
+    tbb::parallel_for(Range(0, n, kGrain), [&](const Range& range) {
+      for (std::size_t i = range.begin(); i < range.end(); ++i)
+        r[i] = sys.rhs[i] - t[i];
+    });
+  }
   double rel = std::sqrt(dot(r, r)) / bNorm;
 
   if (rel > s.tolerance) {

@@ -76,7 +76,7 @@ struct PcgResult {
 };
 
 /// Preconditioned CG on `sys`, starting from x (its size must be sys.size()). Keeps its vectors
-/// and the multigrid hierarchy in one PcgWorkspace per calling thread (up to ~100 bytes per cell
+/// and the multigrid hierarchy in one PcgWorkspace per calling thread (up to ~110 bytes per cell
 /// of the largest grid solved on it); the overload in PcgWorkspace.h takes the caller's.
 PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const PressureSettings& s);
 

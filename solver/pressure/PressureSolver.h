@@ -32,8 +32,9 @@ struct PressureResult {
 /// The memory projectPressure works in (the Poisson system, the PCG vectors, the multigrid
 /// hierarchy, the pressure in cell order), kept by the caller from one solve to the next so that
 /// every solve after the first allocates nothing: the fresh pages cost more than the arithmetic
-/// of the setup and several CG iterations. Holds ~150 bytes per cell of the largest grid solved
-/// in it. Its contents between solves are meaningless: results never depend on them. Move-only.
+/// of the setup and several CG iterations. Holds up to ~180 bytes per cell of the largest grid
+/// solved in it. Its contents between solves are meaningless: results never depend on them.
+/// Move-only.
 class PressureWorkspace {
  public:
   PressureWorkspace();
