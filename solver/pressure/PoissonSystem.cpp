@@ -54,12 +54,14 @@ class CellRow {
 
   int size() const { return nx_; }
   double phi(int i) const { return phi_[i]; }
-  /// Open fraction of cell i's face on `side` along a, 0 on wall faces (PressureStencil::open).
+  /// Open fraction of cell i's face on `side` along a, forced to 0 on wall sides (a wall has no
+  /// open area, whatever the caller's weights say).
   double open(int a, int side, int i) const {
     const bool rowEnd = a > 0 || i == (side ? nx_ - 1 : 0);
     return wall_[a][side] && rowEnd ? 0.0 : double(open_[a][side][i]);
   }
-  /// PressureStencil::flux of that face.
+  /// Volume flux density through that face: liquid velocity on the open part, the solid's on
+  /// the covered part (paper Algorithm 2 `Usolid`, fractional per Batty, Bertails, Bridson 2007).
   double flux(int a, int side, int i) const {
     const double w = open(a, side, i);
     return w * u_[a][side][i] + (1.0 - w) * us_[a][side][i];

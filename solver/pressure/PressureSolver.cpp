@@ -89,7 +89,7 @@ void closeFaces(const FaceRow& f, int begin, int end) {
 
 /// Subtracts the pressure gradient on faces [begin, end) of a row and marks them, in one pass.
 /// LoInside / HiInside: whether the cells below / above these faces are in the grid (the others'
-/// values are never read). Same arithmetic as PressureStencil's theta, face by face.
+/// values are never read). Same arithmetic as the assembly's ghost-fluid coefficients.
 template <bool LoInside, bool HiInside>
 void projectFaces(const FaceRow& f, int begin, int end, const float* phi, const double* p,
                   double gradScale) {
@@ -195,8 +195,7 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
                       }
                     });
 
-  const PressureStencil st(in);
-  const double gradScale = in.dt / (in.density * st.h());
+  const double gradScale = in.dt / (in.density * g.h);
   const Vec3i& n = g.cells;
   const float* phi = in.liquidPhi.array().data();
   const double* p = ws.cellPressure.data();
