@@ -1,7 +1,8 @@
 // PCG on a dam-break-like system (tests/pressure/PressureFixture.h damBreakScene: a liquid box
 // filling the corner x < 0.5, y < 0.5 of the unit domain, walls but an open top), right after
 // one gravity step (the rhs of the first projection) and with a random velocity (the harder,
-// every-frequency rhs), per preconditioner; one multigrid V-cycle; assembly and projection.
+// every-frequency rhs), per preconditioner; one multigrid V-cycle and its setup; one product
+// A x; assembly and projection.
 // Tolerance 1e-6 = the scene default (PressureSettings). Run e.g.
 //   build/benchmarks/bench_pressure --benchmark_filter=Pcg
 // Threads: --threads N (default: all cores) caps TBB for the whole run.
@@ -76,6 +77,17 @@ void BM_MultigridSetup(benchmark::State& state) {
   }
 }
 
+/// One product y = A x (once per CG iteration, besides the preconditioner).
+void BM_Multiply(benchmark::State& state) {
+  const test::PressureScene s = test::damBreakScene(static_cast<int>(state.range(0)), true);
+  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+  std::vector<double> y;
+  for (auto _ : state) {
+    sys.multiply(sys.rhs, y);
+    benchmark::DoNotOptimize(y.data());
+  }
+}
+
 void BM_Project(benchmark::State& state) {
   test::PressureScene s = test::damBreakScene(static_cast<int>(state.range(0)), false);
   s.settings.preconditioner = static_cast<Preconditioner>(state.range(1));
@@ -115,6 +127,7 @@ BENCHMARK(BM_PlainCg)
     ->UseRealTime();
 BENCHMARK(BM_MultigridVCycle)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_MultigridSetup)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Multiply)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 // Args: {cells per side, Preconditioner}
 BENCHMARK(BM_Project)
     ->ArgsProduct({{64, 128},

@@ -192,15 +192,26 @@ void PoissonSystem::multiply(const std::vector<double>& x, std::vector<double>& 
     throw std::runtime_error("PoissonSystem::multiply: x has " + std::to_string(x.size()) +
                              " entries, the system " + std::to_string(size()));
   y.resize(size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, size(), 4096),
+  const std::size_t sy = stride(1), sz = stride(2);
+  const std::size_t n = size();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
                     [&](const tbb::blocked_range<std::size_t>& range) {
                       for (std::size_t r = range.begin(); r < range.end(); ++r) {
+                        const std::size_t c = static_cast<std::size_t>(cellOfUnknown[r]);
                         double s = diag[r] * x[r];
-                        for (int a = 0; a < 3; ++a) {
-                          const std::vector<double>& o = off(a);
-                          if (const std::int32_t lo = lowerRow(r, a); lo >= 0) s += o[lo] * x[lo];
-                          if (o[r] != 0.0) s += o[r] * x[upperRow(r, a)];
-                        }
+                        // Rows follow the cell order, so x-neighbours that are both unknowns
+                        // are rows r - 1, r + 1; offX[r - 1] is 0 unless row r - 1 is cell c - 1
+                        // coupled to c (then the term is the same, else it adds 0).
+                        if (r > 0) s += offX[r - 1] * x[r - 1];
+                        if (offX[r] != 0.0) s += offX[r] * x[r + 1];
+                        if (c >= sy)
+                          if (const std::int32_t lo = unknownOfCell[c - sy]; lo >= 0)
+                            s += offY[lo] * x[lo];
+                        if (offY[r] != 0.0) s += offY[r] * x[unknownOfCell[c + sy]];
+                        if (c >= sz)
+                          if (const std::int32_t lo = unknownOfCell[c - sz]; lo >= 0)
+                            s += offZ[lo] * x[lo];
+                        if (offZ[r] != 0.0) s += offZ[r] * x[unknownOfCell[c + sz]];
                         y[r] = s;
                       }
                     });

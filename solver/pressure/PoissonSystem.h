@@ -32,7 +32,7 @@ struct PoissonSystem {
   } scratch;
 
   std::size_t size() const { return diag.size(); }
-  /// y = A x
+  /// y = A x, for finite x (absent x-couplings enter as 0 * x, which keeps the loop branch-light).
   void multiply(const std::vector<double>& x, std::vector<double>& y) const;
   Eigen::SparseMatrix<double> toEigen() const;
   /// Subtracts from x its mean over each floating component. The pressure there is defined up to
