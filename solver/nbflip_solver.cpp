@@ -571,7 +571,7 @@ PressureResult NbflipSolver::solvePressure(double dt) {
   PressureInput in{pressurePhi_,           faceOpen_, solidVelocity_,
                    scene_.domain.boundary, dt,        scene_.solver.density,
                    scene_.solver.pressure};
-  return projectPressure(velocity_, in, pressure_, validFaces_);
+  return projectPressure(velocity_, in, pressure_, validFaces_, pressureWorkspace_);
 }
 
 void NbflipSolver::extrapolateVelocity() {

@@ -130,7 +130,7 @@ class NbflipSolver {
   Particles particles_;
   MacGrid velocity_;     ///< u^n, extrapolated into air and solids
   CellField liquidPhi_;  ///< phi^n, signed distance, negative in liquid
-  CellField pressure_;   ///< Pa, warm start for the next solve
+  CellField pressure_;   ///< Pa, of the last solve (output; each solve starts from zero)
 
   // Obstacles sampled for the current substep.
   NodeField solidPhiNodes_;
@@ -149,6 +149,7 @@ class NbflipSolver {
   CellField pressurePhi_;  ///< phi extended into solid cells for the Poisson system
   MacGrid savedVelocity_;  ///< u* before forces and pressure (FLIP delta reference)
   FaceMask validFaces_;
+  PressureWorkspace pressureWorkspace_;   ///< the Poisson system and PCG memory, reused
   std::vector<Vec3f> previousPositions_;  ///< particle positions before this substep's advection
 };
 

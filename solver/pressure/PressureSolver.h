@@ -34,13 +34,16 @@ struct PressureResult {
 /// every solve after the first allocates nothing: the fresh pages cost more than the arithmetic
 /// of the setup and several CG iterations. Holds up to ~180 bytes per cell of the largest grid
 /// solved in it. Its contents between solves are meaningless: results never depend on them.
-/// Move-only.
+/// Since it carries no state, a copy is a fresh, empty workspace (so that a solver holding one
+/// stays copyable) and assigning one keeps the target's own memory.
 class PressureWorkspace {
  public:
   PressureWorkspace();
   ~PressureWorkspace();
   PressureWorkspace(PressureWorkspace&&) noexcept;
   PressureWorkspace& operator=(PressureWorkspace&&) noexcept;
+  PressureWorkspace(const PressureWorkspace&) : PressureWorkspace() {}
+  PressureWorkspace& operator=(const PressureWorkspace&) { return *this; }
 
   struct Buffers;  ///< defined in PressureSolver.cpp, out of the way of the solver's includes
   Buffers& buffers() { return *buffers_; }
