@@ -68,17 +68,24 @@ double minDistance(const std::vector<PlacedShape>& shapes, const Vec3d& x, doubl
 /// jittered particles leave in the union of spheres (they would drive spurious currents of about
 /// sqrt(g * bump)) while moving a smooth surface by O(h^2 curvature) only.
 void smoothSurface(CellField& phi, CellField& scratch) {
+  // The passes alternate between the two fields instead of copying phi before each one.
   const Vec3i n = phi.dims();
+  const CellField* src = &phi;
+  CellField* dst = &scratch;
   for (int axis = 0; axis < 3; ++axis) {
-    scratch.array().values() = phi.array().values();
-    forEachSample(phi, [&](int i, int j, int k) {
+    const CellField& in = *src;
+    CellField& out = *dst;
+    forEachSample(out, [&](int i, int j, int k) {
       Vec3i lo(i, j, k), hi(i, j, k);
       lo[axis] = std::max(0, lo[axis] - 1);
       hi[axis] = std::min(n[axis] - 1, hi[axis] + 1);
-      phi(i, j, k) = 0.25f * scratch(lo.x(), lo.y(), lo.z()) + 0.5f * scratch(i, j, k) +
-                     0.25f * scratch(hi.x(), hi.y(), hi.z());
+      out(i, j, k) = 0.25f * in(lo.x(), lo.y(), lo.z()) + 0.5f * in(i, j, k) +
+                     0.25f * in(hi.x(), hi.y(), hi.z());
     });
+    src = dst;
+    dst = dst == &scratch ? &phi : &scratch;
   }
+  std::swap(phi, scratch);  // three passes leave the result in scratch; same grid, so swap
 }
 
 }  // namespace
