@@ -23,6 +23,10 @@ struct GridGeometry {
   Vec3d node(int i, int j, int k) const { return origin + h * Vec3d(i, j, k); }
   /// Continuous index coordinates: cell (i,j,k) covers [i,i+1) on each axis.
   Vec3d toIndexSpace(const Vec3d& world) const { return (world - origin) / h; }
+  /// The same grid: equal cell counts, cell size and origin (exact comparison).
+  bool operator==(const GridGeometry& o) const {
+    return cells == o.cells && h == o.h && origin == o.origin;
+  }
   bool contains(const Vec3d& world) const {
     const Vec3d q = toIndexSpace(world);
     return q.x() >= 0 && q.y() >= 0 && q.z() >= 0 && q.x() <= cells.x() && q.y() <= cells.y() &&

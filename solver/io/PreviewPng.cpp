@@ -258,9 +258,8 @@ PreviewImage renderPreview(const CellField& liquidPhi, const NodeField& solidPhi
                              std::to_string(height) + " is outside 1..16384");
   }
   const GridGeometry& g = liquidPhi.geometry();
-  const GridGeometry& gs = solidPhi.geometry();
-  if (g.cells != gs.cells || g.h != gs.h || g.origin != gs.origin ||
-      liquidPhi.location() != Location::CellCenter || solidPhi.location() != Location::Node) {
+  if (g != solidPhi.geometry() || liquidPhi.location() != Location::CellCenter ||
+      solidPhi.location() != Location::Node) {
     throw std::runtime_error(
         "preview: liquid phi (cells) and solid phi (nodes) must be on the same grid");
   }

@@ -76,8 +76,7 @@ Vec3d midpoint2(const VelocitySampler& velocity, const Vec3d& x, const Vec3d& k1
 void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double dt,
                Field3<float>& dst, const AdvectionRegion* region) {
   if (&src == &dst) throw std::runtime_error("advect: src and dst must be different fields");
-  if (dst.dims() != src.dims() || dst.location() != src.location() ||
-      dst.geometry().h != src.geometry().h || dst.geometry().origin != src.geometry().origin)
+  if (dst.geometry() != src.geometry() || dst.location() != src.location())
     dst = Field3<float>(src.geometry(), src.location());
   const Sampler sample(src);
   // The region's phi at a sample: on the cell centres and faces of phi's own grid it is the cell
@@ -87,9 +86,7 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
                        : dst.location() == Location::FaceZ ? 2
                                                            : -1;
   const bool sameGrid = region && region->phi.location() == Location::CellCenter &&
-                        region->phi.geometry().h == dst.geometry().h &&
-                        region->phi.geometry().origin == dst.geometry().origin &&
-                        region->phi.geometry().cells == dst.geometry().cells &&
+                        region->phi.geometry() == dst.geometry() &&
                         (faceAxis >= 0 || dst.location() == Location::CellCenter);
   auto regionPhi = [&](int i, int j, int k, const Vec3d& x) -> float {
     if (!sameGrid) return region->phi.interpolate(x);
@@ -97,9 +94,7 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
   };
   // The first velocity sample of the trace is at the sample itself; on the velocity's own grid
   // it comes from MacStencil::atSample, without the general point's index arithmetic.
-  const GridGeometry& vg = velocity.geometry();
-  const bool onVelocityGrid = vg.h == dst.geometry().h && vg.origin == dst.geometry().origin &&
-                              vg.cells == dst.geometry().cells;
+  const bool onVelocityGrid = velocity.geometry() == dst.geometry();
   const Location loc = dst.location();
   parallelForRows(dst.dims(), [&](int j, int k) {
     for (int i = 0; i < dst.dims().x(); ++i) {

@@ -10,11 +10,8 @@ namespace nbflip {
 
 void gridToParticlesFlip(const MacGrid& newVelocity, const MacGrid& oldVelocity, double flipRatio,
                          Particles& particles) {
-  for (int a = 0; a < 3; ++a)
-    if (newVelocity[a].dims() != oldVelocity[a].dims() ||
-        newVelocity.geometry().h != oldVelocity.geometry().h ||
-        newVelocity.geometry().origin != oldVelocity.geometry().origin)
-      throw std::invalid_argument("gridToParticlesFlip: the new and old grids differ");
+  if (newVelocity.geometry() != oldVelocity.geometry())
+    throw std::invalid_argument("gridToParticlesFlip: the new and old grids differ");
   const MacLayout layout(newVelocity.geometry());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, particles.size(), 4096), [&](const auto& r) {
     for (std::size_t p = r.begin(); p < r.end(); ++p) {
