@@ -27,6 +27,8 @@
 
 #include "cli/Plot.h"
 #include "solver/io/AtomicFile.h"
+#include "solver/io/RunLayout.h"
+#include "solver/sim/FrameStats.h"
 
 extern char** environ;
 
@@ -46,7 +48,6 @@ constexpr double kPaperSecondsPerFrame[2] = {0.998, 0.638};
 constexpr int kScalingMin = 8, kScalingMax = 512;
 constexpr std::size_t kMaxTableRows = 60;
 constexpr double kMiB = 1024.0 * 1024.0;
-constexpr const char* kOutputPhase = "output";  // writing frame files: not solver time
 constexpr const char* kSecondsFormat = "%.4g";
 
 const char* const kMethods[] = {"flip", "nbflip"};
@@ -121,55 +122,21 @@ ChildResult spawnChild(const std::vector<std::string>& args) {
 // ---------------------------------------------------------------------------------------------
 // One method's run: the stats lines and the child's resource use
 
-/// One stats.jsonl line, reduced to what the report needs.
-struct FrameRow {
-  int frame = 0;
-  double time = 0.0;
-  std::uint64_t particles = 0;
-  double seconds = 0.0;  ///< solver time: wall_seconds - phase_seconds.output
-  double wallSeconds = 0.0;
-  double kineticEnergy = 0.0;
-  double liquidVolume = 0.0;
-  int pcgIterations = 0;
-  int substeps = 0;
-  std::map<std::string, double> phases;
-};
-
 struct MethodRun {
   fs::path dir;
-  std::vector<FrameRow> rows;  ///< frame 0 (the initial state) first
+  std::vector<FrameStats> rows;  ///< frame 0 (the initial state) first
   ChildResult child;
 };
 
-std::vector<FrameRow> readStats(const fs::path& file) {
-  std::ifstream in(file);
-  if (!in) throw std::runtime_error("cannot read " + file.string());
-  std::vector<FrameRow> rows;
-  std::string line;
-  for (int lineNo = 1; std::getline(in, line); ++lineNo) {
-    if (line.empty()) continue;
-    try {
-      const json j = json::parse(line);
-      FrameRow r;
-      r.frame = j.at("frame").get<int>();
-      r.time = j.at("time").get<double>();
-      r.particles = j.at("particles").get<std::uint64_t>();
-      r.wallSeconds = j.at("wall_seconds").get<double>();
-      r.kineticEnergy = j.at("kinetic_energy").get<double>();
-      r.liquidVolume = j.at("liquid_volume").get<double>();
-      r.pcgIterations = j.at("pcg_iterations").get<int>();
-      r.substeps = j.at("substeps").get<int>();
-      r.phases = j.at("phase_seconds").get<std::map<std::string, double>>();
-      const auto out = r.phases.find(kOutputPhase);
-      r.seconds = r.wallSeconds - (out == r.phases.end() ? 0.0 : out->second);
-      rows.push_back(std::move(r));
-    } catch (const json::exception& e) {
-      throw std::runtime_error(file.string() + " line " + std::to_string(lineNo) + ": " + e.what());
-    }
-  }
-  if (rows.empty() || rows.front().frame != 0)
+/// The stats of a child that exited normally: every line must read.
+std::vector<FrameStats> readStats(const fs::path& file) {
+  if (!fs::exists(file)) throw std::runtime_error("cannot read " + file.string());
+  StatsLog log = readStatsLog(file);
+  if (!log.unreadLines.empty())
+    throw std::runtime_error(file.string() + " " + log.unreadLines.front());
+  if (log.frames.empty() || log.frames.front().frame != 0)
     throw std::runtime_error(file.string() + ": no frame 0 line (the initial state)");
-  return rows;
+  return std::move(log.frames);
 }
 
 /// Frames that took a step: all but frame 0.
@@ -191,15 +158,15 @@ double meanFrom(const MethodRun& m, std::size_t first, F f) {
 std::vector<std::string> phaseNames(const MethodRun& a, const MethodRun& b) {
   std::set<std::string> names;
   for (const MethodRun* m : {&a, &b})
-    for (const FrameRow& r : m->rows)
-      for (const auto& [name, s] : r.phases)
+    for (const FrameStats& r : m->rows)
+      for (const auto& [name, s] : r.phaseSeconds)
         names.insert(name);
   return {names.begin(), names.end()};
 }
 
-double phaseOf(const FrameRow& r, const std::string& name) {
-  const auto it = r.phases.find(name);
-  return it == r.phases.end() ? 0.0 : it->second;
+double phaseOf(const FrameStats& r, const std::string& name) {
+  const auto it = r.phaseSeconds.find(name);
+  return it == r.phaseSeconds.end() ? 0.0 : it->second;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -223,15 +190,15 @@ struct Totals {
 Totals totalsOf(const MethodRun& m, const std::vector<std::string>& phases) {
   Totals t;
   t.framesStepped = steppedCount(m);
-  for (const FrameRow& r : m.rows)
+  for (const FrameStats& r : m.rows)
     t.particlesSum += r.particles;
   t.particlesMean = static_cast<double>(t.particlesSum) / static_cast<double>(m.rows.size());
   t.particlesFinal = m.rows.back().particles;
   for (const std::string& p : phases)
     t.phaseSum[p] = 0.0;
   for (std::size_t i = 1; i < m.rows.size(); ++i) {
-    const FrameRow& r = m.rows[i];
-    t.secondsSum += r.seconds;
+    const FrameStats& r = m.rows[i];
+    t.secondsSum += r.solverSeconds();
     t.wallSum += r.wallSeconds;
     t.substepsSum += r.substeps;
     t.pcgIterationsSum += r.pcgIterations;
@@ -265,11 +232,11 @@ json perFrameJson(const MethodRun& m, const std::vector<std::string>& phases) {
             {"substeps", json::array()},      {"phase_seconds", json::object()}};
   for (const std::string& p : phases)
     j["phase_seconds"][p] = json::array();
-  for (const FrameRow& r : m.rows) {
+  for (const FrameStats& r : m.rows) {
     j["frame"].push_back(r.frame);
     j["time"].push_back(r.time);
     j["particles"].push_back(r.particles);
-    j["seconds"].push_back(r.seconds);
+    j["seconds"].push_back(r.solverSeconds());
     j["wall_seconds"].push_back(r.wallSeconds);
     j["kinetic_energy"].push_back(r.kineticEnergy);
     j["liquid_volume"].push_back(r.liquidVolume);
@@ -432,17 +399,17 @@ void writeFramePlots(const fs::path& dir, const MethodRun runs[2], const std::st
   const std::string of = " (" + scene + ")";
   writePlotPng(dir / "particles.png",
                {perFramePanel(runs, 0, "Particles per frame" + of, "particles", true,
-                              [](const FrameRow& r) { return double(r.particles); })});
+                              [](const FrameStats& r) { return double(r.particles); })});
   // Frame 0 took no step: the time plot starts at frame 1.
   writePlotPng(dir / "seconds.png",
                {perFramePanel(runs, 1, "Solver time per frame" + of, "solver seconds per frame (s)",
-                              true, [](const FrameRow& r) { return r.seconds; })});
+                              true, [](const FrameStats& r) { return r.solverSeconds(); })});
   writePlotPng(dir / "kinetic_energy.png",
                {perFramePanel(runs, 0, "Kinetic energy" + of, "kinetic energy (J)", true,
-                              [](const FrameRow& r) { return r.kineticEnergy; })});
+                              [](const FrameStats& r) { return r.kineticEnergy; })});
   writePlotPng(dir / "volume.png",
                {perFramePanel(runs, 0, "Liquid volume" + of, "liquid volume (m#u3#d)", false,
-                              [](const FrameRow& r) { return r.liquidVolume; })});
+                              [](const FrameStats& r) { return r.liquidVolume; })});
 }
 
 void writeScalingPlot(const fs::path& file, const std::vector<ScalingPoint>& points,
@@ -652,11 +619,11 @@ std::string markdown(const Report& r) {
                    "NB-FLIP volume (m^3)", "FLIP PCG", "NB-FLIP PCG"});
   for (std::size_t i = 0; i < rows; ++i) {
     if (i % every != 0 && i + 1 != rows) continue;
-    const FrameRow &a = runs[0].rows[i], &b = runs[1].rows[i];
+    const FrameStats &a = runs[0].rows[i], &b = runs[1].rows[i];
     tableRow(
         md, {std::to_string(a.frame), fmt("%.4f", a.time), std::to_string(a.particles),
-             std::to_string(b.particles), fmt(kSecondsFormat, a.seconds),
-             fmt(kSecondsFormat, b.seconds), fmt("%.4g", a.kineticEnergy),
+             std::to_string(b.particles), fmt(kSecondsFormat, a.solverSeconds()),
+             fmt(kSecondsFormat, b.solverSeconds()), fmt("%.4g", a.kineticEnergy),
              fmt("%.4g", b.kineticEnergy), fmt("%.5f", a.liquidVolume), fmt("%.5f", b.liquidVolume),
              std::to_string(a.pcgIterations), std::to_string(b.pcgIterations)});
   }
@@ -740,7 +707,7 @@ std::optional<MethodRun> runMethod(const CompareSettings& s, int m, const fs::pa
               << dir.string() << ") failed with " << run.child.describe() << "\n";
     return std::nullopt;
   }
-  run.rows = readStats(dir / "stats.jsonl");
+  run.rows = readStats(RunLayout(dir).statsFile());
   return run;
 }
 
@@ -842,11 +809,12 @@ int runCompare(const CompareSettings& s) {
           runMethod(s, m, s.outDir / "scaling" / name, s.scalingFrames, res, header);
       if (!r) return kFailure;
       const std::size_t first = firstTimedRow(*r);
-      p.secondsPerFrame[m] = meanFrom(*r, first, [](const FrameRow& f) { return f.seconds; });
+      p.secondsPerFrame[m] =
+          meanFrom(*r, first, [](const FrameStats& f) { return f.solverSeconds(); });
       p.peakRssBytes[m] = r->child.peakRssBytes;
-      p.particlesMean[m] = meanFrom(*r, 0, [](const FrameRow& f) { return double(f.particles); });
+      p.particlesMean[m] = meanFrom(*r, 0, [](const FrameStats& f) { return double(f.particles); });
       p.substepsPerFrame[m] =
-          meanFrom(*r, first, [](const FrameRow& f) { return double(f.substeps); });
+          meanFrom(*r, first, [](const FrameStats& f) { return double(f.substeps); });
       p.framesTimed = r->rows.size() - first;
     }
     points.push_back(p);

@@ -14,13 +14,14 @@
 
 #include "server/ApiError.h"
 #include "server/ByteRange.h"
-#include "server/FrameFiles.h"
 #include "server/JobJson.h"
 #include "server/Log.h"
 #include "server/MeshUpload.h"
 #include "solver/io/AtomicFile.h"
+#include "solver/io/RunLayout.h"
 #include "solver/obstacles/Shape.h"
 #include "solver/scene/SceneJson.h"
+#include "solver/sim/FrameStats.h"
 
 // After the solver headers: httplib pulls in <resolv.h>, whose `_res` macro breaks Eigen.
 #include <httplib.h>
@@ -271,15 +272,15 @@ void handleCreateJob(const ApiContext& ctx, const Request& req, Response& res) {
   job.meshesJson = dumpJson(meshes);
 
   // Files first, row second: a job the store knows about always has its inputs on disk.
-  const std::filesystem::path dir = ctx.jobsDir / job.id;
-  std::filesystem::create_directories(dir / "meshes");
+  const RunLayout run(ctx.jobsDir / job.id);
+  std::filesystem::create_directories(run.meshesDir());
   for (const auto& [name, file] : storedNames)
-    writeFileAtomically(dir / "meshes" / file, sub.parts[name].second);
+    writeFileAtomically(run.meshesDir() / file, sub.parts[name].second);
 
   const CreateResult created = ctx.store.create(job, ctx.config.maxQueued);
   if (created.outcome != CreateResult::Outcome::Created) {
     std::error_code ec;
-    std::filesystem::remove_all(dir, ec);
+    std::filesystem::remove_all(run.dir(), ec);
   }
   switch (created.outcome) {
     case CreateResult::Outcome::Created:
@@ -360,21 +361,10 @@ void handleDeleteJob(const ApiContext& ctx, const Request& req, Response& res) {
 void handleStats(const ApiContext& ctx, const Request& req, Response& res) {
   const std::string id = requireJobId(req);
   requireJob(ctx, id);
-  // A frame recomputed after a hard kill appears twice in stats.jsonl; the last line wins.
-  // A torn last line (killed mid-append) is skipped.
-  std::map<long long, json> byFrame;
-  std::ifstream in(ctx.jobsDir / id / "stats.jsonl");
-  std::string line;
-  while (std::getline(in, line)) {
-    json j = json::parse(line, nullptr, false);
-    if (j.is_discarded() || !j.is_object()) continue;
-    const auto frame = j.find("frame");
-    byFrame[frame != j.end() && frame->is_number_integer() ? frame->get<long long>()
-                                                           : -1 - (long long)byFrame.size()] = j;
-  }
+  // A torn last line (killed mid-append) is not a frame: it is left out.
   json out = json::array();
-  for (auto& [frame, j] : byFrame)
-    out.push_back(std::move(j));
+  for (const FrameStats& s : readStatsLog(RunLayout(ctx.jobsDir / id).statsFile()).frames)
+    out.push_back(s);
   sendJson(res, 200, out);
 }
 
@@ -415,14 +405,12 @@ void handleDownload(const ApiContext& ctx, const Request& req, Response& res) {
   if (!frame || frameText.size() > 6 || *frame < 0)
     throw ApiError(404, "frame-not-found",
                    "'" + frameText.substr(0, 16) + "' is not a frame number");
-  const auto relative = frameFilePath(name, *frame);
-  if (!relative) {
-    std::string names;
-    for (std::string_view n : kFrameFileNames)
-      names += (names.empty() ? "" : ", ") + std::string(n);
+  const auto kind = frameFileFromPublicName(name);
+  if (!kind)
     throw ApiError(404, "file-not-found",
-                   "frames have no file '" + name.substr(0, 64) + "'; the names are " + names);
-  }
+                   "frames have no file '" + name.substr(0, 64) + "'; the names are " +
+                       publicFrameFileNames());
+  const std::filesystem::path path = RunLayout(ctx.jobsDir / id).frameFile({*kind, *frame});
   requireJob(ctx, id);
   bool done = false;
   for (const StoredEvent& e : ctx.store.frameEvents(id)) {
@@ -432,7 +420,7 @@ void handleDownload(const ApiContext& ctx, const Request& req, Response& res) {
   if (!done) throw ApiError(404, "frame-not-found", "frame " + frameText + " is not finished");
 
   auto file = std::make_shared<OpenFile>();
-  file->fd = ::open((ctx.jobsDir / id / *relative).c_str(), O_RDONLY | O_CLOEXEC);
+  file->fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   struct stat st {};
   if (file->fd < 0 || ::fstat(file->fd, &st) != 0 || !S_ISREG(st.st_mode))
     throw ApiError(404, "file-not-found",
@@ -443,7 +431,7 @@ void handleDownload(const ApiContext& ctx, const Request& req, Response& res) {
   res.set_header("ETag", etag);
   res.set_header("Accept-Ranges", "bytes");
   res.set_header("Content-Disposition",
-                 "attachment; filename=\"" + relative->filename().string() + "\"");
+                 "attachment; filename=\"" + path.filename().string() + "\"");
   if (req.get_header_value("If-None-Match") == etag) {
     res.status = 304;
     return;
@@ -465,12 +453,13 @@ void handleDownload(const ApiContext& ctx, const Request& req, Response& res) {
     res.set_header("Content-Range", "bytes " + std::to_string(range.first) + "-" +
                                         std::to_string(range.last) + "/" + std::to_string(size));
   }
+  const std::string contentType(frameFileKind(*kind).mediaType);
   if (length == 0) {
-    res.set_content("", frameFileMediaType(name));
+    res.set_content("", contentType);
     return;
   }
   res.set_content_provider(
-      length, frameFileMediaType(name),
+      length, contentType,
       [file, first](std::size_t offset, std::size_t want, httplib::DataSink& sink) {
         char buffer[64 * 1024];
         const std::size_t n = std::min(want, sizeof buffer);

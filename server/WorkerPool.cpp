@@ -4,9 +4,9 @@
 #include <deque>
 #include <numeric>
 
-#include "server/FrameFiles.h"
 #include "server/JobJson.h"
 #include "server/Log.h"
+#include "solver/io/RunLayout.h"
 #include "solver/obstacles/Shape.h"
 #include "solver/scene/SceneJson.h"
 #include "solver/sim/Simulation.h"
@@ -58,7 +58,7 @@ class JobObserver : public SimulationObserver {
     }
     nlohmann::json files = nlohmann::json::array();
     for (const std::string& f : stats.files) {
-      if (const auto name = publicFrameFileName(f)) files.push_back(*name);
+      if (const auto name = parseRunRelativeName(f)) files.push_back(publicName(name->file));
     }
     FrameRecord record;
     record.frame = stats.frame;
@@ -179,7 +179,7 @@ void WorkerPool::loop() {
 }
 
 void WorkerPool::run(const JobRecord& job, Control& control) {
-  const std::filesystem::path dir = options_.jobsDir / job.id;
+  const RunLayout run(options_.jobsDir / job.id);
   const auto started = Clock::now();
   JobStatus outcome = JobStatus::Failed;
   std::string error;
@@ -192,15 +192,15 @@ void WorkerPool::run(const JobRecord& job, Control& control) {
     }
     const nlohmann::json meshes = nlohmann::json::parse(job.meshesJson);
     RunOptions options;
-    options.outDir = dir;
+    options.outDir = run.dir();
     options.threads = options_.threadsPerJob;
-    options.resume = std::filesystem::exists(dir / "checkpoint.h5");
-    options.meshLocator = [dir, meshes](const std::string& name) -> std::filesystem::path {
+    options.resume = std::filesystem::exists(run.checkpointFile());
+    options.meshLocator = [run, meshes](const std::string& name) -> std::filesystem::path {
       if (name.rfind("builtin:", 0) == 0) return builtinMeshPath(name);
       const auto it = meshes.find(name);
       if (it == meshes.end() || !it->is_string())
         throw std::runtime_error("mesh '" + name + "' was not uploaded with the job");
-      return dir / "meshes" / it->get<std::string>();
+      return run.meshesDir() / it->get<std::string>();
     };
     logLine("info", "job started",
             {{"job", job.id}, {"resume", options.resume}, {"attempt", job.attempts}});

@@ -1,6 +1,5 @@
 #include "solver/io/FrameWriter.h"
 
-#include <cstdio>
 #include <stdexcept>
 
 #include "solver/io/AtomicFile.h"
@@ -11,17 +10,9 @@
 
 namespace nbflip {
 
-std::filesystem::path frameFilePath(const std::filesystem::path& framesDir, const std::string& stem,
-                                    int frame, const std::string& ext) {
-  if (frame < 0) throw std::runtime_error("frame file '" + stem + "': negative frame number");
-  char number[16];
-  std::snprintf(number, sizeof number, "%04d", frame);
-  return framesDir / (stem + "_" + number + "." + ext);
-}
-
-std::vector<WrittenFile> writeFrameFiles(const std::filesystem::path& framesDir,
-                                         const OutputSettings& output, const FrameInfo& info,
-                                         const FrameData& data) {
+std::vector<WrittenFile> writeFrameFiles(const RunLayout& run, const OutputSettings& output,
+                                         const FrameInfo& info, const FrameData& data) {
+  const std::filesystem::path framesDir = run.framesDir();
   std::error_code ec;
   std::filesystem::create_directories(framesDir, ec);
   if (ec) {
@@ -33,33 +24,34 @@ std::vector<WrittenFile> writeFrameFiles(const std::filesystem::path& framesDir,
     written.push_back({path, bytes});
   };
   if (output.surfaceVdb) {
-    const auto path = frameFilePath(framesDir, "surface", info.frame, "vdb");
+    const auto path = run.frameFile({FrameFile::SurfaceVdb, info.frame});
     record(path, writeLevelSetVdb(path, data.liquidPhi, "surface", data.bandWidth, &info));
   }
   if (output.velocityVdb) {
-    const auto path = frameFilePath(framesDir, "velocity", info.frame, "vdb");
+    const auto path = run.frameFile({FrameFile::VelocityVdb, info.frame});
     record(path, writeVelocityVdb(path, data.velocity, data.liquidPhi, data.bandWidth, &info));
   }
   if (output.surfaceMesh != MeshFormat::None) {
-    const auto path = frameFilePath(framesDir, "surface", info.frame,
-                                    output.surfaceMesh == MeshFormat::Ply ? "ply" : "obj");
+    const auto path = run.frameFile(
+        {output.surfaceMesh == MeshFormat::Ply ? FrameFile::SurfacePly : FrameFile::SurfaceObj,
+         info.frame});
     record(path, writeSurfaceMesh(path, extractSurfaceMesh(data.liquidPhi, data.bandWidth),
                                   output.surfaceMesh));
   }
   if (output.fieldsH5) {
-    const auto path = frameFilePath(framesDir, "fields", info.frame, "h5");
+    const auto path = run.frameFile({FrameFile::FieldsH5, info.frame});
     record(path, writeAtomically(path, [&](const std::filesystem::path& tmp) {
              writeFieldsH5(tmp, info, data);
            }));
   }
   if (output.particlesH5) {
-    const auto path = frameFilePath(framesDir, "particles", info.frame, "h5");
+    const auto path = run.frameFile({FrameFile::ParticlesH5, info.frame});
     record(path, writeAtomically(path, [&](const std::filesystem::path& tmp) {
              writeParticlesH5(tmp, info, data.particles);
            }));
   }
   if (output.previewPng) {
-    const auto path = frameFilePath(framesDir, "preview", info.frame, "png");
+    const auto path = run.frameFile({FrameFile::PreviewPng, info.frame});
     record(path, writePreviewPng(path, renderPreview(data.liquidPhi, data.solidPhi)));
   }
   return written;

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "solver/grid/MacGrid.h"
+#include "solver/io/RunLayout.h"
 #include "solver/particles/Particles.h"
 #include "solver/scene/Scene.h"
 
@@ -34,14 +35,10 @@ struct WrittenFile {
   std::uint64_t bytes = 0;
 };
 
-/// Writes frames/surface_NNNN.vdb etc. as the scene's output settings ask; returns what it wrote.
-std::vector<WrittenFile> writeFrameFiles(const std::filesystem::path& framesDir,
-                                         const OutputSettings& output, const FrameInfo& info,
-                                         const FrameData& data);
-
-/// frames/<stem>_NNNN.<ext>
-std::filesystem::path frameFilePath(const std::filesystem::path& framesDir, const std::string& stem,
-                                    int frame, const std::string& ext);
+/// Writes the run's frames/surface_NNNN.vdb etc. as the scene's output settings ask; returns what
+/// it wrote.
+std::vector<WrittenFile> writeFrameFiles(const RunLayout& run, const OutputSettings& output,
+                                         const FrameInfo& info, const FrameData& data);
 
 /// A cell-centred signed distance field as an OpenVDB level set FloatGrid named `gridName`
 /// (voxel size = h, world transform at the grid's cell centres, background = bandWidth).

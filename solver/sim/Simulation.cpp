@@ -1,8 +1,6 @@
 #include "solver/sim/Simulation.h"
 
 #include <chrono>
-#include <fstream>
-#include <sstream>
 #include <stdexcept>
 
 #include <tbb/task_arena.h>
@@ -11,28 +9,13 @@
 #include "solver/io/AtomicFile.h"
 #include "solver/io/Checkpoint.h"
 #include "solver/io/FrameWriter.h"
+#include "solver/io/RunLayout.h"
 #include "solver/nbflip_solver.h"
 #include "solver/scene/SceneJson.h"
 
 namespace nbflip {
 
 namespace fs = std::filesystem;
-
-std::string FrameStats::toJsonLine() const {
-  nlohmann::json j = {{"frame", frame},
-                      {"time", time},
-                      {"particles", particles},
-                      {"liquid_volume", liquidVolume},
-                      {"kinetic_energy", kineticEnergy},
-                      {"substeps", substeps},
-                      {"pcg_iterations", pcgIterations},
-                      {"pcg_residual", pcgResidual},
-                      {"wall_seconds", wallSeconds},
-                      {"phase_seconds", phaseSeconds},
-                      {"bytes_written", bytesWritten},
-                      {"files", files}};
-  return j.dump();
-}
 
 namespace {
 
@@ -58,42 +41,26 @@ CheckpointData makeCheckpoint(const NbflipSolver& solver, int frame) {
   return cp;
 }
 
-/// Keeps the stats lines of frames <= lastFrame (a resumed run rewrites what follows).
-void truncateStats(const fs::path& statsPath, int lastFrame) {
-  std::ifstream in(statsPath);
-  std::ostringstream kept;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    const auto j = nlohmann::json::parse(line, nullptr, false);
-    if (j.is_discarded() || !j.contains("frame")) continue;  // a torn last line of a crash
-    if (j["frame"].get<int>() <= lastFrame) kept << line << '\n';
-  }
-  writeFileAtomically(statsPath, kept.str());
-}
-
 class FrameLoop {
  public:
   FrameLoop(const Scene& scene, const RunOptions& options, SimulationObserver* observer)
       : scene_(scene),
         options_(options),
         observer_(observer),
-        framesDir_(options.outDir / "frames"),
-        statsPath_(options.outDir / "stats.jsonl"),
-        checkpointPath_(options.outDir / "checkpoint.h5"),
+        run_(options.outDir),
         solver_(scene, ShapeBuildOptions{options.meshLocator}) {}
 
   RunSummary run() {
     const auto start = std::chrono::steady_clock::now();
-    fs::create_directories(framesDir_);
-    writeFileAtomically(options_.outDir / "scene.json", toJson(scene_).dump(2) + "\n");
+    fs::create_directories(run_.framesDir());
+    writeFileAtomically(run_.sceneFile(), toJson(scene_).dump(2) + "\n");
 
     const int frameCount = scene_.time.frameCount();
     int firstFrame = 1;
-    if (options_.resume && fs::exists(checkpointPath_)) {
+    if (options_.resume && fs::exists(run_.checkpointFile())) {
       firstFrame = resumeFromCheckpoint() + 1;
     } else {
-      fs::remove(statsPath_);
+      fs::remove(run_.statsFile());
       solver_.initialize();
       finishFrame(0, FrameAdvance{}, 0.0, frameCount);
     }
@@ -117,7 +84,7 @@ class FrameLoop {
         if (suspend) {
           // Mid-frame state is fine to save: substeps depend only on the state, so the resumed
           // run takes exactly the substeps this one would have taken.
-          writeCheckpoint(checkpointPath_, makeCheckpoint(solver_, frame - 1));
+          writeCheckpoint(run_.checkpointFile(), makeCheckpoint(solver_, frame - 1));
           summary.outcome = RunSummary::Outcome::Suspended;
         } else {
           summary.outcome = RunSummary::Outcome::Cancelled;
@@ -136,9 +103,9 @@ class FrameLoop {
 
  private:
   int resumeFromCheckpoint() {
-    CheckpointData cp = readCheckpoint(checkpointPath_);
+    CheckpointData cp = readCheckpoint(run_.checkpointFile());
     if (cp.sceneJson != resumeIdentity(scene_).dump())
-      throw std::runtime_error(checkpointPath_.string() +
+      throw std::runtime_error(run_.checkpointFile().string() +
                                " was written for a different scene; run without --resume");
     SolverSnapshot s;
     s.time = cp.time;
@@ -148,7 +115,7 @@ class FrameLoop {
     s.liquidPhi = std::move(cp.liquidPhi);
     s.pressure = std::move(cp.pressure);
     solver_.restore(std::move(s));
-    truncateStats(statsPath_, cp.frame);
+    truncateStatsLog(run_.statsFile(), cp.frame);
     return cp.frame;
   }
 
@@ -170,27 +137,27 @@ class FrameLoop {
       const FrameInfo info{frame, solver_.time(), scene_.name, toString(scene_.solver.method)};
       const FrameData data{solver_.liquidPhi(), solver_.velocity(),  solver_.pressure(),
                            solver_.solidPhi(),  solver_.particles(), solver_.bandWidth()};
-      for (const WrittenFile& f : writeFrameFiles(framesDir_, out, info, data)) {
+      for (const WrittenFile& f : writeFrameFiles(run_, out, info, data)) {
         st.files.push_back(fs::relative(f.path, options_.outDir).generic_string());
         st.bytesWritten += f.bytes;
       }
     }
     if (frame > 0 && out.checkpointEvery > 0 &&
         (frame % out.checkpointEvery == 0 || frame == frameCount)) {
-      writeCheckpoint(checkpointPath_, makeCheckpoint(solver_, frame));
+      writeCheckpoint(run_.checkpointFile(), makeCheckpoint(solver_, frame));
     }
     const double outSeconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - outStart).count();
-    st.phaseSeconds["output"] = outSeconds;
+    st.phaseSeconds[kOutputPhase] = outSeconds;
     st.wallSeconds = stepSeconds + outSeconds;
-    appendLine(statsPath_, st.toJsonLine());
+    appendStats(run_.statsFile(), st);
     if (observer_) observer_->onFrame(st, frameCount);
   }
 
   const Scene& scene_;
   const RunOptions& options_;
   SimulationObserver* observer_;
-  fs::path framesDir_, statsPath_, checkpointPath_;
+  RunLayout run_;
   NbflipSolver solver_;
 };
 

@@ -1,35 +1,15 @@
 #pragma once
-// Runs a scene frame by frame: steps the solver, writes DIR/scene.json, DIR/stats.jsonl, the frame
-// files and checkpoints, and reports progress. The CLI and nbflipd's workers both call this; the
-// solver never sees HTTP (progress and cancellation go through SimulationObserver).
-#include <cstdint>
+// Runs a scene frame by frame: steps the solver, writes the run directory (solver/io/RunLayout.h:
+// the scene, the stats, the frame files and checkpoints), and reports progress. The CLI and
+// nbflipd's workers both call this; the solver never sees HTTP (progress and cancellation go
+// through SimulationObserver).
 #include <filesystem>
-#include <map>
-#include <string>
-#include <vector>
 
 #include "solver/obstacles/Shape.h"
 #include "solver/scene/Scene.h"
+#include "solver/sim/FrameStats.h"
 
 namespace nbflip {
-
-/// One line of stats.jsonl.
-struct FrameStats {
-  int frame = 0;
-  double time = 0.0;  ///< simulated seconds at the end of the frame
-  std::size_t particles = 0;
-  double liquidVolume = 0.0;   ///< m^3, from the level set
-  double kineticEnergy = 0.0;  ///< J, 1/2 rho |u|^2 over liquid cells
-  int substeps = 0;
-  int pcgIterations = 0;     ///< max over the frame's substeps
-  double pcgResidual = 0.0;  ///< max over the frame's substeps
-  double wallSeconds = 0.0;
-  std::map<std::string, double> phaseSeconds;
-  std::uint64_t bytesWritten = 0;
-  std::vector<std::string> files;  ///< paths written for this frame, relative to the run dir
-
-  std::string toJsonLine() const;
-};
 
 class SimulationObserver {
  public:

@@ -51,7 +51,7 @@ TEST(FrameFiles, EveryOutputAt64CubedWithSizesAndTimes) {
   const FrameData data = frame.data();
 
   const auto start = std::chrono::steady_clock::now();
-  const auto files = writeFrameFiles(dir / "frames", testing::allOutputs(true), info, data);
+  const auto files = writeFrameFiles(RunLayout(dir.path()), testing::allOutputs(true), info, data);
   const double total =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const char* names[] = {"surface_0042.vdb", "velocity_0042.vdb", "surface_0042.obj",
@@ -92,7 +92,7 @@ TEST(FrameFiles, EveryOutputAt64CubedWithSizesAndTimes) {
     if (single.flag) one.*single.flag = true;
     one.surfaceMesh = single.mesh;
     const auto t0 = std::chrono::steady_clock::now();
-    const auto written = writeFrameFiles(dir / "single", one, info, data);
+    const auto written = writeFrameFiles(RunLayout(dir / "single"), one, info, data);
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ASSERT_EQ(written.size(), 1u);
     std::printf("  %-13s %10llu bytes %7.3f s\n", single.label,
@@ -104,8 +104,9 @@ TEST(FrameFiles, EveryOutputAt64CubedWithSizesAndTimes) {
 TEST(FrameFiles, NothingAskedNothingWritten) {
   testing::ScratchDir dir;
   const PoolFrame frame;
-  EXPECT_TRUE(writeFrameFiles(dir / "frames", testing::allOutputs(false), FrameInfo{}, frame.data())
-                  .empty());
+  EXPECT_TRUE(
+      writeFrameFiles(RunLayout(dir.path()), testing::allOutputs(false), FrameInfo{}, frame.data())
+          .empty());
   EXPECT_TRUE(std::filesystem::is_directory(dir / "frames"));
 }
 
@@ -114,7 +115,7 @@ TEST(FrameFiles, FramesDirectoryThatIsAFileIsAClearError) {
   std::ofstream(dir / "frames") << "not a directory";
   const PoolFrame frame;
   try {
-    writeFrameFiles(dir / "frames", testing::allOutputs(true), FrameInfo{}, frame.data());
+    writeFrameFiles(RunLayout(dir.path()), testing::allOutputs(true), FrameInfo{}, frame.data());
     FAIL() << "expected an error";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("frames directory"), std::string::npos) << e.what();

@@ -78,7 +78,7 @@ TEST(PythonRead, PyopenvdbAndH5pyReadTheFrameFiles) {
   OutputSettings out;
   out.velocityVdb = out.fieldsH5 = out.particlesH5 = true;
   out.previewPng = false;
-  writeFrameFiles(dir / "frames", out, FrameInfo{5, 0.5, "py", "flip"},
+  writeFrameFiles(RunLayout(dir.path()), out, FrameInfo{5, 0.5, "py", "flip"},
                   FrameData{phi, vel, pressure, solid, particles, 3.0 / 32});
   std::ofstream(dir / "read.py") << kScript;
   const std::string cmd = "/usr/bin/python3 " + (dir / "read.py").string() + " " +

@@ -116,15 +116,12 @@ TEST_F(SphereVdb, FrameFilesFollowOutputSwitches) {
   const NodeField solid = makeNodeField(g, 1e6f);
   const Particles particles;
   const FrameData data{phi, vel, pressure, solid, particles, band};
-  const auto files = writeFrameFiles(dir / "frames", out, info, data);
+  const auto files = writeFrameFiles(RunLayout(dir.path()), out, info, data);
   ASSERT_EQ(files.size(), 2u);
   EXPECT_EQ(files[0].path, dir / "frames" / "surface_0007.vdb");
   EXPECT_EQ(files[1].path, dir / "frames" / "velocity_0007.vdb");
   for (const auto& f : files)
     EXPECT_EQ(f.bytes, std::filesystem::file_size(f.path));
-  EXPECT_EQ(frameFilePath("f", "preview", 12345, "png"),
-            std::filesystem::path("f/preview_12345.png"));
-  EXPECT_THROW(frameFilePath("f", "x", -1, "vdb"), std::runtime_error);
 }
 
 }  // namespace

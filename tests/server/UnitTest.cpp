@@ -1,5 +1,5 @@
-// Pure functions of the daemon: byte ranges, the download whitelist, mesh upload checks,
-// command-line parsing and the problem body.
+// Pure functions of the daemon: byte ranges, mesh upload checks, command-line parsing and the
+// problem body.
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -8,7 +8,6 @@
 #include "server/ApiError.h"
 #include "server/ByteRange.h"
 #include "server/DaemonConfig.h"
-#include "server/FrameFiles.h"
 #include "server/HttpApi.h"
 #include "server/MeshUpload.h"
 
@@ -50,21 +49,6 @@ TEST(ByteRange, RefusesWhatCannotBeServedExactly) {
     EXPECT_GT(std::strlen(r.reason), 0u) << bad;
   }
   EXPECT_EQ(parseByteRange("bytes=0-0", 0).kind, ByteRange::Kind::Unsatisfiable);
-}
-
-TEST(FrameFiles, MapsOnlyWhitelistedNames) {
-  EXPECT_EQ(frameFilePath("surface.vdb", 7)->generic_string(), "frames/surface_0007.vdb");
-  EXPECT_EQ(frameFilePath("preview.png", 12345)->generic_string(), "frames/preview_12345.png");
-  EXPECT_FALSE(frameFilePath("../scene.json", 0));
-  EXPECT_FALSE(frameFilePath("checkpoint.h5", 0));
-  EXPECT_FALSE(frameFilePath("surface.vdb/..", 0));
-  EXPECT_FALSE(frameFilePath("surface.vdb", -1));
-
-  EXPECT_EQ(publicFrameFileName("frames/surface_0003.vdb"), "surface.vdb");
-  EXPECT_EQ(publicFrameFileName("frames/particles_0010.h5"), "particles.h5");
-  EXPECT_FALSE(publicFrameFileName("checkpoint.h5"));
-  EXPECT_FALSE(publicFrameFileName("frames/surface_00x3.vdb"));
-  EXPECT_FALSE(publicFrameFileName("frames/secret_0003.txt"));
 }
 
 TEST(MeshUpload, CountsTrianglesFromEachFormat) {
