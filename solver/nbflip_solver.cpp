@@ -213,23 +213,47 @@ void NbflipSolver::initialize() {
 // Time stepping
 
 double NbflipSolver::cflTimeStep() const {
+  // Particles and the grid fields move through the grid velocity u^n (advectParticles and
+  // advectGrid trace through velocity_), never with the particles' own velocities, so the CFL
+  // speed is the grid's where something moves: every cell with phi < h (it holds every particle,
+  // since the particle level set puts phi < h at each one). The particles' own velocities are
+  // no measure of that: FLIP keeps each particle's deviation from the grid (only the PIC share,
+  // 3% a substep, damps it), and where the surge runs up a wall corner patches of particles carry
+  // 1.3-1.6x the grid speed at their position (basin_dam 64^3: 7.3 m/s against 5.5 m/s, the
+  // fastest liquid face 5.6 m/s), which set the step before while moving nothing that fast.
+  // Per cell, the largest |u_a| of its two faces on each axis bounds the trilinear velocity in
+  // it.
   const double h = geometry_.h;
-  const auto& vel = particles_.velocity;
-  double umax = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, vel.size(), 8192), 0.0,
-      [&](const auto& r, double m) {
-        for (std::size_t p = r.begin(); p < r.end(); ++p)
-          m = std::max(m, static_cast<double>(vel[p].squaredNorm()));
+  const Vec3i n = geometry_.cells;
+  const float limit = static_cast<float>(h);
+  const auto& u = velocity_[0];
+  const auto& v = velocity_[1];
+  const auto& w = velocity_[2];
+  const double umax2 = tbb::parallel_reduce(
+      tbb::blocked_range<int>(0, n.y() * n.z()), 0.0,
+      [&](const tbb::blocked_range<int>& rows, double m) {
+        for (int row = rows.begin(); row < rows.end(); ++row) {
+          const int j = row % n.y(), k = row / n.y();
+          for (int i = 0; i < n.x(); ++i) {
+            if (!(liquidPhi_(i, j, k) < limit)) continue;
+            const float a = std::max(std::fabs(u(i, j, k)), std::fabs(u(i + 1, j, k)));
+            const float b = std::max(std::fabs(v(i, j, k)), std::fabs(v(i, j + 1, k)));
+            const float c = std::max(std::fabs(w(i, j, k)), std::fabs(w(i, j, k + 1)));
+            m = std::max(m, static_cast<double>(a * a + b * b + c * c));
+          }
+        }
         return m;
       },
       [](double a, double b) { return std::max(a, b); });
-  // The particles carry the liquid's velocity (NB-FLIP's deep interior moves slower than its
-  // band); grid faces in the air hold only extrapolated copies of it.
-  umax = std::sqrt(umax);
+  double umax = std::sqrt(umax2);
   for (const auto& e : scene_.emitters)
     umax = std::max(umax, e.velocity.norm());
-  // Bridson's bound adds the speed gravity can build up within the step, sqrt(5 h |g|).
-  umax += std::sqrt(5.0 * h * scene_.gravity.norm());
+  // Bridson's sqrt(5 h |g|) bounds the step where the liquid is slow: there no velocity limits
+  // it, yet gravity changes the velocity by g dt within it and a still pool's spurious currents
+  // grow with dt. Where the liquid moves faster, u^n alone sets the step (gravity acts after
+  // advection, and the next step sees the velocity it built); adding the term there, as before,
+  // cost 15% more steps at 64^3.
+  umax = std::max(umax, std::sqrt(5.0 * h * scene_.gravity.norm()));
   return scene_.solver.cfl * h / std::max(umax, 1e-9);
 }
 

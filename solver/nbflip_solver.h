@@ -61,7 +61,8 @@ class NbflipSolver {
   FrameAdvance advanceTo(double frameEnd, const std::function<bool()>& shouldStop = {});
   /// One substep of length dt: the phases of the method, in order.
   SubstepResult substep(double dt);
-  /// The substep length the CFL condition allows now, before clamping to the frame.
+  /// The substep length the CFL condition allows now, before clamping to the frame: cfl cells
+  /// at the fastest grid velocity where the liquid and its particles are.
   double cflTimeStep() const;
 
   double time() const { return time_; }
