@@ -8,11 +8,11 @@
 #include <vector>
 
 #include <tbb/blocked_range.h>
-#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include "solver/levelset/GridLoops.h"
 #include "solver/levelset/LevelSet.h"
+#include "solver/levelset/LevelSetWorkspace.h"
 
 namespace nbflip {
 namespace {
@@ -32,25 +32,32 @@ void forEachNeighbour(std::size_t n, const Vec3i& dims, const Visit& visit) {
 
 }  // namespace
 
-void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers) {
+void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
+                 LevelSetWorkspace& workspace) {
   if (layers < 0)
     throw std::runtime_error("extrapolate: layers must be >= 0, got " + std::to_string(layers));
   if (valid.dims() != field.dims())
     throw std::runtime_error("extrapolate: the valid mask and the field have different sizes");
   if (layers == 0) return;
   const Vec3i dims = field.dims();
+  LevelSetWorkspace::Buffers& ws = workspace.buffers();
 
   // Each ring reads only values valid before it, so the result is independent of visiting order.
   // The first ring scans every sample, so its neighbour test works from (i, j, k) directly.
   const std::size_t sy = static_cast<std::size_t>(dims.x()), sz = sy * dims.y();
-  std::vector<std::size_t> front = gatherSamples(dims, [&](int i, int j, int k, std::size_t n) {
-    if (valid[n]) return false;
-    return (i > 0 && valid[n - 1]) || (i + 1 < dims.x() && valid[n + 1]) ||
-           (j > 0 && valid[n - sy]) || (j + 1 < dims.y() && valid[n + sy]) ||
-           (k > 0 && valid[n - sz]) || (k + 1 < dims.z() && valid[n + sz]);
-  });
-  std::vector<float> value;
-  std::vector<unsigned char> queued(valid.array().values().size(), 0);
+  std::vector<std::size_t>& front = ws.front;
+  gatherSamples(
+      dims,
+      [&](int i, int j, int k, std::size_t n) {
+        if (valid[n]) return false;
+        return (i > 0 && valid[n - 1]) || (i + 1 < dims.x() && valid[n + 1]) ||
+               (j > 0 && valid[n - sy]) || (j + 1 < dims.y() && valid[n + sy]) ||
+               (k > 0 && valid[n - sz]) || (k + 1 < dims.z() && valid[n + sz]);
+      },
+      ws.rowOffset, front);
+  std::vector<float>& value = ws.value;
+  std::vector<unsigned char>& queued = ws.queued;
+  if (queued.size() < valid.size()) queued.resize(valid.size(), 0);  // the largest grid seen
   for (int layer = 0; layer < layers && !front.empty(); ++layer) {
     value.resize(front.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
@@ -66,21 +73,24 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers)
                           value[f] = static_cast<float>(sum / count);
                         }
                       });
+    // Writing a ring also clears its claims, so `queued` is all zero again when the call ends.
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t f = r.begin(); f < r.end(); ++f) {
                           field[front[f]] = value[f];
                           valid[front[f]] = 1;
+                          queued[front[f]] = 0;
                         }
                       });
     if (layer + 1 == layers) break;
     // The next ring: the still-invalid neighbours of this one, each once (claimed through
     // `queued`). The ring's order depends on the threads; its values do not, since every value
     // of a ring reads only samples valid before it.
-    tbb::enumerable_thread_specific<std::vector<std::size_t>> found;
+    for (auto& mine : ws.found)
+      mine.clear();
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
-                        auto& mine = found.local();
+                        auto& mine = ws.found.local();
                         for (std::size_t f = r.begin(); f < r.end(); ++f)
                           forEachNeighbour(front[f], dims, [&](std::size_t m) {
                             if (valid[m]) return;
@@ -89,16 +99,27 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers)
                               mine.push_back(m);
                           });
                       });
-    std::vector<std::size_t> ring;
-    for (const auto& mine : found)
+    std::vector<std::size_t>& ring = ws.ring;
+    ring.clear();
+    for (const auto& mine : ws.found)
       ring.insert(ring.end(), mine.begin(), mine.end());
-    front = std::move(ring);
+    front.swap(ring);
   }
 }
 
-void extrapolate(MacGrid& velocity, FaceMask& valid, int layers) {
+void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers) {
+  LevelSetWorkspace workspace;
+  extrapolate(field, valid, layers, workspace);
+}
+
+void extrapolate(MacGrid& velocity, FaceMask& valid, int layers, LevelSetWorkspace& workspace) {
   for (int a = 0; a < 3; ++a)
-    extrapolate(velocity[a], valid[a], layers);
+    extrapolate(velocity[a], valid[a], layers, workspace);
+}
+
+void extrapolate(MacGrid& velocity, FaceMask& valid, int layers) {
+  LevelSetWorkspace workspace;
+  extrapolate(velocity, valid, layers, workspace);
 }
 
 }  // namespace nbflip

@@ -25,32 +25,40 @@ void parallelForRows(const Vec3i& dims, const Body& body) {
 }
 
 /// The linear indices n (x fastest) for which pick(i, j, k, n) is true, in increasing order
-/// whatever the thread count. Two parallel passes over the rows (count, then write at the row's
-/// offset), so the only allocations are the row counts and the result: pick runs twice per
-/// sample (it must be a pure test), which is cheaper than a vector per row (tens of thousands of
-/// small allocations).
+/// whatever the thread count, written to `out` (resized; its capacity is reused, so a caller
+/// that keeps `out` and `rowOffset` allocates nothing once they have grown). Two parallel passes
+/// over the rows (count, then write at the row's offset): pick runs twice per sample (it must be
+/// a pure test), which is cheaper than a vector per row (tens of thousands of small allocations).
 template <class Pick>
-std::vector<std::size_t> gatherSamples(const Vec3i& dims, const Pick& pick) {
+void gatherSamples(const Vec3i& dims, const Pick& pick, std::vector<std::size_t>& rowOffset,
+                   std::vector<std::size_t>& out) {
   const int ny = dims.y(), rows = dims.y() * dims.z();
   const std::size_t nx = static_cast<std::size_t>(dims.x());
-  std::vector<std::size_t> offset(static_cast<std::size_t>(rows) + 1, 0);
+  rowOffset.assign(static_cast<std::size_t>(rows) + 1, 0);
   parallelForRows(dims, [&](int j, int k) {
     const std::size_t base = nx * static_cast<std::size_t>(j + ny * k);
     std::size_t count = 0;
     for (int i = 0; i < dims.x(); ++i)
       count += pick(i, j, k, base + i) ? 1 : 0;
-    offset[static_cast<std::size_t>(j + ny * k) + 1] = count;
+    rowOffset[static_cast<std::size_t>(j + ny * k) + 1] = count;
   });
   for (int r = 0; r < rows; ++r)
-    offset[r + 1] += offset[r];
-  std::vector<std::size_t> all(offset[rows]);
+    rowOffset[r + 1] += rowOffset[r];
+  out.resize(rowOffset[rows]);
   parallelForRows(dims, [&](int j, int k) {
     const std::size_t base = nx * static_cast<std::size_t>(j + ny * k);
-    std::size_t out = offset[static_cast<std::size_t>(j + ny * k)];
-    if (out == offset[static_cast<std::size_t>(j + ny * k) + 1]) return;
+    std::size_t at = rowOffset[static_cast<std::size_t>(j + ny * k)];
+    if (at == rowOffset[static_cast<std::size_t>(j + ny * k) + 1]) return;
     for (int i = 0; i < dims.x(); ++i)
-      if (pick(i, j, k, base + i)) all[out++] = base + i;
+      if (pick(i, j, k, base + i)) out[at++] = base + i;
   });
+}
+
+/// The same, returned in a new vector.
+template <class Pick>
+std::vector<std::size_t> gatherSamples(const Vec3i& dims, const Pick& pick) {
+  std::vector<std::size_t> rowOffset, all;
+  gatherSamples(dims, pick, rowOffset, all);
   return all;
 }
 

@@ -2,6 +2,7 @@
 // Level-set tools on cell-centred signed distance fields (negative in liquid): the particle level
 // set, redistancing and extrapolation of values into the cells and faces where they are unknown.
 #include <cstddef>
+#include <memory>
 
 #include "solver/grid/MacGrid.h"
 #include "solver/particles/ParticleBins.h"
@@ -29,6 +30,25 @@ void particleLevelSet(const Particles& particles, const ParticleBins& bins, doub
 void particleLevelSetMin(const Particles& particles, const ParticleBins& bins, double radius,
                          float farValue, const CellField& cap, float capShift, CellField& phi);
 
+/// Memory that redistance and extrapolate reuse from call to call: it grows to the largest grid
+/// and band seen, after which a call allocates nothing. One per caller, never used by two calls
+/// at once. A copy starts empty (like PressureWorkspace), so a copied solver shares nothing.
+class LevelSetWorkspace {
+ public:
+  LevelSetWorkspace();
+  ~LevelSetWorkspace();
+  LevelSetWorkspace(LevelSetWorkspace&&) noexcept;
+  LevelSetWorkspace& operator=(LevelSetWorkspace&&) noexcept;
+  LevelSetWorkspace(const LevelSetWorkspace&) : LevelSetWorkspace() {}
+  LevelSetWorkspace& operator=(const LevelSetWorkspace&) { return *this; }
+
+  struct Buffers;  ///< defined in LevelSetWorkspace.h, included only by the level-set sources
+  Buffers& buffers() { return *buffers_; }
+
+ private:
+  std::unique_ptr<Buffers> buffers_;
+};
+
 /// What redistance did.
 struct RedistanceResult {
   std::size_t interfaceCells = 0;  ///< cells next to a sign change, fixed from the crossing
@@ -40,11 +60,17 @@ struct RedistanceResult {
 /// crossing in place (sub-cell accurate); values beyond the band are clamped to +-bandCells*h
 /// with their sign kept. No cell changes sign. Throws on NaN or bandCells < 1.
 RedistanceResult redistance(CellField& phi, int bandCells);
+/// The same with reused memory (bit-identical results).
+RedistanceResult redistance(CellField& phi, int bandCells, LevelSetWorkspace& workspace);
 
 /// Extrapolates `field` from samples with valid != 0 into invalid ones, `layers` rings outward
 /// (each new value = mean of its valid face-neighbours). Marks the filled samples valid.
 void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers);
 /// Same for the three MAC components.
 void extrapolate(MacGrid& velocity, FaceMask& valid, int layers);
+/// The same with reused memory (bit-identical results).
+void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
+                 LevelSetWorkspace& workspace);
+void extrapolate(MacGrid& velocity, FaceMask& valid, int layers, LevelSetWorkspace& workspace);
 
 }  // namespace nbflip

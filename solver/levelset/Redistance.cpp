@@ -21,6 +21,7 @@
 
 #include "solver/levelset/GridLoops.h"
 #include "solver/levelset/LevelSet.h"
+#include "solver/levelset/LevelSetWorkspace.h"
 
 namespace nbflip {
 namespace {
@@ -49,10 +50,7 @@ bool hasSignChange(const CellField& phi, int i, int j, int k) {
 // slope of phi: |phi| / |grad phi| (central differences), and the distance to the plane through
 // the linear-interpolation crossings found along the axes, which stays sane where the gradient
 // vanishes (thin sheets, kinks). Neither can undershoot a plane's distance, so the smaller wins.
-struct SurfacePoint {
-  Vec3f x;       ///< closest point, cell units
-  Vec3f normal;  ///< unit normal there (towards phi > 0), zero if unknown
-};
+using SurfacePoint = LevelSetWorkspace::Buffers::SurfacePoint;
 
 SurfacePoint interfacePoint(const CellField& phi, int i, int j, int k) {
   const Vec3d centre = Vec3d(i, j, k).array() + 0.5;
@@ -153,10 +151,7 @@ std::int32_t pointOf(Choice c) {
   return static_cast<std::int32_t>(c & 0xffffffffu);
 }
 
-struct Offer {
-  std::size_t cell;
-  std::int32_t point;  ///< the point the cell holds since the last sweep
-};
+using Offer = LevelSetWorkspace::Buffers::Offer;
 
 // One Jacobi sweep of closest-point propagation: every cell that changed in the previous sweep
 // offers its point to its 26 neighbours, which keep it if it is nearer than theirs. The offers
@@ -164,11 +159,13 @@ struct Offer {
 // whose choice changed, each once (claimed through `stamp`), with their new points. A cell no
 // point reached yet accepts one only while growing: propagation reaches ring L (L-infinity
 // distance L from the interface) at sweep L, so this bounds the band.
-std::vector<Offer> sweep(const std::vector<Offer>& offers, const Vec3i& n,
-                         const std::vector<SurfacePoint>& points,
-                         const std::vector<unsigned char>& fixed, std::vector<Choice>& choice,
-                         std::vector<std::int32_t>& stamp, std::int32_t now, bool growing) {
-  tbb::enumerable_thread_specific<std::vector<std::size_t>> claimed;
+void sweep(const std::vector<Offer>& offers, const Vec3i& n,
+           const std::vector<SurfacePoint>& points, const std::vector<unsigned char>& fixed,
+           std::vector<Choice>& choice, std::vector<std::int32_t>& stamp, std::int32_t now,
+           bool growing, tbb::enumerable_thread_specific<std::vector<std::size_t>>& claimed,
+           std::vector<Offer>& changed) {
+  for (auto& mine : claimed)
+    mine.clear();
   tbb::parallel_for(
       tbb::blocked_range<std::size_t>(0, offers.size()),
       [&](const tbb::blocked_range<std::size_t>& r) {
@@ -191,16 +188,15 @@ std::vector<Offer> sweep(const std::vector<Offer>& offers, const Vec3i& n,
           });
         }
       });
-  std::vector<Offer> changed;
+  changed.clear();
   for (const auto& mine : claimed)
     for (std::size_t c : mine)
       changed.push_back({c, pointOf(choice[c])});
-  return changed;
 }
 
 }  // namespace
 
-RedistanceResult redistance(CellField& phi, int bandCells) {
+RedistanceResult redistance(CellField& phi, int bandCells, LevelSetWorkspace& workspace) {
   if (phi.location() != Location::CellCenter)
     throw std::runtime_error("redistance: phi must be a cell-centred field");
   if (bandCells < 1)
@@ -213,21 +209,42 @@ RedistanceResult redistance(CellField& phi, int bandCells) {
   if (cellCount >= static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
     throw std::runtime_error("redistance: more than 2^31 cells");
   RedistanceResult result;
+  LevelSetWorkspace::Buffers& ws = workspace.buffers();
 
-  const std::vector<std::size_t> bad =
-      gatherSamples(n, [&](int, int, int, std::size_t c) { return std::isnan(phi[c]); });
-  if (!bad.empty()) {
-    const Vec3i c = unflatten(bad.front(), n);
+  gatherSamples(
+      n, [&](int, int, int, std::size_t c) { return std::isnan(phi[c]); }, ws.rowOffset, ws.bad);
+  if (!ws.bad.empty()) {
+    const Vec3i c = unflatten(ws.bad.front(), n);
     throw std::runtime_error("redistance: phi is NaN at cell (" + std::to_string(c.x()) + ", " +
                              std::to_string(c.y()) + ", " + std::to_string(c.z()) + ")");
   }
 
-  const std::vector<std::size_t> surface = gatherSamples(
-      n, [&](int i, int j, int k, std::size_t) { return hasSignChange(phi, i, j, k); });
-  std::vector<SurfacePoint> points(surface.size());
-  std::vector<Choice> choice(cellCount, kUnreached);
-  std::vector<unsigned char> fixed(cellCount, 0);
-  std::vector<Offer> offers(surface.size());
+  // choice and fixed hold "unreached" and 0 between calls (the final pass restores them); a grid
+  // of another size starts them afresh.
+  std::vector<Choice>& choice = ws.choice;
+  std::vector<unsigned char>& fixed = ws.fixed;
+  std::vector<std::int32_t>& stamp = ws.stamp;
+  if (choice.size() != cellCount) {
+    choice.assign(cellCount, kUnreached);
+    fixed.assign(cellCount, 0);
+    stamp.assign(cellCount, 0);
+    ws.lastStamp = 0;
+  }
+  // Stamps only grow, so those of earlier calls never equal this call's; restart long before
+  // they could overflow (a call takes tens of sweeps).
+  if (ws.lastStamp > std::numeric_limits<std::int32_t>::max() / 2) {
+    std::fill(stamp.begin(), stamp.end(), 0);
+    ws.lastStamp = 0;
+  }
+
+  std::vector<std::size_t>& surface = ws.surface;
+  gatherSamples(
+      n, [&](int i, int j, int k, std::size_t) { return hasSignChange(phi, i, j, k); },
+      ws.rowOffset, surface);
+  std::vector<SurfacePoint>& points = ws.points;
+  std::vector<Offer>& offers = ws.offers;
+  points.resize(surface.size());
+  offers.resize(surface.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, surface.size()),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t m = r.begin(); m < r.end(); ++m) {
@@ -243,12 +260,13 @@ RedistanceResult redistance(CellField& phi, int bandCells) {
 
   // Sweeps until no choice changes: first the front growing one ring per sweep, then the cells
   // still finding nearer points. Only changed cells do work, so a cell costs a few visits.
-  std::vector<std::int32_t> stamp(cellCount, 0);
   while (!offers.empty()) {
     ++result.sweeps;
-    offers =
-        sweep(offers, n, points, fixed, choice, stamp, result.sweeps, result.sweeps <= bandCells);
+    sweep(offers, n, points, fixed, choice, stamp, ws.lastStamp + result.sweeps,
+          result.sweeps <= bandCells, ws.claimed, ws.changed);
+    offers.swap(ws.changed);
   }
+  ws.lastStamp += result.sweeps;
 
   result.solvedCells = tbb::parallel_reduce(
       tbb::blocked_range<int>(0, n.y() * n.z()), std::size_t{0},
@@ -263,6 +281,8 @@ RedistanceResult redistance(CellField& phi, int bandCells) {
               d = std::min(limit,
                            static_cast<float>(h * surfaceDistance(cellCentre(Vec3i(i, j, k)), p)));
               count += !fixed[c];
+              choice[c] = kUnreached;
+              fixed[c] = 0;
             }
             phi[c] = inside(phi[c]) ? -d : d;
           }
@@ -271,6 +291,11 @@ RedistanceResult redistance(CellField& phi, int bandCells) {
       },
       [](std::size_t a, std::size_t b) { return a + b; });
   return result;
+}
+
+RedistanceResult redistance(CellField& phi, int bandCells) {
+  LevelSetWorkspace workspace;
+  return redistance(phi, bandCells, workspace);
 }
 
 }  // namespace nbflip

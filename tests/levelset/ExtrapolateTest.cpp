@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <stdexcept>
+#include <tuple>
 
 #include "LevelSetTestUtil.h"
 #include "solver/levelset/LevelSet.h"
@@ -101,6 +103,40 @@ TEST(Extrapolate, SameResultOnOneAndTwoThreads) {
   withThreads(2, [&] { extrapolate(f2, v2, 5); });
   EXPECT_EQ(f1.array().values(), f2.array().values());
   EXPECT_EQ(v1.array().values(), v2.array().values());
+}
+
+TEST(Extrapolate, AReusedWorkspaceGivesTheSameAsAFreshOne) {
+  // One workspace across calls on grids of different sizes and masks (as the solver's MAC
+  // components are): every call must match a call with fresh memory, bit for bit, on 1 and 2
+  // threads, so nothing of an earlier call leaks into a later one.
+  auto scene = [](int n, int seed, CellField& f, CellFlags& valid) {
+    GridGeometry g = cubeGrid(n, 0.1);
+    f = makeCellField(g);
+    valid = CellFlags(g, Location::CellCenter, 0);
+    for (int k = 0; k < n; ++k)
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) {
+          f(i, j, k) = static_cast<float>(std::sin(0.7 * i + seed) + 0.3 * j * k);
+          valid(i, j, k) = (i - n / 2) * (i - n / 2) + (j - seed) * (j - seed) +
+                               (k - n / 2 - 1) * (k - n / 2 - 1) <
+                           30 + 5 * seed;
+        }
+  };
+  for (int threads : {1, 2})
+    withThreads(threads, [&] {
+      LevelSetWorkspace workspace;
+      for (auto [n, seed, layers] : {std::tuple{20, 3, 4}, {24, 7, 6}, {16, 2, 3}, {24, 9, 5}}) {
+        CellField f, fresh;
+        CellFlags valid, freshValid;
+        scene(n, seed, f, valid);
+        fresh = f;
+        freshValid = valid;
+        extrapolate(f, valid, layers, workspace);
+        extrapolate(fresh, freshValid, layers);
+        EXPECT_EQ(f.array().values(), fresh.array().values()) << n << " cells, " << threads;
+        EXPECT_EQ(valid.array().values(), freshValid.array().values());
+      }
+    });
 }
 
 TEST(Extrapolate, RejectsBadInput) {

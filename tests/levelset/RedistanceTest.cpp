@@ -5,6 +5,7 @@
 #include <functional>
 #include <limits>
 #include <stdexcept>
+#include <tuple>
 
 #include "LevelSetTestUtil.h"
 #include "solver/levelset/LevelSet.h"
@@ -190,6 +191,29 @@ TEST(Redistance, SameResultOnOneAndTwoThreads) {
   withThreads(1, [&] { redistance(one, 8); });
   withThreads(2, [&] { redistance(two, 8); });
   EXPECT_EQ(one.array().values(), two.array().values());
+}
+
+TEST(Redistance, AReusedWorkspaceGivesTheSameAsAFreshOne) {
+  // One workspace across calls with different grids, surfaces and bands (the solver's pattern):
+  // every result, and what redistance reports, must match fresh memory bit for bit, on 1 and 2
+  // threads, so no choice or stamp of an earlier call leaks into a later one.
+  for (int threads : {1, 2})
+    withThreads(threads, [&] {
+      LevelSetWorkspace workspace;
+      for (auto [n, r, band] :
+           {std::tuple{24, 0.3, 4}, {24, 0.22, 6}, {16, 0.35, 3}, {24, 0.3, 5}}) {
+        const GridGeometry g = cubeGrid(n, 1.0 / n);
+        // A steep sphere (|grad phi| = 3), so every band cell really changes.
+        CellField phi = sample(g, [&](const Vec3d& x) { return 3.0 * sphereDistance(x, r); });
+        CellField fresh = phi;
+        const RedistanceResult a = redistance(phi, band, workspace);
+        const RedistanceResult b = redistance(fresh, band);
+        EXPECT_EQ(phi.array().values(), fresh.array().values()) << n << " cells, band " << band;
+        EXPECT_EQ(a.interfaceCells, b.interfaceCells);
+        EXPECT_EQ(a.solvedCells, b.solvedCells);
+        EXPECT_EQ(a.sweeps, b.sweeps);
+      }
+    });
 }
 
 TEST(Redistance, RejectsBadInput) {
