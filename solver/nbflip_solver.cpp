@@ -149,7 +149,7 @@ void NbflipSolver::initialize() {
     const double fluid = minDistance(fluidShapes_, x, 0.0);
     liquidPhi_(i, j, k) = static_cast<float>(std::max(fluid, -double(solidPhiCells_(i, j, k))));
   });
-  redistance(liquidPhi_, redistanceBandCells());
+  redistance(liquidPhi_, redistanceBandCells(), levelSetWorkspace_);
 
   // Grid velocity: the velocity of the fluid shape each face lies in.
   for (int a = 0; a < 3; ++a) {
@@ -205,7 +205,7 @@ void NbflipSolver::initialize() {
       valid[a](i, j, k) = cellFieldAtFace(liquidPhi_, a, i, j, k) < h ? 1 : 0;
     });
   }
-  extrapolate(velocity_, valid, redistanceBandCells());
+  extrapolate(velocity_, valid, redistanceBandCells(), levelSetWorkspace_);
   pressure_.fill(0.0f);
 }
 
@@ -529,7 +529,7 @@ void NbflipSolver::combineWithParticlePhi(const CellField* gridPhi, float gridSh
   else
     particleLevelSet(particles_, bins_, particleRadius(), far, liquidPhi_);
   smoothSurface(liquidPhi_, phiScratch_);
-  redistance(liquidPhi_, redistanceBandCells());
+  redistance(liquidPhi_, redistanceBandCells(), levelSetWorkspace_);
   // Erode, and no liquid inside solids: phi >= -solid_phi.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
                     [&](const auto& r) {
@@ -582,7 +582,7 @@ void NbflipSolver::combineVelocities() {
     });
   }
   // Faces next to the liquid without particle data get their neighbours' velocity.
-  extrapolate(savedVelocity_, validFaces_, 2);
+  extrapolate(savedVelocity_, validFaces_, 2, levelSetWorkspace_);
 }
 
 void NbflipSolver::applyForces(double dt) {
@@ -606,7 +606,7 @@ PressureResult NbflipSolver::solvePressure(double dt) {
 }
 
 void NbflipSolver::extrapolateVelocity() {
-  extrapolate(velocity_, validFaces_, redistanceBandCells());
+  extrapolate(velocity_, validFaces_, redistanceBandCells(), levelSetWorkspace_);
   // Faces farther from the liquid than the extrapolation reaches are never read by particles or
   // the band; zero them so they cannot accumulate gravity step after step.
   for (int a = 0; a < 3; ++a) {

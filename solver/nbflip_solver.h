@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "solver/grid/MacGrid.h"
+#include "solver/levelset/LevelSet.h"
 #include "solver/obstacles/ObstacleSet.h"
 #include "solver/particles/ParticleBins.h"
 #include "solver/particles/Particles.h"
@@ -151,6 +152,7 @@ class NbflipSolver {
   MacGrid savedVelocity_;  ///< u* before forces and pressure (FLIP delta reference)
   FaceMask validFaces_;
   PressureWorkspace pressureWorkspace_;   ///< the Poisson system and PCG memory, reused
+  LevelSetWorkspace levelSetWorkspace_;   ///< redistancing and extrapolation memory, reused
   std::vector<Vec3f> previousPositions_;  ///< particle positions before this substep's advection
 };
 
