@@ -164,7 +164,7 @@ void NbflipSolver::initialize() {
   // Particles: particles_per_cell jittered samples per cell (stratified on a 2x2x2 lattice when
   // the count allows), kept where the exact fluid SDF is negative. NB-FLIP only seeds the band.
   const int ppc = scene_.solver.particlesPerCell;
-  const double band = bandWidth();
+  const double band = particleBandDepth();
   const bool nb = narrowBand();
   std::vector<std::vector<Vec3f>> perSlabPos(g.cells.z());
   std::vector<std::vector<Vec3f>> perSlabVel(g.cells.z());
@@ -545,6 +545,16 @@ double NbflipSolver::particleRadius() const {
   return 0.5 * std::sqrt(3.0) * 1.01 * geometry_.h;
 }
 
+double NbflipSolver::particleBandDepth() const {
+  // The paper's band -R <= phi <= 0 is measured on the particles' level set, the union of spheres
+  // (as the reference implementation does: its phi is that union joined with phi^0 + h, never
+  // eroded). Our phi is that union closed and eroded by delta, the liquid's own surface, which
+  // lies delta inside the union's; R from it kept a band delta (0.55 h at 8 per cell) deeper
+  // than the method's: 22% more particles on basin_dam 64^3 (163k against 133k mean over 60
+  // frames), none of them within the combination band r = 2h that feeds the grid velocity.
+  return std::max(bandWidth() - surfaceErosion(), combinationWidth());
+}
+
 double NbflipSolver::surfaceErosion() const {
   const double spacing = geometry_.h / std::cbrt(double(scene_.solver.particlesPerCell));
   return std::max(0.0, particleRadius() - 0.64 * spacing);
@@ -638,9 +648,10 @@ void NbflipSolver::resampleParticles(double t) {
   // Ferstl et al. 2016, section 4.2: delete particles deeper than R; in the resampling band
   // -R <= phi <= -h keep between particles_per_cell and twice that per cell, new particles taking
   // the grid velocity. Nothing is added or removed in [-h, 0] so the surface is not disturbed.
+  // R is measured from the particles' own surface (particleBandDepth).
   const GridGeometry& g = geometry_;
   const double h = g.h;
-  const double band = bandWidth();
+  const double band = particleBandDepth();
   const int minCount = scene_.solver.particlesPerCell;
   const int maxCount = 2 * minCount;
   const std::size_t n = particles_.size();

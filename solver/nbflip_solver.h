@@ -115,6 +115,8 @@ class NbflipSolver {
   void combineWithParticlePhi(const CellField* gridPhi, float gridShift);
   double particleRadius() const;
   double surfaceErosion() const;
+  /// How deep below phi = 0 NB-FLIP keeps particles (metres): R from the particles' surface.
+  double particleBandDepth() const;
   void checkFinite() const;
 
   Scene scene_;
