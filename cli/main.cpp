@@ -51,11 +51,10 @@ std::optional<Scene> loadScene(const fs::path& path, const SceneOverrides& overr
   return r.scene;
 }
 
-/// Mesh names in a CLI scene: builtin:NAME, or a path relative to the scene file.
+/// Mesh names in a CLI scene (builtin names aside): a path relative to the scene file.
 MeshLocator sceneRelativeLocator(const fs::path& scenePath) {
   const fs::path base = fs::absolute(scenePath).parent_path();
   return [base](const std::string& name) -> fs::path {
-    if (name.rfind("builtin:", 0) == 0) return builtinMeshPath(name);
     const fs::path p = fs::path(name).is_absolute() ? fs::path(name) : base / name;
     if (!fs::is_regular_file(p))
       throw std::runtime_error("mesh file \"" + name + "\" not found (looked for " + p.string() +
@@ -230,8 +229,7 @@ int main(int argc, char** argv) {
         std::cerr << "error: --cell-size must be a positive number\n";
         return kBadInput;
       }
-      const std::string name = meshPath.string();
-      const fs::path file = name.rfind("builtin:", 0) == 0 ? builtinMeshPath(name) : meshPath;
+      const fs::path file = locateMesh(meshPath.string(), nullptr);
       try {
         writeMeshSdfVdb(file, cellSize, sdfOut);
       } catch (const std::exception& e) {

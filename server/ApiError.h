@@ -1,6 +1,6 @@
 #pragma once
-// The one exception type HTTP handlers throw. HttpApi turns it (and any other exception) into an
-// RFC 9457 application/problem+json response in a single place.
+// The one exception type HTTP handlers throw. HttpApi's dispatch turns it (and any other
+// exception) into an RFC 9457 application/problem+json response in a single place.
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -40,6 +40,8 @@ class ApiError : public std::runtime_error {
   std::vector<FieldError> errors;
   std::vector<std::pair<std::string, std::string>> headers;
 };
+
+inline constexpr const char* kProblemMediaType = "application/problem+json";
 
 /// The RFC 9457 body: {type, title, status, detail[, errors]}.
 nlohmann::json problemBody(int status, const std::string& slug, const std::string& detail,

@@ -4,24 +4,13 @@
 
 #include <httplib.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cstring>
 
 #include "server/Log.h"
 
 namespace nbflip::server {
-
-namespace {
-
-/// cpp-httplib 0.11.4 listens with a backlog of 5, too few for hundreds of clients connecting
-/// at once (the rest wait for SYN retries, seconds each). Listening again on the bound socket
-/// only raises the backlog; the subclass exists to reach the library's socket.
-class Server : public httplib::Server {
- public:
-  void raiseBacklog(int backlog) { ::listen(svr_sock_, backlog); }
-};
-
-}  // namespace
 
 Daemon::Daemon(DaemonConfig config) : config_(std::move(config)) {}
 
@@ -43,7 +32,15 @@ int Daemon::start() {
   context_ = std::make_unique<ApiContext>(
       ApiContext{config_, *store_, *workers_, metrics_, jobsDir, stopping_});
 
-  auto server = std::make_unique<Server>();
+  auto server = std::make_unique<httplib::Server>();
+  // cpp-httplib 0.11.4 listens with a backlog of 5, too few for hundreds of clients connecting
+  // at once (the rest wait for SYN retries, seconds each). Its socket-options hook sees the
+  // listening socket before bind; listening on it again after bind only raises the backlog.
+  auto listening = std::make_shared<std::atomic<int>>(-1);
+  server->set_socket_options([listening](int sock) {
+    httplib::default_socket_options(sock);
+    *listening = sock;
+  });
   const int httpThreads = config_.httpThreads;
   server->new_task_queue = [httpThreads] { return new httplib::ThreadPool(httpThreads); };
   server->set_payload_max_length(config_.maxBodyBytes);
@@ -63,7 +60,7 @@ int Daemon::start() {
   if (port_ < 0)
     throw std::runtime_error("cannot listen on " + config_.host + ":" +
                              std::to_string(config_.port) + ": " + std::strerror(errno));
-  server->raiseBacklog(1024);
+  if (*listening >= 0) ::listen(*listening, 1024);
   httplib::Server* raw = server.get();
   http_ = std::move(server);
   httpThread_ = std::thread([raw] { raw->listen_after_bind(); });

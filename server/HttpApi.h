@@ -1,6 +1,7 @@
 #pragma once
-// The REST API of DESIGN section 5 on cpp-httplib: a route table, thin handlers, and the one
-// place where exceptions become RFC 9457 problem responses.
+// The REST API of DESIGN section 5 on cpp-httplib: the route table, and dispatch, the one place
+// where exceptions become RFC 9457 problem responses. The handlers live in the files
+// ApiHandlers.h lists, and see the project's HttpRequest/HttpResponse, not the library.
 #include <atomic>
 #include <filesystem>
 #include <string>
@@ -38,10 +39,5 @@ std::vector<RouteSpec> apiRoutes();
 
 /// Registers the routes, the error handler and the request logger on `server`.
 void installApi(httplib::Server& server, const ApiContext& context);
-
-/// A fresh random 128-bit job id as 32 lowercase hex digits.
-std::string newJobId();
-/// True for exactly what newJobId produces; checked before any lookup.
-bool isValidJobId(const std::string& id);
 
 }  // namespace nbflip::server

@@ -4,6 +4,7 @@
 
 #include <limits>
 #include <stdexcept>
+#include <type_traits>
 
 #include <nlohmann/json.hpp>
 
@@ -239,6 +240,23 @@ auto JobStore::read(F&& f) {
   return f(r.db);
 }
 
+template <typename F>
+auto JobStore::write(F&& f) {
+  const std::lock_guard lock(mutex_);
+  Transaction t(db_);
+  pending_.clear();
+  if constexpr (std::is_void_v<decltype(f())>) {
+    f();
+    t.commit();
+    publish();
+  } else {
+    auto result = f();
+    t.commit();
+    publish();
+    return result;
+  }
+}
+
 void JobStore::exec(sqlite3* db, const char* sql) {
   char* message = nullptr;
   if (sqlite3_exec(db, sql, nullptr, nullptr, &message) != SQLITE_OK) {
@@ -309,11 +327,8 @@ std::optional<JobRecord> getJob(sqlite3* db, const std::string& id) {
 }  // namespace
 
 RecoveryReport JobStore::recover() {
-  RecoveryReport report;
-  {
-    const std::lock_guard lock(mutex_);
-    Transaction t(db_);
-    pending_.clear();
+  return write([&] {
+    RecoveryReport report;
     report.purgedIds = selectIds(db_, "SELECT id FROM jobs WHERE deleted = 1");
     Statement(db_, "DELETE FROM jobs WHERE deleted = 1").run();
 
@@ -354,18 +369,13 @@ RecoveryReport JobStore::recover() {
       appendEventLocked(id, "status", statusEvent(JobStatus::Failed, error), std::nullopt);
       ++report.failed;
     }
-    t.commit();
-    publish();
-  }
-  return report;
+    return report;
+  });
 }
 
 CreateResult JobStore::create(const NewJob& job, int maxQueued) {
-  CreateResult result;
-  {
-    const std::lock_guard lock(mutex_);
-    Transaction t(db_);
-    pending_.clear();
+  return write([&] {
+    CreateResult result;
     if (!job.idempotencyKey.empty()) {
       Statement s(db_, "SELECT id, body_hash, deleted FROM jobs WHERE idem_key = ?");
       s.bind(1, job.idempotencyKey);
@@ -406,10 +416,8 @@ CreateResult JobStore::create(const NewJob& job, int maxQueued) {
     insert.run();
     appendEventLocked(job.id, "status", statusEvent(JobStatus::Queued), std::nullopt);
     result.job = getJob(db_, job.id);
-    t.commit();
-    publish();
-  }
-  return result;
+    return result;
+  });
 }
 
 std::optional<JobRecord> JobStore::get(const std::string& id) {
@@ -432,11 +440,7 @@ std::vector<JobRecord> JobStore::list(std::optional<JobStatus> status, int limit
 }
 
 std::optional<JobRecord> JobStore::claimNext() {
-  std::optional<JobRecord> job;
-  {
-    const std::lock_guard lock(mutex_);
-    Transaction t(db_);
-    pending_.clear();
+  return write([&]() -> std::optional<JobRecord> {
     Statement s(db_,
                 "SELECT id FROM jobs WHERE status = 'queued' AND deleted = 0 "
                 "ORDER BY queue_pos LIMIT 1");
@@ -447,34 +451,21 @@ std::optional<JobRecord> JobStore::claimNext() {
                 "started_at = COALESCE(started_at, ?) WHERE id = ?");
     u.bind(1, nowSeconds()).bind(2, id).run();
     appendEventLocked(id, "status", statusEvent(JobStatus::Running), std::nullopt);
-    job = getJob(db_, id);
-    t.commit();
-    publish();
-  }
-  return job;
+    return getJob(db_, id);
+  });
 }
 
 std::int64_t JobStore::recordProgress(const std::string& id, const JobProgress& p,
                                       const std::string& eventJson) {
-  std::int64_t seq = 0;
-  {
-    const std::lock_guard lock(mutex_);
-    Transaction t(db_);
-    pending_.clear();
+  return write([&] {
     Statement u(db_, "UPDATE jobs SET frame = ?, sim_time = ?, eta = ? WHERE id = ?");
     u.bind(1, p.frame).bind(2, p.simTime).bind(3, p.etaSeconds).bind(4, id).run();
-    seq = appendEventLocked(id, "progress", eventJson, std::nullopt);
-    t.commit();
-    publish();
-  }
-  return seq;
+    return appendEventLocked(id, "progress", eventJson, std::nullopt);
+  });
 }
 
 void JobStore::recordFrame(const std::string& id, const FrameRecord& f) {
-  {
-    const std::lock_guard lock(mutex_);
-    Transaction t(db_);
-    pending_.clear();
+  write([&] {
     Statement u(db_, "UPDATE jobs SET frame = ?, sim_time = ?, eta = ? WHERE id = ?");
     u.bind(1, f.progress.frame)
         .bind(2, f.progress.simTime)
@@ -483,16 +474,11 @@ void JobStore::recordFrame(const std::string& id, const FrameRecord& f) {
         .run();
     appendEventLocked(id, "frame", f.frameEventJson, f.frame);
     appendEventLocked(id, "progress", f.progressEventJson, std::nullopt);
-    t.commit();
-    publish();
-  }
+  });
 }
 
 void JobStore::finish(const std::string& id, JobStatus status, const std::string& error) {
-  {
-    const std::lock_guard lock(mutex_);
-    Transaction t(db_);
-    pending_.clear();
+  write([&] {
     Statement u(db_,
                 "UPDATE jobs SET status = ?, finished_at = ?, error = ?, eta = NULL "
                 "WHERE id = ?");
@@ -502,9 +488,7 @@ void JobStore::finish(const std::string& id, JobStatus status, const std::string
         .bind(4, id)
         .run();
     appendEventLocked(id, "status", statusEvent(status, error), std::nullopt);
-    t.commit();
-    publish();
-  }
+  });
 }
 
 void JobStore::requeueFrontLocked(const std::string& id) {
@@ -516,69 +500,50 @@ void JobStore::requeueFrontLocked(const std::string& id) {
 }
 
 void JobStore::requeueFront(const std::string& id) {
-  const std::lock_guard lock(mutex_);
-  Transaction t(db_);
-  pending_.clear();
-  requeueFrontLocked(id);
-  t.commit();
-  publish();
+  write([&] { requeueFrontLocked(id); });
 }
 
 std::optional<JobStatus> JobStore::requestCancel(const std::string& id) {
-  const std::lock_guard lock(mutex_);
-  Statement u(db_,
-              "UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND deleted = 0 AND "
-              "status IN ('queued', 'running')");
-  u.bind(1, id).run();
-  const auto job = getJob(db_, id);
-  if (!job) return std::nullopt;
-  return job->status;
+  return write([&]() -> std::optional<JobStatus> {
+    Statement u(db_,
+                "UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND deleted = 0 AND "
+                "status IN ('queued', 'running')");
+    u.bind(1, id).run();
+    const auto job = getJob(db_, id);
+    if (!job) return std::nullopt;
+    return job->status;
+  });
 }
 
 bool JobStore::cancelIfQueued(const std::string& id) {
-  bool done = false;
-  {
-    const std::lock_guard lock(mutex_);
-    Transaction t(db_);
-    pending_.clear();
+  return write([&] {
     Statement u(db_,
                 "UPDATE jobs SET status = 'cancelled', finished_at = ? "
                 "WHERE id = ? AND status = 'queued'");
     u.bind(1, nowSeconds()).bind(2, id).run();
-    done = sqlite3_changes(db_) > 0;
+    const bool done = sqlite3_changes(db_) > 0;
     if (done) appendEventLocked(id, "status", statusEvent(JobStatus::Cancelled), std::nullopt);
-    t.commit();
-    publish();
-  }
-  return done;
+    return done;
+  });
 }
 
 std::optional<JobStatus> JobStore::markDeleted(const std::string& id) {
-  std::optional<JobStatus> status;
-  {
-    const std::lock_guard lock(mutex_);
-    Transaction t(db_);
-    pending_.clear();
+  return write([&]() -> std::optional<JobStatus> {
     const auto job = getJob(db_, id);
     if (!job) return std::nullopt;
-    status = job->status;
     Statement u(db_, "UPDATE jobs SET deleted = 1, cancel_requested = 1 WHERE id = ?");
     u.bind(1, id).run();
     // Its event streams wake, find the job gone and end.
     pending_.emplace_back(id, std::numeric_limits<std::int64_t>::max());
-    t.commit();
-    publish();
-  }
-  return status;
+    return job->status;
+  });
 }
 
 void JobStore::purge(const std::string& id) {
-  {
-    const std::lock_guard lock(mutex_);
+  write([&] {
     Statement(db_, "DELETE FROM jobs WHERE id = ?").bind(1, id).run();
     pending_.emplace_back(id, std::numeric_limits<std::int64_t>::max());
-    publish();
-  }
+  });
 }
 
 std::vector<StoredEvent> JobStore::eventsAfter(const std::string& id, std::int64_t seq, int limit) {
@@ -604,6 +569,15 @@ std::vector<StoredEvent> JobStore::frameEvents(const std::string& id) {
     while (s.step())
       events.push_back({s.integer(0), s.text(1), s.text(2)});
     return events;
+  });
+}
+
+bool JobStore::frameFinished(const std::string& id, int frame) {
+  return read([&](sqlite3* db) {
+    // A lookup in the events_frame index.
+    Statement s(db, "SELECT 1 FROM events WHERE job_id = ? AND type = 'frame' AND frame = ?");
+    s.bind(1, id).bind(2, frame);
+    return s.step();
   });
 }
 

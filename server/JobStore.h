@@ -131,6 +131,8 @@ class JobStore {
 
   std::vector<StoredEvent> eventsAfter(const std::string& id, std::int64_t seq, int limit);
   std::vector<StoredEvent> frameEvents(const std::string& id);
+  /// True once frame `frame` of job `id` is on disk (its frame event is recorded).
+  bool frameFinished(const std::string& id, int frame);
   std::map<JobStatus, int> countByStatus();
 
   /// Blocks until job `id` has an event after `after`, the job is purged, wakeAll() was called,
@@ -149,8 +151,13 @@ class JobStore {
   void requeueFrontLocked(const std::string& id);
   /// After a commit: makes the transaction's events visible to waiters.
   void publish();
+  /// f(db) on one of the reader connections.
   template <typename F>
   auto read(F&& f);
+  /// f() in one write transaction on db_ (BEGIN IMMEDIATE), committed and its events published
+  /// when f returns; rolled back when it throws.
+  template <typename F>
+  auto write(F&& f);
 
   std::filesystem::path file_;
   sqlite3* db_ = nullptr;  ///< the one writer connection, under mutex_

@@ -196,7 +196,6 @@ void WorkerPool::run(const JobRecord& job, Control& control) {
     options.threads = options_.threadsPerJob;
     options.resume = std::filesystem::exists(run.checkpointFile());
     options.meshLocator = [run, meshes](const std::string& name) -> std::filesystem::path {
-      if (name.rfind("builtin:", 0) == 0) return builtinMeshPath(name);
       const auto it = meshes.find(name);
       if (it == meshes.end() || !it->is_string())
         throw std::runtime_error("mesh '" + name + "' was not uploaded with the job");

@@ -190,13 +190,7 @@ void MeshSdf::writeVdb(const std::filesystem::path& file, const std::string& gri
 
 std::shared_ptr<const Shape> makeMeshShape(const ShapeSettings& s, const ShapeBuildOptions& opt) {
   if (s.mesh.empty()) throw std::runtime_error("mesh shape: no mesh file given");
-  std::filesystem::path file;
-  if (opt.locator)
-    file = opt.locator(s.mesh);
-  else if (s.mesh.rfind("builtin:", 0) == 0)
-    file = builtinMeshPath(s.mesh);
-  else
-    file = s.mesh;
+  const std::filesystem::path file = locateMesh(s.mesh, opt.locator);
   MeshReport report;
   TriangleMesh mesh = loadTriangleMesh(file, opt.maxTriangles, &report);
   const Vec3d scale = s.transform.scale;

@@ -48,11 +48,23 @@ std::shared_ptr<const Shape> makeShape(const ShapeSettings& s, const ShapeBuildO
   throw std::runtime_error("shape: unknown shape kind");
 }
 
+namespace {
+constexpr std::string_view kBuiltinPrefix = "builtin:";
+}  // namespace
+
+bool isBuiltinMeshName(std::string_view name) {
+  return name.starts_with(kBuiltinPrefix);
+}
+
+std::filesystem::path locateMesh(const std::string& name, const MeshLocator& locator) {
+  if (isBuiltinMeshName(name)) return builtinMeshPath(name);
+  return locator ? locator(name) : std::filesystem::path(name);
+}
+
 std::filesystem::path builtinMeshPath(const std::string& name) {
-  static const char* const kPrefix = "builtin:";
   static const char* const kKnown[] = {"bunny"};
-  const std::string prefix(kPrefix);
-  const std::string base = name.rfind(prefix, 0) == 0 ? name.substr(prefix.size()) : std::string();
+  const std::string prefix(kBuiltinPrefix);
+  const std::string base = isBuiltinMeshName(name) ? name.substr(prefix.size()) : std::string();
   const bool known = std::find(std::begin(kKnown), std::end(kKnown), base) != std::end(kKnown);
   if (!known) {
     std::string list;

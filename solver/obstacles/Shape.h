@@ -6,6 +6,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <string_view>
 
 #include "solver/grid/Vec.h"
 #include "solver/scene/Scene.h"
@@ -31,8 +32,9 @@ class Shape {
   virtual Aabb bounds() const = 0;
 };
 
-/// Where mesh files come from. The CLI resolves paths relative to the scene file; the daemon
-/// resolves the names of uploaded parts. It returns the file to read or throws std::runtime_error.
+/// Where mesh files come from, builtin names aside (locateMesh handles those). The CLI resolves
+/// paths relative to the scene file; the daemon resolves the names of uploaded parts. It returns
+/// the file to read or throws std::runtime_error.
 using MeshLocator = std::function<std::filesystem::path(const std::string& name)>;
 
 struct ShapeBuildOptions {
@@ -46,7 +48,12 @@ struct ShapeBuildOptions {
 /// names the problem (unreadable mesh, empty, NaN coordinates, too many triangles, ...).
 std::shared_ptr<const Shape> makeShape(const ShapeSettings& s, const ShapeBuildOptions& opt);
 
-/// The default locator for builtin names: "builtin:bunny" -> the shipped data/bunny.obj.
+/// True for "builtin:NAME", the meshes shipped in data/ (whether NAME is known or not).
+bool isBuiltinMeshName(std::string_view name);
+/// "builtin:bunny" -> the shipped data/bunny.obj (NBFLIP_DATA_DIR overrides the folder). Throws
+/// std::runtime_error naming the known names for an unknown one.
 std::filesystem::path builtinMeshPath(const std::string& name);
+/// The file of a mesh name: builtin names first, then `locator` (nullptr: the name is a path).
+std::filesystem::path locateMesh(const std::string& name, const MeshLocator& locator);
 
 }  // namespace nbflip

@@ -46,4 +46,19 @@ const char* toString(Boundary b) {
   return b == Boundary::Wall ? "wall" : "open";
 }
 
+std::vector<MeshReference> meshReferences(const Scene& scene) {
+  std::vector<MeshReference> refs;
+  auto add = [&](const ShapeSettings& shape, const char* list, std::size_t i) {
+    if (shape.kind == ShapeKind::Mesh)
+      refs.push_back({std::string("/") + list + "/" + std::to_string(i) + "/mesh", shape.mesh});
+  };
+  for (std::size_t i = 0; i < scene.fluids.size(); ++i)
+    add(scene.fluids[i].shape, "fluids", i);
+  for (std::size_t i = 0; i < scene.emitters.size(); ++i)
+    add(scene.emitters[i].shape, "emitters", i);
+  for (std::size_t i = 0; i < scene.obstacles.size(); ++i)
+    add(scene.obstacles[i].shape, "obstacles", i);
+  return refs;
+}
+
 }  // namespace nbflip

@@ -139,4 +139,12 @@ const char* toString(Method m);
 const char* toString(Preconditioner p);
 const char* toString(Boundary b);
 
+/// A mesh a shape of the scene names, with the JSON pointer of its "mesh" key.
+struct MeshReference {
+  std::string pointer;  ///< "/obstacles/0/mesh"
+  std::string name;     ///< as in the scene: "builtin:bunny", a path or an upload's name
+};
+/// Every mesh the scene's fluids, emitters and obstacles name, in document order.
+std::vector<MeshReference> meshReferences(const Scene& scene);
+
 }  // namespace nbflip

@@ -112,6 +112,24 @@ TEST(BuiltinMesh, ResolvesBunnyAndListsKnownNames) {
   }
 }
 
+TEST(BuiltinMesh, LocateMeshTriesBuiltinNamesBeforeTheLocator) {
+  EXPECT_TRUE(isBuiltinMeshName("builtin:bunny"));
+  EXPECT_TRUE(isBuiltinMeshName("builtin:teapot"));  // unknown, but a builtin name
+  EXPECT_FALSE(isBuiltinMeshName("bunny.obj"));
+  EXPECT_FALSE(isBuiltinMeshName("my/builtin:bunny"));
+  int calls = 0;
+  const MeshLocator uploads = [&](const std::string& name) {
+    ++calls;
+    return std::filesystem::path("/uploads") / name;
+  };
+  EXPECT_EQ(locateMesh("builtin:bunny", uploads), builtinMeshPath("builtin:bunny"));
+  EXPECT_EQ(calls, 0);
+  EXPECT_EQ(locateMesh("duck.obj", uploads), std::filesystem::path("/uploads/duck.obj"));
+  EXPECT_EQ(calls, 1);
+  EXPECT_EQ(locateMesh("rel/duck.obj", nullptr), std::filesystem::path("rel/duck.obj"));
+  EXPECT_THROW(locateMesh("builtin:teapot", uploads), std::runtime_error);
+}
+
 TEST(BuiltinMesh, EnvironmentOverridesTheDataDir) {
   const auto dir = std::filesystem::temp_directory_path() / "nbflip_obst_datadir";
   std::filesystem::create_directories(dir);

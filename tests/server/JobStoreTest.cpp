@@ -128,6 +128,36 @@ TEST(JobStore, FrameEventsAreRecordedOncePerFrame) {
   EXPECT_EQ(store.eventsAfter("a", all[1].seq, 100).size(), all.size() - 2);
 }
 
+TEST(JobStore, FrameFinishedIsTrueOnlyForRecordedFramesOfThatJob) {
+  TempDir dir;
+  JobStore store(dir.path() / "db.sqlite");
+  store.create(newJob("a"), 10);
+  store.create(newJob("b"), 10);
+  store.claimNext();
+  FrameRecord f;
+  f.frameEventJson = R"({"frame":0})";
+  f.progressEventJson = R"({"frame":0})";
+  store.recordFrame("a", f);
+  f.frame = 2;
+  store.recordFrame("a", f);
+  EXPECT_TRUE(store.frameFinished("a", 0));
+  EXPECT_FALSE(store.frameFinished("a", 1));
+  EXPECT_TRUE(store.frameFinished("a", 2));
+  EXPECT_FALSE(store.frameFinished("b", 0));
+  EXPECT_FALSE(store.frameFinished("missing", 0));
+}
+
+TEST(JobStore, AFailedWriteRollsBackAndTheStoreStaysUsable) {
+  TempDir dir;
+  JobStore store(dir.path() / "db.sqlite");
+  store.create(newJob("a", "k"), 10);
+  // The primary key refuses a second "a": create throws inside its transaction.
+  EXPECT_THROW(store.create(newJob("a"), 10), std::runtime_error);
+  EXPECT_EQ(store.list(std::nullopt, 10).size(), 1u);
+  EXPECT_EQ(store.create(newJob("b"), 10).outcome, CreateResult::Outcome::Created);
+  EXPECT_EQ(store.eventsAfter("b", 0, 10).size(), 1u);  // its queued event
+}
+
 TEST(JobStore, DeletedJobsVanishAndArePurgedOnRecovery) {
   TempDir dir;
   JobStore store(dir.path() / "db.sqlite");

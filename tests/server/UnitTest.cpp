@@ -8,7 +8,7 @@
 #include "server/ApiError.h"
 #include "server/ByteRange.h"
 #include "server/DaemonConfig.h"
-#include "server/HttpApi.h"
+#include "server/JobId.h"
 #include "server/MeshUpload.h"
 
 namespace nbflip::server {

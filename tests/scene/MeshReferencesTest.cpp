@@ -1,0 +1,37 @@
+// The scene's mesh references: what nbflipd matches against uploaded parts.
+#include <gtest/gtest.h>
+
+#include "solver/scene/Scene.h"
+
+namespace nbflip {
+namespace {
+
+ShapeSettings mesh(const std::string& name) {
+  ShapeSettings s;
+  s.kind = ShapeKind::Mesh;
+  s.mesh = name;
+  return s;
+}
+
+TEST(MeshReferences, ListsEveryMeshShapeWithItsPointerInDocumentOrder) {
+  Scene scene;
+  scene.fluids.push_back({mesh("duck.obj"), Vec3d::Zero()});
+  scene.fluids.push_back({ShapeSettings{}, Vec3d::Zero()});  // a box: no mesh
+  scene.emitters.emplace_back();
+  scene.emitters.back().shape = mesh("nozzle.stl");
+  scene.obstacles.emplace_back();
+  scene.obstacles.emplace_back();
+  scene.obstacles.back().shape = mesh("builtin:bunny");
+  const std::vector<MeshReference> refs = meshReferences(scene);
+  ASSERT_EQ(refs.size(), 3u);
+  EXPECT_EQ(refs[0].pointer, "/fluids/0/mesh");
+  EXPECT_EQ(refs[0].name, "duck.obj");
+  EXPECT_EQ(refs[1].pointer, "/emitters/0/mesh");
+  EXPECT_EQ(refs[1].name, "nozzle.stl");
+  EXPECT_EQ(refs[2].pointer, "/obstacles/1/mesh");
+  EXPECT_EQ(refs[2].name, "builtin:bunny");
+  EXPECT_TRUE(meshReferences(Scene{}).empty());
+}
+
+}  // namespace
+}  // namespace nbflip
