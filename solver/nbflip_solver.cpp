@@ -373,7 +373,8 @@ void NbflipSolver::closeThinSolids(double t) {
   const double h = geometry_.h;
   const Vec3i n = solidPhiNodes_.dims();
   constexpr int kSamples = 8;  // finds solids at least h/8 thick
-  NodeField closed = solidPhiNodes_;
+  NodeField& closed = closedSolidPhi_;
+  closed = solidPhiNodes_;  // copy-assignment reuses the storage of the last substep
   forEachSample(solidPhiNodes_, [&](int i, int j, int k) {
     const float p = solidPhiNodes_(i, j, k);
     if (p <= 0.0f || p >= h) return;
@@ -396,11 +397,12 @@ void NbflipSolver::closeThinSolids(double t) {
         }
       }
   });
-  solidPhiNodes_ = std::move(closed);
+  std::swap(solidPhiNodes_, closed);
 }
 
 void NbflipSolver::advectParticles(double dt) {
-  previousPositions_ = particles_.position;
+  // Only the solid push reads the positions before the step (copy-assignment reuses capacity).
+  if (!obstacles_.empty()) previousPositions_ = particles_.position;
   forEachParticle(particles_.size(), [&](std::size_t p) {
     // A forward trace is a backtrace with negative time.
     const Vec3d x = particles_.position[p].cast<double>();
@@ -656,13 +658,15 @@ void NbflipSolver::resampleParticles(double t) {
   const int maxCount = 2 * minCount;
   const std::size_t n = particles_.size();
 
-  std::vector<unsigned char> keep(n, 1);
+  std::vector<unsigned char>& keep = scratch_.keep;
+  keep.assign(n, 1);
   forEachParticle(n, [&](std::size_t p) {
     if (liquidPhi_.interpolate(particles_.position[p].cast<double>()) < -band) keep[p] = 0;
   });
 
   const std::size_t cellCount = g.cellCount();
-  std::vector<int> toAdd(cellCount, 0);
+  std::vector<int>& toAdd = scratch_.toAdd;
+  toAdd.assign(cellCount, 0);
   forEachSample(liquidPhi_, [&](int i, int j, int k) {
     const std::size_t c = liquidPhi_.index(i, j, k);
     const double phi = liquidPhi_[c];
@@ -679,12 +683,18 @@ void NbflipSolver::resampleParticles(double t) {
   });
 
   // Prefix sum of the additions so new particles are written in parallel at fixed slots.
-  std::vector<std::size_t> offset(cellCount + 1, 0);
+  std::vector<std::size_t>& offset = scratch_.offset;
+  offset.resize(cellCount + 1);
+  offset[0] = 0;
   for (std::size_t c = 0; c < cellCount; ++c)
     offset[c + 1] = offset[c] + toAdd[c];
   const std::size_t added = offset[cellCount];
-  std::vector<Vec3f> newPos(added), newVel(added);
-  std::vector<unsigned char> newKeep(added, 0);
+  std::vector<Vec3f>& newPos = scratch_.newPositions;
+  std::vector<Vec3f>& newVel = scratch_.newVelocities;
+  std::vector<unsigned char>& newKeep = scratch_.newKeep;
+  newPos.resize(added);
+  newVel.resize(added);
+  newKeep.assign(added, 0);
   forEachSample(liquidPhi_, [&](int i, int j, int k) {
     const std::size_t c = liquidPhi_.index(i, j, k);
     for (int s = 0; s < toAdd[c]; ++s) {
@@ -713,7 +723,8 @@ void NbflipSolver::pushParticlesOutOfSolids(double t) {
   const double h = geometry_.h;
   const double margin = 0.05 * h;
   const Vec3d lo = geometry_.origin, hi = geometry_.maxCorner();
-  std::vector<unsigned char> keep(particles_.size(), 1);
+  std::vector<unsigned char>& keep = scratch_.keep;
+  keep.assign(particles_.size(), 1);
   forEachParticle(particles_.size(), [&](std::size_t p) {
     Vec3d x = particles_.position[p].cast<double>();
     // The node samples screen out particles far from every solid; near one, use the exact SDF.
@@ -756,7 +767,8 @@ void NbflipSolver::keepParticlesInDomain() {
   const auto& b = scene_.domain.boundary;
   const double margin = 1e-3 * g.h;
   const Vec3d lo = g.origin, hi = g.maxCorner();
-  std::vector<unsigned char> keep(particles_.size(), 1);
+  std::vector<unsigned char>& keep = scratch_.keep;
+  keep.assign(particles_.size(), 1);
   bool anyLost = false;
   forEachParticle(particles_.size(), [&](std::size_t p) {
     Vec3f& x = particles_.position[p];

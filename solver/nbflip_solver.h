@@ -155,7 +155,15 @@ class NbflipSolver {
   FaceMask validFaces_;
   PressureWorkspace pressureWorkspace_;   ///< the Poisson system and PCG memory, reused
   LevelSetWorkspace levelSetWorkspace_;   ///< redistancing and extrapolation memory, reused
-  std::vector<Vec3f> previousPositions_;  ///< particle positions before this substep's advection
+  std::vector<Vec3f> previousPositions_;  ///< positions before this substep's advection (solids)
+  NodeField closedSolidPhi_;              ///< closeThinSolids' output, swapped in
+  /// The particle phases' per-substep vectors, kept so that their storage is reused.
+  struct ParticleScratch {
+    std::vector<unsigned char> keep, newKeep;
+    std::vector<int> toAdd;
+    std::vector<std::size_t> offset;
+    std::vector<Vec3f> newPositions, newVelocities;
+  } scratch_;
 };
 
 }  // namespace nbflip

@@ -44,25 +44,25 @@ void dilateBox(Array3<unsigned char>& mask, int radius) {
   const Vec3i d = mask.dims();
   const std::size_t nx = d.x(), slab = nx * d.y();
   unsigned char* data = mask.data();
+  // Each worker keeps its line buffers for the life of the thread: the level set dilates a mask
+  // every substep, and buffers per task were hundreds of allocations per call.
+  const auto pass = [&](int lines, auto&& run) {
+    tbb::parallel_for(tbb::blocked_range<int>(0, lines), [&](const tbb::blocked_range<int>& r) {
+      static thread_local std::vector<std::int32_t> last;
+      static thread_local std::vector<unsigned char> out;
+      for (int line = r.begin(); line < r.end(); ++line)
+        run(line, last, out);
+    });
+  };
   // x: each row is one line; y: each z-slab is nx lines; z: each y-row is nx lines.
-  tbb::parallel_for(tbb::blocked_range<int>(0, d.y() * d.z()),
-                    [&](const tbb::blocked_range<int>& r) {
-                      std::vector<std::int32_t> last;
-                      std::vector<unsigned char> out;
-                      for (int row = r.begin(); row < r.end(); ++row)
-                        dilateRows(data + nx * row, 1, 1, d.x(), radius, last, out);
-                    });
-  tbb::parallel_for(tbb::blocked_range<int>(0, d.z()), [&](const tbb::blocked_range<int>& r) {
-    std::vector<std::int32_t> last;
-    std::vector<unsigned char> out;
-    for (int k = r.begin(); k < r.end(); ++k)
-      dilateRows(data + slab * k, nx, nx, d.y(), radius, last, out);
+  pass(d.y() * d.z(), [&](int row, auto& last, auto& out) {
+    dilateRows(data + nx * row, 1, 1, d.x(), radius, last, out);
   });
-  tbb::parallel_for(tbb::blocked_range<int>(0, d.y()), [&](const tbb::blocked_range<int>& r) {
-    std::vector<std::int32_t> last;
-    std::vector<unsigned char> out;
-    for (int j = r.begin(); j < r.end(); ++j)
-      dilateRows(data + nx * j, nx, slab, d.z(), radius, last, out);
+  pass(d.z(), [&](int k, auto& last, auto& out) {
+    dilateRows(data + slab * k, nx, nx, d.y(), radius, last, out);
+  });
+  pass(d.y(), [&](int j, auto& last, auto& out) {
+    dilateRows(data + nx * j, nx, slab, d.z(), radius, last, out);
   });
 }
 

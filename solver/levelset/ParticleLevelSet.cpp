@@ -43,6 +43,21 @@ std::vector<Offset> searchOffsets(double reach, int& extent) {
   return offsets;
 }
 
+// searchOffsets for the reach of the last call on this thread (a run keeps one reach), so a
+// substep does not rebuild and sort the list. Returned by reference: parallel loops must capture
+// it, since a thread_local named inside them would be each worker's own.
+const std::vector<Offset>& cachedSearchOffsets(double reach, int& extent) {
+  static thread_local std::vector<Offset> offsets;
+  static thread_local double cachedReach = -1.0;
+  static thread_local int cachedExtent = 0;
+  if (reach != cachedReach) {
+    offsets = searchOffsets(reach, cachedExtent);
+    cachedReach = reach;
+  }
+  extent = cachedExtent;
+  return offsets;
+}
+
 // The union of spheres at every cell centre, from particle positions grouped by cell: the
 // particles of cell c are binned[start[c] .. start[c+1]). `near` marks the cells holding any.
 // With a cap, the result is min(cap + capShift, union) per cell, and the cap prunes the search:
@@ -61,7 +76,7 @@ void unionOfSpheres(const Vec3f* binned, const std::uint32_t* start, Array3<unsi
   // combination band phi^p is used in (phi = min(phi^0 + h, phi^p)), farther cells get farValue.
   const double reach = radius / h + 2.0;
   int extent = 0;
-  const std::vector<Offset> offsets = searchOffsets(reach, extent);
+  const std::vector<Offset>& offsets = cachedSearchOffsets(reach, extent);
   dilateBox(near, extent);
   const double reach2 = reach * reach * h * h;
   const double h2 = h * h;
@@ -129,8 +144,12 @@ void requireMatchingBins(const Particles& particles, const ParticleBins& bins,
     throw std::runtime_error("particleLevelSet: the bins do not match the grid or the particles");
 }
 
-Array3<unsigned char> occupiedCells(const std::uint32_t* start, const Vec3i& n) {
-  Array3<unsigned char> near(n, 0);
+/// The cells holding particles, in a mask each calling thread reuses (a substep builds one). The
+/// loop writes through a reference: inside it the thread_local's name would be the worker's own.
+Array3<unsigned char>& occupiedCells(const std::uint32_t* start, const Vec3i& n) {
+  static thread_local Array3<unsigned char> mask;
+  Array3<unsigned char>& near = mask;
+  if (near.dims() != n) near.resize(n, 0);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, near.size()),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t c = r.begin(); c < r.end(); ++c)
@@ -150,7 +169,7 @@ void particleLevelSet(const Particles& particles, double radius, float farValue,
   sorted.position = particles.position;
   sorted.velocity.resize(particles.size());
   const ParticleBins bins = sortParticlesByCell(sorted, phi.geometry());
-  Array3<unsigned char> near = occupiedCells(bins.start.data(), phi.dims());
+  Array3<unsigned char>& near = occupiedCells(bins.start.data(), phi.dims());
   unionOfSpheres(sorted.position.data(), bins.start.data(), near, radius, farValue, Cap{}, phi);
 }
 
@@ -158,7 +177,7 @@ void particleLevelSet(const Particles& particles, const ParticleBins& bins, doub
                       float farValue, CellField& phi) {
   requireValidInput(particles, radius, phi);
   requireMatchingBins(particles, bins, phi);
-  Array3<unsigned char> near = occupiedCells(bins.start.data(), phi.dims());
+  Array3<unsigned char>& near = occupiedCells(bins.start.data(), phi.dims());
   unionOfSpheres(particles.position.data(), bins.start.data(), near, radius, farValue, Cap{}, phi);
 }
 
@@ -168,7 +187,7 @@ void particleLevelSetMin(const Particles& particles, const ParticleBins& bins, d
   requireMatchingBins(particles, bins, phi);
   if (cap.dims() != phi.dims() || cap.location() != Location::CellCenter)
     throw std::runtime_error("particleLevelSetMin: the cap field does not match phi's grid");
-  Array3<unsigned char> near = occupiedCells(bins.start.data(), phi.dims());
+  Array3<unsigned char>& near = occupiedCells(bins.start.data(), phi.dims());
   unionOfSpheres(particles.position.data(), bins.start.data(), near, radius, farValue,
                  Cap{&cap, capShift}, phi);
 }

@@ -33,18 +33,39 @@ struct Nearest {
   int index = -1;
 };
 
-/// Min over the obstacles. An obstacle whose body box is at least as far as the best phi so far
-/// is skipped without evaluating its SDF: every Shape's value outside its box is at least the
-/// distance to the box (the box bounds the shape), so skipping never changes the minimum.
-Nearest nearestAt(const std::vector<PosedShape>& posed, const Vec3d& world) {
+/// Min over the obstacles, posedAt(i) giving obstacle i's PosedShape. An obstacle whose body box
+/// is at least as far as the best phi so far is skipped without evaluating its SDF: every Shape's
+/// value outside its box is at least the distance to the box (the box bounds the shape), so
+/// skipping never changes the minimum.
+template <class PosedAt>
+Nearest nearestAt(std::size_t count, const PosedAt& posedAt, const Vec3d& world) {
   Nearest n;
-  for (std::size_t i = 0; i < posed.size(); ++i) {
-    const Vec3d body = posed[i].pose.toBody(world);
-    if (boxDistanceLowerBound(body, posed[i].body) >= n.phi) continue;
-    const double d = posed[i].placed->shape().signedDistance(body);
+  for (std::size_t i = 0; i < count; ++i) {
+    const PosedShape posed = posedAt(i);
+    const Vec3d body = posed.pose.toBody(world);
+    if (boxDistanceLowerBound(body, posed.body) >= n.phi) continue;
+    const double d = posed.placed->shape().signedDistance(body);
     if (d < n.phi) n = {d, static_cast<int>(i)};
   }
   return n;
+}
+
+/// Grid sweeps pose every obstacle once, up front.
+Nearest nearestAt(const std::vector<PosedShape>& posed, const Vec3d& world) {
+  return nearestAt(
+      posed.size(), [&](std::size_t i) { return posed[i]; }, world);
+}
+
+/// Point queries (called per particle from parallel loops) pose each obstacle as they go: a
+/// vector of poses per query was thousands of allocations per substep with a moving obstacle.
+Nearest nearestAt(const std::vector<PlacedShape>& shapes, double t, const Vec3d& world) {
+  return nearestAt(
+      shapes.size(),
+      [&](std::size_t i) {
+        const PlacedShape& s = shapes[i];
+        return PosedShape{&s, s.motion().pose(t), s.shape().bounds()};
+      },
+      world);
 }
 
 void sampleField(const std::vector<PlacedShape>& shapes, Field3<float>& phi, double t) {
@@ -84,20 +105,20 @@ bool ObstacleSet::anyMoving() const {
 }
 
 double ObstacleSet::signedDistance(const Vec3d& world, double t) const {
-  return nearestAt(poseAll(shapes_, t), world).phi;
+  return nearestAt(shapes_, t, world).phi;
 }
 
 Vec3d ObstacleSet::velocityAt(const Vec3d& world, double t) const {
-  const Nearest n = nearestAt(poseAll(shapes_, t), world);
+  const Nearest n = nearestAt(shapes_, t, world);
   return n.index < 0 ? Vec3d::Zero() : shapes_[n.index].velocityAt(world, t);
 }
 
 Vec3d ObstacleSet::gradient(const Vec3d& world, double t, double eps) const {
-  const std::vector<PosedShape> posed = poseAll(shapes_, t);
   Vec3d g;
   for (int a = 0; a < 3; ++a) {
     const Vec3d e = Vec3d::Unit(a) * eps;
-    g[a] = (nearestAt(posed, world + e).phi - nearestAt(posed, world - e).phi) / (2.0 * eps);
+    g[a] =
+        (nearestAt(shapes_, t, world + e).phi - nearestAt(shapes_, t, world - e).phi) / (2.0 * eps);
   }
   return g;
 }
