@@ -1,7 +1,9 @@
 #include "solver/sim/Simulation.h"
 
 #include <chrono>
+#include <future>
 #include <stdexcept>
+#include <utility>
 
 #include <tbb/task_arena.h>
 #include <nlohmann/json.hpp>
@@ -40,6 +42,36 @@ CheckpointData makeCheckpoint(const NbflipSolver& solver, int frame) {
   cp.sceneJson = resumeIdentity(solver.scene()).dump();
   return cp;
 }
+
+/// Writes checkpoints on a background thread, so that the next frame's substeps run while the
+/// file is written (11.8 ms per substep at 64^3 was checkpoint writing alone). The data is a
+/// copy taken at the frame, so the file holds exactly what a synchronous write would have, and
+/// the write is atomic (writeCheckpoint), so a run killed meanwhile leaves the previous checkpoint.
+/// One write at a time: wait() joins it and rethrows its error; a later checkpoint (the next one,
+/// or a suspend's) waits first, so an older file never replaces a newer one. HDF5 calls are
+/// serialised in H5Files, so frame files written meanwhile are safe.
+class BackgroundCheckpoint {
+ public:
+  BackgroundCheckpoint() = default;
+  BackgroundCheckpoint(const BackgroundCheckpoint&) = delete;
+  BackgroundCheckpoint& operator=(const BackgroundCheckpoint&) = delete;
+  ~BackgroundCheckpoint() {
+    if (pending_.valid()) pending_.wait();  // an error is already propagating; keep it
+  }
+
+  void start(fs::path path, CheckpointData data) {
+    wait();
+    pending_ = std::async(std::launch::async, [path = std::move(path), data = std::move(data)] {
+      writeCheckpoint(path, data);
+    });
+  }
+  void wait() {
+    if (pending_.valid()) pending_.get();
+  }
+
+ private:
+  std::future<void> pending_;
+};
 
 class FrameLoop {
  public:
@@ -84,6 +116,7 @@ class FrameLoop {
         if (suspend) {
           // Mid-frame state is fine to save: substeps depend only on the state, so the resumed
           // run takes exactly the substeps this one would have taken.
+          checkpoint_.wait();
           writeCheckpoint(run_.checkpointFile(), makeCheckpoint(solver_, frame - 1));
           summary.outcome = RunSummary::Outcome::Suspended;
         } else {
@@ -96,6 +129,7 @@ class FrameLoop {
       finishFrame(frame, adv, seconds, frameCount);
       summary.framesDone = frame;
     }
+    checkpoint_.wait();  // the run's files are complete when it returns
     summary.wallSeconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return summary;
@@ -144,7 +178,7 @@ class FrameLoop {
     }
     if (frame > 0 && out.checkpointEvery > 0 &&
         (frame % out.checkpointEvery == 0 || frame == frameCount)) {
-      writeCheckpoint(run_.checkpointFile(), makeCheckpoint(solver_, frame));
+      checkpoint_.start(run_.checkpointFile(), makeCheckpoint(solver_, frame));
     }
     const double outSeconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - outStart).count();
@@ -159,6 +193,7 @@ class FrameLoop {
   SimulationObserver* observer_;
   RunLayout run_;
   NbflipSolver solver_;
+  BackgroundCheckpoint checkpoint_;  ///< last, so it is joined before the solver goes
 };
 
 }  // namespace
