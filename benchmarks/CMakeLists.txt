@@ -21,3 +21,10 @@ add_executable(nbflip-bench frame_bench.cpp)
 target_compile_options(nbflip-bench PRIVATE ${NBFLIP_WARNINGS})
 target_compile_definitions(nbflip-bench PRIVATE NBFLIP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(nbflip-bench PRIVATE nbflip_solver)
+
+# bench_roofline: the STREAM triad and each NB-FLIP phase's bytes per substep against it, in one
+# process (scripts/bench_table.py prints the roofline table).
+add_executable(bench_roofline bench_roofline.cpp)
+target_compile_options(bench_roofline PRIVATE ${NBFLIP_WARNINGS})
+target_compile_definitions(bench_roofline PRIVATE NBFLIP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(bench_roofline PRIVATE nbflip_solver benchmark::benchmark)

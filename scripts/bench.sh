@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Runs the Google Benchmark programs of a build (bench_phases, bench_frames, bench_pressure when
-# built) and prints one Markdown table of all their results (scripts/bench_table.py).
+# Runs the Google Benchmark programs of a build (bench_phases, bench_frames, bench_pressure,
+# bench_roofline when built) and prints one Markdown table of all their results and the roofline
+# table (scripts/bench_table.py).
 #   scripts/bench.sh BUILD_DIR [--quick] [--filter REGEX]
 # --quick   64^3 only (about 3 minutes on 2 cores; the full run with 128^3 takes about 10)
 # --filter  Google Benchmark's --benchmark_filter, applied to every program
@@ -67,6 +68,7 @@ pressure_filter=("${filter_arg[@]}")
 run bench_phases "${resolutions[@]}" "${filter_arg[@]}"
 run bench_frames "${resolutions[@]}" "${filter_arg[@]}"
 run bench_pressure "${pressure_filter[@]}"
+run bench_roofline "${resolutions[@]}" "${filter_arg[@]}"
 
 python3 "$root/scripts/bench_table.py" "$out" --write "$out/table.md"
 exit $failed

@@ -7,7 +7,9 @@ Each benchmark name BM_<phase>[/<variant>]/<method>/<cells>[/<more args>] is spl
 benchmark (phase, variant and any further arguments), the method (pic, flip, apic, nbflip) and the
 resolution (the first numeric argument); Google Benchmark's own suffixes (iterations:N,
 min_time:T, real_time) are dropped. Times are real time per iteration in milliseconds. Counters
-named phase_<name> hold seconds per substep and are shown in milliseconds. Standard library only.
+named phase_<name> hold seconds per substep and are shown in milliseconds. bench_roofline's
+BM_Roofline entries (counters ms_P, mb_P, gbps_P, triad_pct_P per phase P, and triad_gbps) are
+also printed as one roofline table per resolution and thread count. Standard library only.
 """
 import argparse
 import json
@@ -16,7 +18,7 @@ import pathlib
 import sys
 
 METHODS = ("pic", "flip", "apic", "nbflip")
-PROGRAM_ORDER = ("bench_phases", "bench_frames", "bench_pressure")
+PROGRAM_ORDER = ("bench_phases", "bench_frames", "bench_pressure", "bench_roofline")
 TO_MS = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}
 # Fields of a benchmark entry that are not user counters.
 NOT_COUNTERS = {
@@ -142,6 +144,34 @@ def table(rows, contexts):
     return "\n".join(lines) + "\n"
 
 
+def roofline_tables(directory):
+    """Markdown roofline tables of bench_roofline.json in `directory` ("" when absent)."""
+    path = pathlib.Path(directory) / "bench_roofline.json"
+    if not path.exists():
+        return ""
+    doc = json.loads(path.read_text(), object_pairs_hook=keep_repeated_keys)
+    load_avg = ", ".join(f"{x:.2f}" for x in doc.get("context", {}).get("load_avg", []))
+    lines = []
+    for entry in doc.get("benchmarks", []):
+        if not entry["name"].startswith("BM_Roofline") or entry.get("error_occurred"):
+            continue
+        args = [t for t in entry.get("run_name", entry["name"]).split("/") if t.isdigit()]
+        cells, threads = (args + ["?", "?"])[:2]
+        phases = sorted((k[len("ms_"):] for k in entry if k.startswith("ms_")),
+                        key=lambda p: -entry["ms_" + p])
+        lines.append(f"Roofline, basin_dam NB-FLIP {cells}^3, {threads} thread(s): triad "
+                     f"{entry['triad_gbps']:.1f} GB/s in the same run, load average "
+                     f"{load_avg or '?'}, {number(entry.get('particles', 0))} particles")
+        lines.append("")
+        lines.append("| phase | ms/substep | MB/substep (model) | GB/s | % of triad |")
+        lines.append("| --- | ---: | ---: | ---: | ---: |")
+        for p in phases:
+            lines.append(f"| {p} | {milliseconds(entry['ms_' + p])} | {entry['mb_' + p]:.1f} | "
+                         f"{entry['gbps_' + p]:.2f} | {entry['triad_pct_' + p]:.1f} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("directory", help="directory of Google Benchmark JSON files")
@@ -152,6 +182,9 @@ def main():
         print(f"{args.directory}: no benchmark results", file=sys.stderr)
         return 1
     text = table(rows, contexts)
+    roofline = roofline_tables(args.directory)
+    if roofline:
+        text += "\n" + roofline
     sys.stdout.write(text)
     if args.write:
         pathlib.Path(args.write).write_text(text)
