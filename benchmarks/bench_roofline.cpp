@@ -12,6 +12,8 @@
 //
 // Counters per phase P: ms_P (per substep), mb_P (model bytes per substep), gbps_P and
 // triad_pct_P; triad_gbps. scripts/bench_table.py prints them as one roofline table.
+// BM_CornerDrop/<cells>: the same drop in the corner of boxes of 32^3, 64^3 and 96^3 cells at one
+// h: ms per substep and per phase beside the box's cells and the active set's non-air cells.
 //   bench_roofline [--nbflip_resolutions=64,128] [Google Benchmark flags]
 #include <algorithm>
 #include <chrono>
@@ -160,6 +162,43 @@ void roofline(benchmark::State& state) {
   state.counters["pcg_iterations"] = iterations / n;
 }
 
+/// A 0.15 m drop resting in the corner of a cubic box of `cells` cells at h = 1/64 m: the
+/// liquid and its surface are the same in every box, only the box grows.
+Scene cornerDrop(int cells) {
+  Scene s = bench::exampleScene("basin_dam", Method::NbFlip, cells);
+  const double size = cells / 64.0;
+  s.domain.min = Vec3d::Zero();
+  s.domain.max = Vec3d::Constant(size);
+  s.fluids.clear();
+  FluidSettings drop;
+  drop.shape.kind = ShapeKind::Sphere;
+  drop.shape.center = Vec3d(0.2, 0.2, 0.2);
+  drop.shape.radius = 0.15;
+  s.fluids.push_back(drop);
+  return s;
+}
+
+void cornerDropSubstep(benchmark::State& state) {
+  // Substep cost against box size for the same liquid: the non-air cells of the active set stay
+  // put while the box's cells grow with its volume; the per-phase times show which phases still
+  // sweep the box.
+  const int cells = static_cast<int>(state.range(0));
+  NbflipSolver solver(cornerDrop(cells), bench::builtinShapes());
+  solver.initialize();
+  const double dt = 1.0 / 240.0;
+  for (int n = 0; n < kWarmupSubsteps; ++n)
+    solver.substep(dt);
+  solver.timer().reset();
+  for (auto _ : state)
+    solver.substep(dt);
+  const double n = static_cast<double>(state.iterations());
+  for (const auto& [phase, seconds] : solver.timer().seconds())
+    state.counters["ms_" + phase] = 1e3 * seconds / n;
+  state.counters["box_cells"] = static_cast<double>(solver.geometry().cellCount());
+  state.counters["nonair_cells"] = static_cast<double>(solver.activeTiles().nonAirCells());
+  state.counters["particles"] = static_cast<double>(solver.particles().size());
+}
+
 }  // namespace
 
 void registerAll(const std::vector<int>& resolutions) {
@@ -168,6 +207,12 @@ void registerAll(const std::vector<int>& resolutions) {
         ->Arg(threads)
         ->Iterations(1)
         ->Unit(benchmark::kMillisecond);
+  for (int cells : {32, 64, 96})
+    benchmark::RegisterBenchmark("BM_CornerDrop", cornerDropSubstep)
+        ->Arg(cells)
+        ->Iterations(4)
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
   for (int res : resolutions)
     for (int threads : {1, 2})
       benchmark::RegisterBenchmark("BM_Roofline/nbflip", roofline)

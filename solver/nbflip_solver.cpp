@@ -207,6 +207,16 @@ void NbflipSolver::initialize() {
   }
   extrapolate(velocity_, valid, redistanceBandCells(), levelSetWorkspace_);
   pressure_.fill(0.0f);
+  updateActiveTiles();
+}
+
+void NbflipSolver::updateActiveTiles() {
+  // Air from the widest region anything reads (advectGrid's phi region, cfl + 2 cells; the CFL
+  // measure reads phi < h), deep at the redistancing clamp as the erosion leaves it.
+  const double h = geometry_.h;
+  const float deep =
+      -static_cast<float>(redistanceBandCells() * h) + static_cast<float>(surfaceErosion());
+  tiles_.build(liquidPhi_, static_cast<float>((scene_.solver.cfl + 2.0) * h), deep);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -229,22 +239,44 @@ double NbflipSolver::cflTimeStep() const {
   const auto& u = velocity_[0];
   const auto& v = velocity_[1];
   const auto& w = velocity_[2];
-  const double umax2 = tbb::parallel_reduce(
-      tbb::blocked_range<int>(0, n.y() * n.z()), 0.0,
-      [&](const tbb::blocked_range<int>& rows, double m) {
-        for (int row = rows.begin(); row < rows.end(); ++row) {
-          const int j = row % n.y(), k = row / n.y();
-          for (int i = 0; i < n.x(); ++i) {
-            if (!(liquidPhi_(i, j, k) < limit)) continue;
-            const float a = std::max(std::fabs(u(i, j, k)), std::fabs(u(i + 1, j, k)));
-            const float b = std::max(std::fabs(v(i, j, k)), std::fabs(v(i, j + 1, k)));
-            const float c = std::max(std::fabs(w(i, j, k)), std::fabs(w(i, j, k + 1)));
-            m = std::max(m, static_cast<double>(a * a + b * b + c * c));
+  auto rowMax = [&](int j, int k, int i0, int i1, double m) {
+    for (int i = i0; i < i1; ++i) {
+      if (!(liquidPhi_(i, j, k) < limit)) continue;
+      const float a = std::max(std::fabs(u(i, j, k)), std::fabs(u(i + 1, j, k)));
+      const float b = std::max(std::fabs(v(i, j, k)), std::fabs(v(i, j + 1, k)));
+      const float c = std::max(std::fabs(w(i, j, k)), std::fabs(w(i, j, k + 1)));
+      m = std::max(m, static_cast<double>(a * a + b * b + c * c));
+    }
+    return m;
+  };
+  const auto larger = [](double a, double b) { return std::max(a, b); };
+  double umax2 = 0.0;
+  if (activeSet_) {
+    // Air tiles hold no cell with phi < h (they are built with cfl + 2 cells).
+    const auto& list = tiles_.nonAir();
+    umax2 = tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, list.size()), 0.0,
+        [&](const tbb::blocked_range<std::size_t>& r, double m) {
+          for (std::size_t t = r.begin(); t < r.end(); ++t) {
+            Vec3i lo, hi;
+            tiles_.cellRange(list[t], lo, hi);
+            for (int k = lo.z(); k < hi.z(); ++k)
+              for (int j = lo.y(); j < hi.y(); ++j)
+                m = rowMax(j, k, lo.x(), hi.x(), m);
           }
-        }
-        return m;
-      },
-      [](double a, double b) { return std::max(a, b); });
+          return m;
+        },
+        larger);
+  } else {
+    umax2 = tbb::parallel_reduce(
+        tbb::blocked_range<int>(0, n.y() * n.z()), 0.0,
+        [&](const tbb::blocked_range<int>& rows, double m) {
+          for (int row = rows.begin(); row < rows.end(); ++row)
+            m = rowMax(row % n.y(), row / n.y(), 0, n.x(), m);
+          return m;
+        },
+        larger);
+  }
   double umax = std::sqrt(umax2);
   for (const auto& e : scene_.emitters)
     umax = std::max(umax, e.velocity.norm());
@@ -337,6 +369,10 @@ SubstepResult NbflipSolver::substep(double dt) {
     auto p = timer_.phase("resample");
     resampleParticles(t1);
   }
+  {
+    auto p = timer_.phase("active_set");
+    updateActiveTiles();
+  }
   time_ = t1;
   ++substepCount_;
   checkFinite();
@@ -420,9 +456,11 @@ void NbflipSolver::advectGrid(double dt) {
   // (combineVelocities), so where phi < (cfl + 1 - r) h now, plus one cell of margin. Outside
   // these regions the fields keep their values.
   const double h = geometry_.h, cfl = scene_.solver.cfl;
-  const AdvectionRegion phiRegion{liquidPhi_, static_cast<float>((cfl + 2.0) * h)};
+  const ActiveTiles* tiles = activeSet_ ? &tiles_ : nullptr;
+  const AdvectionRegion phiRegion{liquidPhi_, static_cast<float>((cfl + 2.0) * h), tiles};
   const AdvectionRegion velocityRegion{
-      liquidPhi_, static_cast<float>((cfl + 2.0 - scene_.solver.narrowBand.combination) * h)};
+      liquidPhi_, static_cast<float>((cfl + 2.0 - scene_.solver.narrowBand.combination) * h),
+      tiles};
   advectScalar(liquidPhi_, velocity_, dt, phiAdvected_, &phiRegion);
   advectVelocity(velocity_, velocity_, dt, gridAdvected_, &velocityRegion);
 }
@@ -893,6 +931,7 @@ void NbflipSolver::restore(SolverSnapshot s) {
     particles_.affine.assign(particles_.size(), Mat3f::Zero());
   staticSolidsSampled_ = false;
   updateObstacles(time_);
+  updateActiveTiles();
 }
 
 }  // namespace nbflip

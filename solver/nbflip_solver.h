@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "solver/grid/ActiveTiles.h"
 #include "solver/grid/MacGrid.h"
 #include "solver/levelset/LevelSet.h"
 #include "solver/obstacles/ObstacleSet.h"
@@ -88,6 +89,12 @@ class NbflipSolver {
 
   PhaseTimer& timer() { return timer_; }
 
+  /// The tiles of the grid the liquid's neighbourhood occupies (rebuilt after every substep from
+  /// phi): air tiles are skipped by the CFL measure and copied by grid advection.
+  const ActiveTiles& activeTiles() const { return tiles_; }
+  /// false: the dense loops the active set replaces, for comparing the two (tests, benchmarks).
+  void setActiveSet(bool enabled) { activeSet_ = enabled; }
+
  private:
   bool narrowBand() const { return scene_.solver.method == Method::NbFlip; }
   int redistanceBandCells() const;
@@ -118,6 +125,7 @@ class NbflipSolver {
   /// How deep below phi = 0 NB-FLIP keeps particles (metres): R from the particles' surface.
   double particleBandDepth() const;
   void checkFinite() const;
+  void updateActiveTiles();
 
   Scene scene_;
   GridGeometry geometry_;
@@ -129,6 +137,8 @@ class NbflipSolver {
   double time_ = 0.0;
   std::uint64_t substepCount_ = 0;
   bool staticSolidsSampled_ = false;
+  bool activeSet_ = true;
+  ActiveTiles tiles_;
 
   // State carried between substeps.
   Particles particles_;

@@ -96,15 +96,33 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
   // it comes from MacStencil::atSample, without the general point's index arithmetic.
   const bool onVelocityGrid = velocity.geometry() == dst.geometry();
   const Location loc = dst.location();
+  const ActiveTiles* tiles = sameGrid ? region->tiles : nullptr;
+  if (tiles && tiles->cells() != region->phi.dims())
+    throw std::runtime_error("advect: the region's tiles were built on another grid");
+  const int nx = dst.dims().x();
   parallelForRows(dst.dims(), [&](int j, int k) {
-    for (int i = 0; i < dst.dims().x(); ++i) {
-      const Vec3d x = dst.position(i, j, k);
-      if (region && regionPhi(i, j, k, x) >= region->maxPhi) {
-        dst(i, j, k) = src(i, j, k);
-        continue;
+    int i = 0;
+    while (i < nx) {
+      // With tiles, a row is cut at tile borders and an air tile's stretch is a plain copy.
+      int end = nx;
+      if (tiles) {
+        const int ti = tiles->tileOf(i, 0);
+        end = ti + 1 == tiles->tiles().x() ? nx : (ti + 1) * ActiveTiles::kTile;
+        if (tiles->kind(ti, tiles->tileOf(j, 1), tiles->tileOf(k, 2)) == ActiveTiles::Kind::Air) {
+          std::copy(&src(i, j, k), &src(i, j, k) + (end - i), &dst(i, j, k));
+          i = end;
+          continue;
+        }
       }
-      const Vec3d k1 = onVelocityGrid ? velocity.atSample(loc, Vec3i(i, j, k)) : velocity(x);
-      dst(i, j, k) = static_cast<float>(sample(midpoint2(velocity, x, k1, dt)));
+      for (; i < end; ++i) {
+        const Vec3d x = dst.position(i, j, k);
+        if (region && regionPhi(i, j, k, x) >= region->maxPhi) {
+          dst(i, j, k) = src(i, j, k);
+          continue;
+        }
+        const Vec3d k1 = onVelocityGrid ? velocity.atSample(loc, Vec3i(i, j, k)) : velocity(x);
+        dst(i, j, k) = static_cast<float>(sample(midpoint2(velocity, x, k1, dt)));
+      }
     }
   });
 }

@@ -1,6 +1,7 @@
 #pragma once
 // Semi-Lagrangian advection of grid quantities (NB-FLIP's u^0 and phi^0) with a second-order
 // backtrace through the velocity field, and the third-order trace particles move with.
+#include "solver/grid/ActiveTiles.h"
 #include "solver/grid/MacGrid.h"
 
 namespace nbflip {
@@ -14,6 +15,10 @@ Vec3d backtrace(const MacGrid& velocity, const Vec3d& x, double dt);
 struct AdvectionRegion {
   const Field3<float>& phi;
   float maxPhi;
+  /// Optional, built from this phi with airFrom >= maxPhi: samples in its air tiles are copied
+  /// without testing each (the same values as the test gives, since every cell there and in the
+  /// neighbouring tiles is at or above maxPhi).
+  const ActiveTiles* tiles = nullptr;
 };
 
 /// dst(x) = src(x traced back by dt) at every sample of dst, trilinear, clamped to the grid; the

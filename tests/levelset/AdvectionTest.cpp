@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
@@ -85,6 +86,40 @@ TEST(Advection, ARegionAdvectsInsideAndCopiesOutside) {
       }
   EXPECT_EQ(inside, 8 * 256);
   EXPECT_EQ(outside, 8 * 256);
+}
+
+TEST(Advection, AirTilesGiveTheSameAsTheRegionTestAlone) {
+  // A drop's level set in a 40^3 grid (tiles of 8^3, the last axis tile cut short on none, the
+  // far faces in the last tile) and a swirling velocity: with tiles built from the region's phi,
+  // the scalar and every velocity component must match the per-sample region test bit for bit,
+  // on 1 and 2 threads, while some tiles really are air.
+  const GridGeometry g = cubeGrid(40, 0.025);
+  CellField phi = makeCellField(g), src = makeCellField(g);
+  setField(phi, [](const Vec3d& x) {
+    return std::clamp((x - Vec3d(0.3, 0.35, 0.3)).norm() - 0.2, -0.15, 0.15);
+  });
+  setField(src, linear);
+  MacGrid vel(g);
+  for (int a = 0; a < 3; ++a)
+    setField(vel[a], [a](const Vec3d& x) { return std::sin(3.0 * x[(a + 1) % 3]) - x[a]; });
+  const float maxPhi = 0.125f;
+  ActiveTiles tiles;
+  tiles.build(phi, maxPhi, -0.15f);
+  ASSERT_GT(tiles.count(ActiveTiles::Kind::Air), 0u);
+  ASSERT_GT(tiles.nonAir().size(), 0u);
+  const AdvectionRegion plain{phi, maxPhi}, tiled{phi, maxPhi, &tiles};
+  for (int threads : {1, 2})
+    withThreads(threads, [&] {
+      CellField a = makeCellField(g), b = makeCellField(g);
+      advectScalar(src, vel, 0.02, a, &plain);
+      advectScalar(src, vel, 0.02, b, &tiled);
+      EXPECT_EQ(a.array().values(), b.array().values()) << threads << " threads";
+      MacGrid ua(g), ub(g);
+      advectVelocity(vel, vel, 0.02, ua, &plain);
+      advectVelocity(vel, vel, 0.02, ub, &tiled);
+      for (int c = 0; c < 3; ++c)
+        EXPECT_EQ(ua[c].array().values(), ub[c].array().values()) << "component " << c;
+    });
 }
 
 TEST(Advection, VelocityComponentsAdvectAtTheirOwnFaces) {

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
+#include <utility>
 
 #include <tbb/global_control.h>
 
@@ -171,6 +173,38 @@ TEST(Solver, EmitterAddsLiquidAtItsFlowRate) {
   solver.advanceTo(0.2);
   const double rate = (solver.liquidVolume() - v1) / 0.1;
   EXPECT_NEAR(rate, 0.01, 0.003);
+}
+
+TEST(Solver, TheActiveSetGivesTheDenseSolversSimulation) {
+  // The phases that skip air tiles (the CFL measure, grid advection) do exactly what the dense
+  // loops did there, so whole runs agree bit for bit: NB-FLIP and FLIP, on 1 and 2 threads,
+  // with an obstacle so that the liquid's neighbourhood is not a box.
+  for (Method m : {Method::NbFlip, Method::Flip})
+    for (int threads : {1, 2}) {
+      auto run = [&](bool active) {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
+        Scene s = testing::damBreak(24, m);
+        ObstacleSettings o;
+        o.shape = sphere(Vec3d(0.55, 0.1, 0.125), 0.1);
+        s.obstacles.push_back(o);
+        NbflipSolver solver(s, {});
+        solver.setActiveSet(active);
+        solver.initialize();
+        int substeps = 0;
+        for (int frame = 1; frame <= 6; ++frame)
+          substeps += solver.advanceTo(frame / 30.0).substeps;
+        return std::make_pair(solver.snapshot(), substeps);
+      };
+      const auto [dense, denseSteps] = run(false);
+      const auto [active, activeSteps] = run(true);
+      const std::string what = std::string(toString(m)) + ", " + std::to_string(threads);
+      EXPECT_EQ(denseSteps, activeSteps) << what;
+      EXPECT_EQ(dense.particles.position, active.particles.position) << what;
+      EXPECT_EQ(dense.particles.velocity, active.particles.velocity) << what;
+      EXPECT_EQ(dense.liquidPhi.array().values(), active.liquidPhi.array().values()) << what;
+      for (int a = 0; a < 3; ++a)
+        EXPECT_EQ(dense.velocity[a].array().values(), active.velocity[a].array().values()) << what;
+    }
 }
 
 TEST(Solver, OneAndTwoThreadsGiveTheSameSimulation) {

@@ -1,0 +1,56 @@
+#pragma once
+// The active set of a narrow-band step: the grid cut into tiles of 8^3 cells, each marked from a
+// cell-centred level set as air (nothing below a threshold in it or any neighbouring tile), deep
+// interior (every cell below a depth, likewise with its neighbours) or active (the rest: the
+// surface, its band, and everything one tile around them). A phase whose work outside a region of
+// phi is a copy or a no-op visits the active and deep tiles only; the neighbour rule keeps every
+// sample whose stencil reads a cell of another tile (a face's two cells, a trilinear sample within
+// a cell) inside the set, so the result is the dense path's bit for bit.
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "solver/grid/Field3.h"
+
+namespace nbflip {
+
+class ActiveTiles {
+ public:
+  static constexpr int kTile = 8;
+  enum class Kind : std::uint8_t { Air, Deep, Active };
+
+  /// Marks the tiles of phi's grid: air where every cell of the tile and its 26 neighbours has
+  /// phi >= airFrom, deep where every such cell has phi <= deepTo, active otherwise.
+  void build(const Field3<float>& phi, float airFrom, float deepTo);
+
+  const Vec3i& tiles() const { return tiles_; }
+  const Vec3i& cells() const { return cells_; }
+  std::size_t tileCount() const { return kind_.size(); }
+  /// Tile of a sample index along an axis (samples past the last cell, such as the far faces,
+  /// belong to the last tile).
+  int tileOf(int index, int axis) const {
+    const int t = index / kTile;
+    return t < tiles_[axis] ? t : tiles_[axis] - 1;
+  }
+  Kind kind(int ti, int tj, int tk) const {
+    return kind_[static_cast<std::size_t>(ti) +
+                 static_cast<std::size_t>(tiles_.x()) *
+                     (static_cast<std::size_t>(tj) + static_cast<std::size_t>(tiles_.y()) * tk)];
+  }
+  /// Tiles that are not air (linear tile indices, increasing), and their cell count.
+  const std::vector<std::uint32_t>& nonAir() const { return nonAir_; }
+  std::size_t nonAirCells() const { return nonAirCells_; }
+  std::size_t count(Kind k) const;
+  /// Cell range [lo, hi) of linear tile t.
+  void cellRange(std::uint32_t t, Vec3i& lo, Vec3i& hi) const;
+
+ private:
+  Vec3i cells_ = Vec3i::Zero();
+  Vec3i tiles_ = Vec3i::Zero();
+  std::vector<Kind> kind_;
+  std::vector<std::uint8_t> raw_;  ///< per tile before the neighbour rule: bit 0 air, bit 1 deep
+  std::vector<std::uint32_t> nonAir_;
+  std::size_t nonAirCells_ = 0;
+};
+
+}  // namespace nbflip

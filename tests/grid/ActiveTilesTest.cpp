@@ -1,0 +1,101 @@
+// The active set: which 8^3 tiles hold the liquid's neighbourhood, checked against the level set.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "solver/grid/ActiveTiles.h"
+
+namespace nbflip {
+namespace {
+
+GridGeometry box(int cells, double h) {
+  GridGeometry g;
+  g.cells = Vec3i::Constant(cells);
+  g.h = h;
+  return g;
+}
+
+/// Signed distance to a sphere, clamped to +-limit like the solver's redistanced phi.
+CellField sphere(const GridGeometry& g, const Vec3d& centre, double r, double limit) {
+  CellField phi = makeCellField(g);
+  for (int k = 0; k < g.cells.z(); ++k)
+    for (int j = 0; j < g.cells.y(); ++j)
+      for (int i = 0; i < g.cells.x(); ++i)
+        phi(i, j, k) = static_cast<float>(
+            std::clamp((g.cellCenter(i, j, k) - centre).norm() - r, -limit, limit));
+  return phi;
+}
+
+TEST(ActiveTiles, LiquidInOneCornerOfALargeBoxKeepsTheSetSmallAndCoversTheRegion) {
+  // A 0.1 m drop centred 0.1 m from the corner of a 1 m box at h = 1/128 (tiles of 0.0625 m):
+  // the cells within 5 h of it (what grid advection reads) reach 0.1 + 0.1 + 5 h = 0.24 m from
+  // the walls, tiles 0..3 along each axis, and one tile around them makes at most 5^3 = 125 of
+  // the 4096 tiles (3%) non-air. Every cell below the air threshold must be in a non-air tile.
+  const double h = 1.0 / 128;
+  const GridGeometry g = box(128, h);
+  const CellField phi = sphere(g, Vec3d(0.1, 0.1, 0.1), 0.1, 6 * h);
+  ActiveTiles tiles;
+  tiles.build(phi, static_cast<float>(5 * h), static_cast<float>(-6 * h));
+  EXPECT_EQ(tiles.tileCount(), 16u * 16u * 16u);
+  EXPECT_LE(tiles.nonAir().size(), 125u);
+  EXPECT_EQ(tiles.nonAirCells(), tiles.nonAir().size() * 512);
+  std::size_t near = 0;
+  for (int k = 0; k < 128; ++k)
+    for (int j = 0; j < 128; ++j)
+      for (int i = 0; i < 128; ++i) {
+        if (!(phi(i, j, k) < 5 * h)) continue;
+        ++near;
+        ASSERT_NE(tiles.kind(i / 8, j / 8, k / 8), ActiveTiles::Kind::Air)
+            << i << " " << j << " " << k;
+      }
+  EXPECT_GT(tiles.nonAirCells(), near);
+}
+
+TEST(ActiveTiles, TheSetFollowsTheLiquidNotTheBox) {
+  // The same drop at the same h in boxes of 64^3 and 128^3 cells: the same active cells.
+  const double h = 1.0 / 128;
+  ActiveTiles small, large;
+  small.build(sphere(box(64, h), Vec3d(0.1, 0.1, 0.1), 0.1, 6 * h), static_cast<float>(5 * h),
+              static_cast<float>(-6 * h));
+  large.build(sphere(box(128, h), Vec3d(0.1, 0.1, 0.1), 0.1, 6 * h), static_cast<float>(5 * h),
+              static_cast<float>(-6 * h));
+  EXPECT_EQ(small.nonAirCells(), large.nonAirCells());
+  EXPECT_EQ(large.tileCount(), 8 * small.tileCount());
+}
+
+TEST(ActiveTiles, DeepInteriorAndAirNeedTheirNeighboursToo) {
+  // A ball of radius 27 cells centred at (28, 28, 28) in 64^3 unit cells: tile (3, 3, 3) and
+  // its neighbours (cells 16..39) lie within 11.5 sqrt(3) = 19.9 of the centre, deeper than 6,
+  // so it is deep; the far corner tile and its neighbours (cells 48..63) are at least
+  // 20.5 sqrt(3) - 27 = 8.5 outside, so air; a tile on the surface is active.
+  const GridGeometry g = box(64, 1.0);
+  const CellField phi = sphere(g, Vec3d(28, 28, 28), 27, 6);
+  ActiveTiles tiles;
+  tiles.build(phi, 5.0f, -6.0f);
+  EXPECT_EQ(tiles.kind(3, 3, 3), ActiveTiles::Kind::Deep);
+  EXPECT_EQ(tiles.kind(7, 7, 7), ActiveTiles::Kind::Air);
+  EXPECT_EQ(tiles.kind(0, 3, 3), ActiveTiles::Kind::Active);
+  EXPECT_GT(tiles.count(ActiveTiles::Kind::Deep), 0u);
+  for (int k = 0; k < 8; ++k)
+    for (int j = 0; j < 8; ++j)
+      for (int i = 0; i < 8; ++i) {
+        if (tiles.kind(i, j, k) == ActiveTiles::Kind::Active) continue;
+        for (int d = 0; d < 27; ++d) {
+          const int a = i + d % 3 - 1, b = j + (d / 3) % 3 - 1, c = k + d / 9 - 1;
+          if (a < 0 || b < 0 || c < 0 || a > 7 || b > 7 || c > 7) continue;
+          EXPECT_FALSE(tiles.kind(a, b, c) != tiles.kind(i, j, k) &&
+                       tiles.kind(a, b, c) != ActiveTiles::Kind::Active)
+              << "air next to deep at " << i << j << k;
+        }
+      }
+}
+
+TEST(ActiveTiles, RejectsAFieldThatIsNotCellCentred) {
+  ActiveTiles tiles;
+  const Field3<float> nodes(box(8, 1.0), Location::Node, 0.0f);
+  EXPECT_THROW(tiles.build(nodes, 1.0f, -1.0f), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace nbflip
