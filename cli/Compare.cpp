@@ -185,6 +185,7 @@ struct Totals {
   long substepsSum = 0;
   long pcgIterationsSum = 0;
   double volumeInitial = 0.0, volumeFinal = 0.0, energyFinal = 0.0;
+  double volumeErrorMaxAbs = 0.0;  ///< max over frames of |volume_error|
 };
 
 Totals totalsOf(const MethodRun& m, const std::vector<std::string>& phases) {
@@ -210,6 +211,8 @@ Totals totalsOf(const MethodRun& m, const std::vector<std::string>& phases) {
   t.wallPerFrame = t.wallSum / n;
   t.volumeInitial = m.rows.front().liquidVolume;
   t.volumeFinal = m.rows.back().liquidVolume;
+  for (const FrameStats& r : m.rows)
+    t.volumeErrorMaxAbs = std::max(t.volumeErrorMaxAbs, std::fabs(r.volumeError));
   t.energyFinal = m.rows.back().kineticEnergy;
   return t;
 }
@@ -228,7 +231,8 @@ json perFrameJson(const MethodRun& m, const std::vector<std::string>& phases) {
   json j = {{"frame", json::array()},         {"time", json::array()},
             {"particles", json::array()},     {"seconds", json::array()},
             {"wall_seconds", json::array()},  {"kinetic_energy", json::array()},
-            {"liquid_volume", json::array()}, {"pcg_iterations", json::array()},
+            {"liquid_volume", json::array()}, {"target_volume", json::array()},
+            {"volume_error", json::array()},  {"pcg_iterations", json::array()},
             {"substeps", json::array()},      {"phase_seconds", json::object()}};
   for (const std::string& p : phases)
     j["phase_seconds"][p] = json::array();
@@ -240,6 +244,8 @@ json perFrameJson(const MethodRun& m, const std::vector<std::string>& phases) {
     j["wall_seconds"].push_back(r.wallSeconds);
     j["kinetic_energy"].push_back(r.kineticEnergy);
     j["liquid_volume"].push_back(r.liquidVolume);
+    j["target_volume"].push_back(r.targetVolume);
+    j["volume_error"].push_back(r.volumeError);
     j["pcg_iterations"].push_back(r.pcgIterations);
     j["substeps"].push_back(r.substeps);
     for (const std::string& p : phases)
@@ -268,6 +274,7 @@ json totalsJson(const MethodRun& m, const Totals& t) {
           {"pcg_iterations_sum", t.pcgIterationsSum},
           {"liquid_volume_initial", t.volumeInitial},
           {"liquid_volume_final", t.volumeFinal},
+          {"volume_error_max_abs", t.volumeErrorMaxAbs},
           {"kinetic_energy_final", t.energyFinal},
           {"peak_rss_bytes", m.child.peakRssBytes},
           {"cpu_seconds", m.child.cpuSeconds},
@@ -407,9 +414,22 @@ void writeFramePlots(const fs::path& dir, const MethodRun runs[2], const std::st
   writePlotPng(dir / "kinetic_energy.png",
                {perFramePanel(runs, 0, "Kinetic energy" + of, "kinetic energy (J)", true,
                               [](const FrameStats& r) { return r.kineticEnergy; })});
-  writePlotPng(dir / "volume.png",
-               {perFramePanel(runs, 0, "Liquid volume" + of, "liquid volume (m#u3#d)", false,
-                              [](const FrameStats& r) { return r.liquidVolume; })});
+  // Each method against its own target (they differ when emitters or open sides are involved),
+  // and the relative error beside it.
+  PlotPanel volume = perFramePanel(runs, 0, "Liquid volume" + of, "liquid volume (m#u3#d)", false,
+                                   [](const FrameStats& r) { return r.liquidVolume; });
+  PlotPanel target =
+      perFramePanel(runs, 0, "", "", false, [](const FrameStats& r) { return r.targetVolume; });
+  for (int m = 0; m < 2; ++m) {
+    target.series[m].label = std::string(kMethodLabels[m]) + " target";
+    target.series[m].dashed = true;
+    volume.series.push_back(std::move(target.series[m]));
+  }
+  writePlotPng(
+      dir / "volume.png",
+      {volume, perFramePanel(runs, 0, "Volume error" + of, "liquid / target - 1 (%)", false,
+                             [](const FrameStats& r) { return 100.0 * r.volumeError; })},
+      1400);
 }
 
 void writeScalingPlot(const fs::path& file, const std::vector<ScalingPoint>& points,
@@ -583,6 +603,8 @@ std::string markdown(const Report& r) {
            runs[1].child.cpuSeconds);
   ratioRow(md, "liquid volume, final / initial", "%.4f", ratio(f.volumeFinal, f.volumeInitial),
            ratio(n.volumeFinal, n.volumeInitial));
+  ratioRow(md, "largest |volume error| over frames (%)", "%.3f", 100.0 * f.volumeErrorMaxAbs,
+           100.0 * n.volumeErrorMaxAbs);
   ratioRow(md, "kinetic energy, final frame (J)", "%.4g", f.energyFinal, n.energyFinal);
 
   md << "\n## Time per phase\n\nSeconds per stepped frame, solver phases by FLIP's cost; the "
@@ -608,7 +630,7 @@ std::string markdown(const Report& r) {
      << "![Particles per frame](particles.png)\n\n"
      << "![Solver seconds per frame](seconds.png)\n\n"
      << "![Kinetic energy per frame](kinetic_energy.png)\n\n"
-     << "![Liquid volume per frame](volume.png)\n\n";
+     << "![Liquid volume per frame against the target, and the volume error](volume.png)\n\n";
 
   const std::size_t rows = std::min(runs[0].rows.size(), runs[1].rows.size());
   const std::size_t every = (rows + kMaxTableRows - 1) / kMaxTableRows;

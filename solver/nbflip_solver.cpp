@@ -12,6 +12,7 @@
 
 #include "solver/levelset/Advection.h"
 #include "solver/levelset/LevelSet.h"
+#include "solver/levelset/LiquidVolume.h"
 #include "solver/transfer/GridToParticle.h"
 #include "solver/transfer/ParticleToGrid.h"
 
@@ -62,6 +63,16 @@ double minDistance(const std::vector<PlacedShape>& shapes, const Vec3d& x, doubl
     }
   }
   return best;
+}
+
+/// The cells a box overlaps, clamped to the grid.
+void cellsOverlapping(const GridGeometry& g, const Aabb& box, Vec3i& lo, Vec3i& hi) {
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = std::clamp(static_cast<int>(std::floor((box.min[a] - g.origin[a]) / g.h)), 0,
+                       g.cells[a] - 1);
+    hi[a] = std::clamp(static_cast<int>(std::floor((box.max[a] - g.origin[a]) / g.h)), 0,
+                       g.cells[a] - 1);
+  }
 }
 
 /// One pass of the separable [1 2 1]/4 filter along each axis: damps the cell-scale bumps that
@@ -207,6 +218,9 @@ void NbflipSolver::initialize() {
   }
   extrapolate(velocity_, valid, redistanceBandCells(), levelSetWorkspace_);
   pressure_.fill(0.0f);
+  volume_ = VolumeAccount{};
+  volume_.initial = liquidVolume();
+  divergenceSource_ = 0.0;
   updateActiveTiles();
 }
 
@@ -319,11 +333,21 @@ FrameAdvance NbflipSolver::advanceTo(double frameEnd, const std::function<bool()
 
 SubstepResult NbflipSolver::substep(double dt) {
   const double t1 = time_ + dt;
+  substepEnd_ = t1;
   SubstepResult result;
   result.dt = dt;
   {
     auto p = timer_.phase("obstacles");
     updateObstacles(t1);
+  }
+  {
+    // Before anything moves: the outflow and the emitters' fill are measured on the state the
+    // substep starts from and the velocity it moves the liquid with.
+    auto p = timer_.phase("volume");
+    accountOutflow(dt);
+    // phiScratch_ is free outside the level-set phase.
+    if (!scene_.emitters.empty())
+      emitterLiquidBefore_ = liquidInEmitters(t1, dt, liquidPhi_, true, phiScratch_);
   }
   {
     auto p = timer_.phase("advect_particles");
@@ -344,6 +368,17 @@ SubstepResult NbflipSolver::substep(double dt) {
   {
     auto p = timer_.phase("levelset");
     updateLevelSet();
+  }
+  {
+    // An emitter adds what it filled of its shape beyond the liquid that flowed into it: the
+    // liquid inside it now minus the previous liquid carried along this substep's velocity.
+    // Both are read the same way, so a sliver of the shape that the level set never quite fills
+    // is not counted again at every substep. pressurePhi_ is rebuilt before the solve.
+    auto p = timer_.phase("volume");
+    if (!scene_.emitters.empty())
+      volume_.emitted +=
+          liquidInEmitters(t1, dt, liquidPhi_, false, pressurePhi_) - emitterLiquidBefore_;
+    if (scene_.solver.volumeCorrection) holdSurfaceVolume();
   }
   {
     auto p = timer_.phase("combine_velocity");
@@ -465,22 +500,23 @@ void NbflipSolver::advectGrid(double dt) {
   advectVelocity(velocity_, velocity_, dt, gridAdvected_, &velocityRegion);
 }
 
+template <class F>
+void NbflipSolver::forEachActiveEmitter(double t, F&& f) const {
+  for (std::size_t e = 0; e < scene_.emitters.size(); ++e) {
+    const EmitterSettings& em = scene_.emitters[e];
+    if (t < em.start || t > em.end) continue;
+    Vec3i lo, hi;
+    cellsOverlapping(geometry_, emitterShapes_[e].worldBounds(t), lo, hi);
+    f(em, emitterShapes_[e], lo, hi);
+  }
+}
+
 void NbflipSolver::emitLiquid(double t) {
   const GridGeometry& g = geometry_;
   const double h = g.h;
   const int ppc = scene_.solver.particlesPerCell;
-  for (std::size_t e = 0; e < scene_.emitters.size(); ++e) {
-    const EmitterSettings& em = scene_.emitters[e];
-    if (t < em.start || t > em.end) continue;
-    const PlacedShape& shape = emitterShapes_[e];
-    const Aabb box = shape.worldBounds(t);
-    Vec3i lo, hi;
-    for (int a = 0; a < 3; ++a) {
-      lo[a] = std::clamp(static_cast<int>(std::floor((box.min[a] - g.origin[a]) / h)), 0,
-                         g.cells[a] - 1);
-      hi[a] = std::clamp(static_cast<int>(std::floor((box.max[a] - g.origin[a]) / h)), 0,
-                         g.cells[a] - 1);
-    }
+  forEachActiveEmitter(t, [&](const EmitterSettings& em, const PlacedShape& shape, const Vec3i& lo,
+                              const Vec3i& hi) {
     const Vec3i span = hi - lo + Vec3i::Ones();
     const std::size_t boxCells = static_cast<std::size_t>(span.x()) * span.y() * span.z();
     auto local = [&](const Vec3i& c) {
@@ -535,7 +571,7 @@ void NbflipSolver::emitLiquid(double t) {
               if (shape.signedDistance(f.position(i, j, k), t) < 0.0) f(i, j, k) = v[a];
       }
     }
-  }
+  });
 }
 
 void NbflipSolver::transferParticlesToGrid() {
@@ -652,6 +688,14 @@ PressureResult NbflipSolver::solvePressure(double dt) {
   PressureInput in{pressurePhi_,           faceOpen_, solidVelocity_,
                    scene_.domain.boundary, dt,        scene_.solver.density,
                    scene_.solver.pressure};
+  if (scene_.solver.volumeCorrection) {
+    auto p = timer_.phase("volume");
+    // On the volume the particles and the advected grid gave, before the surface was moved to
+    // the target: the drift of the liquid itself, which the surface shift only hides.
+    divergenceSource_ =
+        volumeCorrectionDivergence(volume_, rawVolume_, dt, scene_.solver.volumeCorrectionGain);
+    in.divergenceSource = divergenceSource_;
+  }
   return projectPressure(velocity_, in, pressure_, validFaces_, pressureWorkspace_);
 }
 
@@ -751,6 +795,116 @@ void NbflipSolver::resampleParticles(double t) {
   particles_.compact(keep);
   for (std::size_t s = 0; s < added; ++s)
     if (newKeep[s]) particles_.add(newPos[s], newVel[s]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The volume account
+
+void NbflipSolver::holdSurfaceVolume() {
+  // The level set rebuilt from particles gains volume where they spread (spray, thin sheets) and
+  // loses it where a sheet is thinner than the grid can hold: move the surface by the one
+  // distance d that makes the measured volume the target (a global level-set volume correction;
+  // at most half a cell, so a target out of reach is left to the divergence source). Inside an
+  // emitter the emitter decides the liquid: a shift there would be refilled, and counted as
+  // emitted, at the next substep, so those cells keep their value.
+  rawVolume_ = liquidVolume();
+  const double h = geometry_.h;
+  const double t = substepEnd_;
+  const CellFlags* frozen = nullptr;
+  forEachActiveEmitter(
+      t, [&](const EmitterSettings&, const PlacedShape& shape, const Vec3i& lo, const Vec3i& hi) {
+        if (!frozen) {
+          if (emitterCells_.dims() != geometry_.cells)
+            emitterCells_ = CellFlags(geometry_, Location::CellCenter);
+          emitterCells_.fill(0);
+          frozen = &emitterCells_;
+        }
+        for (int k = lo.z(); k <= hi.z(); ++k)
+          for (int j = lo.y(); j <= hi.y(); ++j)
+            for (int i = lo.x(); i <= hi.x(); ++i)
+              if (shape.signedDistance(geometry_.cellCenter(i, j, k), t) < h)
+                emitterCells_(i, j, k) = 1;
+      });
+  const float d =
+      static_cast<float>(offsetForVolume(liquidPhi_, volume_.target(), 0.5 * h, 1e-4, frozen));
+  if (d == 0.0f) return;
+  // Values at the redistancing clamp (more than the band from the surface, which d < h/2 cannot
+  // reach) keep it, so that the active set still finds its air and deep tiles there.
+  const float erosion = static_cast<float>(surfaceErosion());
+  const float clamp = static_cast<float>(0.999 * redistanceBandCells() * h);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
+                    [&](const auto& r) {
+                      for (std::size_t c = r.begin(); c < r.end(); ++c) {
+                        if (frozen && emitterCells_[c]) continue;
+                        if (std::fabs(liquidPhi_[c] - erosion) >= clamp) continue;
+                        liquidPhi_[c] = std::max(liquidPhi_[c] + d, -solidPhiCells_[c]);
+                      }
+                    });
+}
+
+void NbflipSolver::accountOutflow(double dt) {
+  // Liquid crossing an open side leaves the domain (keepParticlesInDomain drops its particles):
+  // the volume flux u.n dt through each boundary face, times the wet part of the face. The wet
+  // part is the fraction of 4 x 4 points on the face where phi, read as liquidVolume() reads it
+  // (the border cells' values extended to the face), is negative. Inflow cannot happen: there is
+  // no liquid outside.
+  const GridGeometry& g = geometry_;
+  const double h = g.h;
+  constexpr int kSub = 4;
+  for (int a = 0; a < 3; ++a)
+    for (int side = 0; side < 2; ++side) {
+      if (scene_.domain.boundary[2 * a + side] != Boundary::Open) continue;
+      const int b = (a + 1) % 3, c = (a + 2) % 3;
+      const FaceField& u = velocity_[a];
+      double flux = 0.0;  // serial: the same sum on any number of threads
+      for (int jc = 0; jc < g.cells[c]; ++jc)
+        for (int jb = 0; jb < g.cells[b]; ++jb) {
+          Vec3i cell;
+          cell[a] = side ? g.cells[a] - 1 : 0;
+          cell[b] = jb;
+          cell[c] = jc;
+          if (liquidPhi_(cell.x(), cell.y(), cell.z()) > 2.0 * h) continue;  // dry
+          Vec3i face = cell;
+          face[a] += side;
+          const double un = (side ? 1.0 : -1.0) * u(face.x(), face.y(), face.z());
+          if (un <= 0.0) continue;
+          int wet = 0;
+          for (int sc = 0; sc < kSub; ++sc)
+            for (int sb = 0; sb < kSub; ++sb) {
+              Vec3d x;
+              x[a] = side ? g.maxCorner()[a] : g.origin[a];
+              x[b] = g.origin[b] + h * (jb + (sb + 0.5) / kSub);
+              x[c] = g.origin[c] + h * (jc + (sc + 0.5) / kSub);
+              wet += liquidPhi_.interpolate(x) < 0.0f ? 1 : 0;
+            }
+          flux += un * wet / double(kSub * kSub);
+        }
+      volume_.outflow += flux * h * h * dt;
+    }
+}
+
+double NbflipSolver::liquidInEmitters(double t, double dt, const CellField& phi, bool advect,
+                                      CellField& scratch) const {
+  // The volume of {phi < 0} inside each active emitter's shape: the measure of max(phi, shape
+  // distance) over the bricks the emitter touches (enclosedVolumeNear reads one cell around them,
+  // and the shape distance is positive there). With `advect`, phi is first carried along this
+  // substep's velocity (semi-Lagrangian, as NB-FLIP's grid level set is).
+  const GridGeometry& g = geometry_;
+  double inside = 0.0;
+  forEachActiveEmitter(
+      t, [&](const EmitterSettings&, const PlacedShape& shape, const Vec3i& lo, const Vec3i& hi) {
+        const Vec3i lo1 = (lo - Vec3i::Ones()).cwiseMax(0);
+        const Vec3i hi1 = (hi + Vec3i::Ones()).cwiseMin(g.cells - Vec3i::Ones());
+        for (int k = lo1.z(); k <= hi1.z(); ++k)
+          for (int j = lo1.y(); j <= hi1.y(); ++j)
+            for (int i = lo1.x(); i <= hi1.x(); ++i) {
+              const Vec3d x = g.cellCenter(i, j, k);
+              const float p = advect ? phi.interpolate(backtrace(velocity_, x, dt)) : phi(i, j, k);
+              scratch(i, j, k) = std::max(p, static_cast<float>(shape.signedDistance(x, t)));
+            }
+        inside += enclosedVolumeNear(scratch, lo, hi);
+      });
+  return inside;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -868,17 +1022,7 @@ void NbflipSolver::checkFinite() const {
 // Measurements and state
 
 double NbflipSolver::liquidVolume() const {
-  const double h = geometry_.h;
-  const auto& phi = liquidPhi_.array().values();
-  const double cells = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, phi.size(), 8192), 0.0,
-      [&](const auto& r, double acc) {
-        for (std::size_t c = r.begin(); c < r.end(); ++c)
-          acc += std::clamp(0.5 - phi[c] / h, 0.0, 1.0);
-        return acc;
-      },
-      std::plus<double>());
-  return cells * h * h * h;
+  return enclosedVolume(liquidPhi_);
 }
 
 double NbflipSolver::kineticEnergy() const {
@@ -916,7 +1060,8 @@ std::size_t NbflipSolver::particlesInsideSolids() const {
 }
 
 SolverSnapshot NbflipSolver::snapshot() const {
-  return SolverSnapshot{time_, substepCount_, particles_, velocity_, liquidPhi_, pressure_};
+  return SolverSnapshot{time_,      substepCount_, particles_, velocity_,
+                        liquidPhi_, pressure_,     volume_};
 }
 
 void NbflipSolver::restore(SolverSnapshot s) {
@@ -926,6 +1071,8 @@ void NbflipSolver::restore(SolverSnapshot s) {
   velocity_ = std::move(s.velocity);
   liquidPhi_ = std::move(s.liquidPhi);
   pressure_ = std::move(s.pressure);
+  volume_ = s.volume;
+  divergenceSource_ = 0.0;
   particles_.withAffine = scene_.solver.method == Method::Apic;
   if (particles_.withAffine && particles_.affine.size() != particles_.size())
     particles_.affine.assign(particles_.size(), Mat3f::Zero());

@@ -19,6 +19,7 @@
 #include "solver/particles/ParticleBins.h"
 #include "solver/particles/Particles.h"
 #include "solver/pressure/PressureSolver.h"
+#include "solver/pressure/VolumeCorrection.h"
 #include "solver/scene/Scene.h"
 #include "solver/sim/PhaseTimer.h"
 
@@ -46,6 +47,7 @@ struct SolverSnapshot {
   MacGrid velocity;
   CellField liquidPhi;
   CellField pressure;
+  VolumeAccount volume;
 };
 
 class NbflipSolver {
@@ -80,8 +82,15 @@ class NbflipSolver {
   double bandWidth() const { return scene_.solver.narrowBand.width * geometry_.h; }
   double combinationWidth() const { return scene_.solver.narrowBand.combination * geometry_.h; }
 
-  /// Liquid volume (m^3) from the level set: sum of clamp(1/2 - phi/h, 0, 1) h^3.
+  /// Liquid volume (m^3): the volume the level set encloses, sub-cell accurate (enclosedVolume in
+  /// levelset/LiquidVolume.h).
   double liquidVolume() const;
+  /// What the liquid volume should be (initial + emitted - outflow), term by term.
+  const VolumeAccount& volumeAccount() const { return volume_; }
+  /// Starts the account afresh from the current volume (a state restored without one).
+  void resetVolumeTarget() { volume_ = VolumeAccount{liquidVolume()}; }
+  /// The divergence source (1/s) the last pressure solve applied (0 without volume correction).
+  double lastDivergenceSource() const { return divergenceSource_; }
   /// 1/2 rho |u|^2 integrated over liquid cells (J).
   double kineticEnergy() const;
   /// Number of particles whose position is inside a solid obstacle (exact SDF < 0).
@@ -112,8 +121,17 @@ class NbflipSolver {
   void extrapolateVelocity();
   void transferGridToParticles();
   void resampleParticles(double t);
+  // The volume account, measured beside the phases (timed as "volume").
+  void accountOutflow(double dt);
+  /// Liquid volume inside the emitters active at t (phi as it is, or carried along dt first).
+  double liquidInEmitters(double t, double dt, const CellField& phi, bool advect,
+                          CellField& scratch) const;
+  void holdSurfaceVolume();
 
   // Helpers.
+  /// f(settings, shape, lo, hi) for every emitter active at t, with the cells its bounds overlap.
+  template <class F>
+  void forEachActiveEmitter(double t, F&& f) const;
   void closeThinSolids(double t);
   void pushParticlesOutOfSolids(double t);
   void keepParticlesInDomain();
@@ -139,6 +157,12 @@ class NbflipSolver {
   bool staticSolidsSampled_ = false;
   bool activeSet_ = true;
   ActiveTiles tiles_;
+  VolumeAccount volume_;
+  double divergenceSource_ = 0.0;
+  double rawVolume_ = 0.0;
+  double emitterLiquidBefore_ = 0.0;
+  double substepEnd_ = 0.0;
+  CellFlags emitterCells_;  ///< cells the surface hold leaves to the emitters
 
   // State carried between substeps.
   Particles particles_;

@@ -316,6 +316,8 @@ CheckpointData readCheckpointLayout(const H5::H5File& h5) {
   data.rngState = readBytes(h5, "rng_state");
   data.sceneJson = readBytes(h5, "scene_json");
   data.emitterCarry = readVector<double>(h5, "emitter_carry");
+  if (h5.nameExists("volume_account"))
+    data.volumeAccount = readVector<double>(h5, "volume_account");
 
   if (!h5.nameExists("grid")) throw std::runtime_error("group 'grid' is missing");
   const H5::Group grid = h5.openGroup("grid");
@@ -421,6 +423,8 @@ void writeCheckpointH5(const std::filesystem::path& file, const CheckpointData& 
     writeBytes(h5, "scene_json", data.sceneJson);
     writeDataset<double, 1>(h5, "emitter_carry", {data.emitterCarry.size()},
                             data.emitterCarry.data());
+    writeDataset<double, 1>(h5, "volume_account", {data.volumeAccount.size()},
+                            data.volumeAccount.data());
 
     H5::Group grid = h5.createGroup("grid");
     writeArrayAttribute(grid, "cells", toArray(data.geometry.cells));

@@ -332,7 +332,8 @@ void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSy
             }
           }
           sys.diag[r] = diag;
-          sys.rhs[r] = -netFlux / h;
+          // A p = b with b = -div u* + s leaves div u = s after the update (s = 0: incompressible).
+          sys.rhs[r] = -netFlux / h + in.divergenceSource;
           anchored[r] = dirichlet ? 1 : 0;
           ++r;
         }

@@ -19,6 +19,10 @@ struct PressureInput {
   double dt = 0.0;
   double density = 1000.0;
   PressureSettings settings;
+  /// The divergence (1/s) the projected velocity is to have on every liquid cell instead of 0:
+  /// the volume correction's source term (VolumeCorrection.h; Kim et al. 2007, Eq. 4). A sealed,
+  /// completely full region keeps its volume whatever this says (its rhs mean is removed).
+  double divergenceSource = 0.0;
 };
 
 /// Solver result: what the PCG did (DESIGN style rule 5: no printing).

@@ -59,6 +59,10 @@ struct SolverSettings {
   PressureSettings pressure;
   double density = 1000.0;  ///< kg/m^3 (water); pressure comes out in Pa
   unsigned seed = 1;        ///< seeds particle jitter; same seed = same run
+  /// Hold the liquid volume to initial + emitted - outflow (solver/pressure/VolumeCorrection.h);
+  /// false leaves the volume to the level set as it comes.
+  bool volumeCorrection = true;
+  double volumeCorrectionGain = 10.0;  ///< 1/s: the controller's proportional gain kp
 };
 
 /// Pose of a shape: world = translate + R(rotate_deg) * (scale .* local).

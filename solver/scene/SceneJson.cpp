@@ -262,6 +262,8 @@ void parseSolver(ObjectReader& r, SolverSettings& s) {
   }
   r.number("density", s.density, Bounds::above(0));
   r.integer("seed", s.seed, Bounds::atLeast(0));
+  r.boolean("volume_correction", s.volumeCorrection);
+  r.number("volume_correction_gain", s.volumeCorrectionGain, Bounds::aboveUpTo(0, 1000));
   r.finish();
 }
 
@@ -660,7 +662,9 @@ nlohmann::json toJson(const Scene& scene) {
           {"max_iterations", s.pressure.maxIterations},
           {"preconditioner", nameJson(kPreconditioners, s.pressure.preconditioner)}}},
         {"density", s.density},
-        {"seed", s.seed}}},
+        {"seed", s.seed},
+        {"volume_correction", s.volumeCorrection},
+        {"volume_correction_gain", s.volumeCorrectionGain}}},
       {"fluids", std::move(fluids)},
       {"emitters", std::move(emitters)},
       {"obstacles", std::move(obstacles)},

@@ -21,6 +21,10 @@ struct FrameStats {
   double time = 0.0;  ///< simulated seconds at the end of the frame
   std::size_t particles = 0;
   double liquidVolume = 0.0;   ///< m^3, from the level set
+  double targetVolume = 0.0;   ///< m^3, initial + emitted - outflow (DESIGN section 7)
+  double volumeError = 0.0;    ///< liquidVolume / targetVolume - 1 (0 with no target)
+  double emittedVolume = 0.0;  ///< m^3, what the emitters have added since the start
+  double outflowVolume = 0.0;  ///< m^3, what has left through open domain faces
   double kineticEnergy = 0.0;  ///< J, 1/2 rho |u|^2 over liquid cells
   int substeps = 0;
   int pcgIterations = 0;     ///< max over the frame's substeps
@@ -45,6 +49,10 @@ inline constexpr std::tuple kStatsFields{StatsField{"frame", &FrameStats::frame}
                                          StatsField{"time", &FrameStats::time},
                                          StatsField{"particles", &FrameStats::particles},
                                          StatsField{"liquid_volume", &FrameStats::liquidVolume},
+                                         StatsField{"target_volume", &FrameStats::targetVolume},
+                                         StatsField{"volume_error", &FrameStats::volumeError},
+                                         StatsField{"emitted_volume", &FrameStats::emittedVolume},
+                                         StatsField{"outflow_volume", &FrameStats::outflowVolume},
                                          StatsField{"kinetic_energy", &FrameStats::kineticEnergy},
                                          StatsField{"substeps", &FrameStats::substeps},
                                          StatsField{"pcg_iterations", &FrameStats::pcgIterations},

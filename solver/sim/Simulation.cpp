@@ -39,6 +39,7 @@ CheckpointData makeCheckpoint(const NbflipSolver& solver, int frame) {
   cp.velocity = std::move(s.velocity);
   cp.liquidPhi = std::move(s.liquidPhi);
   cp.pressure = std::move(s.pressure);
+  cp.volumeAccount = {s.volume.initial, s.volume.emitted, s.volume.outflow, s.volume.errorIntegral};
   cp.sceneJson = resumeIdentity(solver.scene()).dump();
   return cp;
 }
@@ -148,7 +149,11 @@ class FrameLoop {
     s.velocity = std::move(cp.velocity);
     s.liquidPhi = std::move(cp.liquidPhi);
     s.pressure = std::move(cp.pressure);
+    const std::vector<double>& v = cp.volumeAccount;
+    if (v.size() == 4) s.volume = VolumeAccount{v[0], v[1], v[2], v[3]};
     solver_.restore(std::move(s));
+    // A checkpoint from before the volume account: hold the volume it resumes with.
+    if (v.size() != 4) solver_.resetVolumeTarget();
     truncateStatsLog(run_.statsFile(), cp.frame);
     return cp.frame;
   }
@@ -159,6 +164,11 @@ class FrameLoop {
     st.time = solver_.time();
     st.particles = solver_.particles().size();
     st.liquidVolume = solver_.liquidVolume();
+    const VolumeAccount& account = solver_.volumeAccount();
+    st.targetVolume = account.target();
+    st.volumeError = st.targetVolume > 0.0 ? st.liquidVolume / st.targetVolume - 1.0 : 0.0;
+    st.emittedVolume = account.emitted;
+    st.outflowVolume = account.outflow;
     st.kineticEnergy = solver_.kineticEnergy();
     st.substeps = adv.substeps;
     st.pcgIterations = adv.maxPcgIterations;

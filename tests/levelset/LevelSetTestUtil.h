@@ -1,7 +1,10 @@
 #pragma once
 // Helpers shared by the level-set tests: small grids and running code on a fixed thread count.
+#include <functional>
+
 #include <tbb/task_arena.h>
 
+#include "solver/grid/Field3.h"
 #include "solver/grid/GridGeometry.h"
 
 namespace nbflip::testing {
@@ -12,6 +15,16 @@ inline GridGeometry cubeGrid(int cells, double h, const Vec3d& origin = Vec3d::Z
   g.h = h;
   g.origin = origin;
   return g;
+}
+
+/// A cell-centred field of f at the cell centres of g.
+inline CellField sampleCells(const GridGeometry& g, const std::function<double(const Vec3d&)>& f) {
+  CellField phi = makeCellField(g);
+  for (int k = 0; k < g.cells.z(); ++k)
+    for (int j = 0; j < g.cells.y(); ++j)
+      for (int i = 0; i < g.cells.x(); ++i)
+        phi(i, j, k) = static_cast<float>(f(g.cellCenter(i, j, k)));
+  return phi;
 }
 
 /// Runs f on an arena of `threads` worker threads and returns its result.

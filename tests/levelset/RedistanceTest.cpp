@@ -17,12 +17,7 @@ using testing::cubeGrid;
 using testing::withThreads;
 
 CellField sample(const GridGeometry& g, const std::function<double(const Vec3d&)>& f) {
-  CellField phi = makeCellField(g);
-  for (int k = 0; k < g.cells.z(); ++k)
-    for (int j = 0; j < g.cells.y(); ++j)
-      for (int i = 0; i < g.cells.x(); ++i)
-        phi(i, j, k) = static_cast<float>(f(g.cellCenter(i, j, k)));
-  return phi;
+  return testing::sampleCells(g, f);
 }
 
 struct Errors {

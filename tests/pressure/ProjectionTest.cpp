@@ -107,6 +107,41 @@ TEST(Projection, HydrostaticTankHasRhoGDepthPressureAndNoVelocity) {
   EXPECT_LT(e.maxSpeed, 1e-6);
 }
 
+TEST(Projection, DivergenceSourceIsTheDivergenceLeftOnEveryLiquidCell) {
+  // The volume correction's term (PressureInput::divergenceSource): the projected velocity has
+  // div u = s on every unknown, so the liquid's volume changes at the rate s V. s < 0 shrinks it:
+  // the open top then flows inwards (v < 0 on the top faces of the pool).
+  PressureScene s = stillTank();
+  s.applyGravityStep();
+  const double source = -0.05;  // 1/s
+  Projected p;
+  p.before = s.velocity;
+  PressureInput in = s.input();
+  in.divergenceSource = source;
+  p.result = projectPressure(s.velocity, in, p.pressure, p.valid);
+  ASSERT_TRUE(p.result.converged);
+  const PoissonSystem sys = assemblePoisson(p.before, s.input());
+  double worst = 0.0;
+  for (const std::int32_t c : sys.cellOfUnknown) {
+    const int i = c % s.g.cells.x();
+    const int j = (c / s.g.cells.x()) % s.g.cells.y();
+    const int k = c / (s.g.cells.x() * s.g.cells.y());
+    worst = std::max(worst, std::fabs(s.divergence(s.velocity, i, j, k) - source));
+  }
+  EXPECT_LT(worst, 1e-5 * std::fabs(source) + 1e-6);
+  // Zero source: bit for bit the plain projection.
+  PressureScene a = stillTank(), b = stillTank();
+  a.applyGravityStep();
+  b.applyGravityStep();
+  PressureInput zero = b.input();
+  zero.divergenceSource = 0.0;
+  const Projected pa = project(a);
+  CellField pb;
+  FaceMask vb;
+  projectPressure(b.velocity, zero, pb, vb);
+  EXPECT_EQ(pa.pressure.array().values(), pb.array().values());
+}
+
 TEST(Projection, HydrostaticAroundObstaclesStaysAtRest) {
   // Still water around a submerged sphere and one piercing the surface. With the solid's (zero)
   // velocity on the covered part of each face, the linear pressure is still the exact discrete

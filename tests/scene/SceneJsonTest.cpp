@@ -130,6 +130,11 @@ TEST(SceneJson, WrongTypesAreErrors) {
                   "must be a number, got a string");
   expectOnlyError(with(minimalDoc(), "/output/surface_vdb", 1), "/output/surface_vdb",
                   "must be true or false, got an integer");
+  expectOnlyError(with(minimalDoc(), "/solver/volume_correction", "yes"),
+                  "/solver/volume_correction", "must be true or false, got a string");
+  EXPECT_FALSE(
+      parseOk(with(minimalDoc(), "/solver/volume_correction", false)).solver.volumeCorrection);
+  EXPECT_TRUE(parseOk(minimalDoc()).solver.volumeCorrection);
   expectOnlyError(with(minimalDoc(), "/name", 7), "/name", "must be a string");
   expectOnlyError(with(minimalDoc(), "/solver", Json::array()), "/solver",
                   "must be an object {...}, got an array");
@@ -461,6 +466,8 @@ TEST(SceneJson, SolverRanges) {
       {"/solver/pressure/tolerance", 1, "must be a number greater than 0 and less than 1", 1e-10},
       {"/solver/pressure/max_iterations", 0, "between 1 and 100000", 100000},
       {"/solver/density", 0, "must be a number greater than 0", 1.2},
+      {"/solver/volume_correction_gain", 0, "must be a number greater than 0 and at most 1000",
+       1000},
       {"/solver/seed", -1, "must be an integer of at least 0 (got -1)", 4294967295u},
       {"/solver/seed", 4294967296u, "between 0 and 4294967295 (got 4294967296)", 0},
       {"/output/every", 2147483648u, "between 1 and 2147483647 (got 2147483648)", 1},

@@ -160,12 +160,8 @@ TEST(Solver, EmitterAddsLiquidAtItsFlowRate) {
   // A 0.1 m x 0.1 m square jet at 1 m/s adds 0.01 m^3/s once its column has formed.
   Scene s = testing::tank(Vec3d(0.5, 0.5, 0.5), 20, Method::NbFlip);
   s.gravity = Vec3d::Zero();
-  EmitterSettings e;
-  e.shape = box(Vec3d(0.2, 0.35, 0.2), Vec3d(0.3, 0.45, 0.3));
-  e.velocity = Vec3d(0, -1, 0);
-  e.start = 0.0;
-  e.end = 1.0;
-  s.emitters.push_back(e);
+  s.emitters.push_back(
+      testing::boxEmitter(Vec3d(0.2, 0.35, 0.2), Vec3d(0.3, 0.45, 0.3), Vec3d(0, -1, 0)));
   NbflipSolver solver(s, {});
   solver.initialize();
   solver.advanceTo(0.1);

@@ -33,6 +33,16 @@ inline ObstacleSettings movingObstacle(ShapeSettings shape, const Vec3d& at,
   return o;
 }
 
+/// A box emitter from t = 0 to 1 s.
+inline EmitterSettings boxEmitter(const Vec3d& lo, const Vec3d& hi, const Vec3d& velocity) {
+  EmitterSettings e;
+  e.shape = box(lo, hi);
+  e.velocity = velocity;
+  e.start = 0.0;
+  e.end = 1.0;
+  return e;
+}
+
 /// Closed on every side but an open top; no outputs.
 inline Scene tank(const Vec3d& size, int resolution, Method method) {
   Scene s;
