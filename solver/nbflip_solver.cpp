@@ -825,8 +825,8 @@ void NbflipSolver::holdSurfaceVolume() {
               if (shape.signedDistance(geometry_.cellCenter(i, j, k), t) < h)
                 emitterCells_(i, j, k) = 1;
       });
-  const float d =
-      static_cast<float>(offsetForVolume(liquidPhi_, volume_.target(), 0.5 * h, 1e-4, frozen));
+  const float d = static_cast<float>(offsetForVolume(liquidPhi_, rawVolume_, volume_.target(),
+                                                     0.5 * h, 2e-4, frozen, volume_.surfaceArea));
   if (d == 0.0f) return;
   // Values at the redistancing clamp (more than the band from the surface, which d < h/2 cannot
   // reach) keep it, so that the active set still finds its air and deep tiles there.

@@ -19,8 +19,8 @@ struct CheckpointData {
   std::uint64_t substepCount = 0;    ///< substeps taken since the start of the run
   std::string rngState;              ///< serialised random engine (any bytes)
   std::vector<double> emitterCarry;  ///< per emitter: fractional particles not yet emitted
-  /// The solver's volume account: initial, emitted, outflow (m^3), error integral (s); empty in
-  /// checkpoints written before it existed.
+  /// The solver's volume account: initial, emitted, outflow (m^3), error integral (s), surface
+  /// area (m^2); empty in checkpoints written before it existed.
   std::vector<double> volumeAccount;
   GridGeometry geometry;
   Particles particles;    ///< affine matrices only when the method uses them (APIC)

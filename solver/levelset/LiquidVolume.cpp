@@ -137,17 +137,21 @@ double enclosedVolumeNear(const CellField& phi, const Vec3i& lo, const Vec3i& hi
 
 namespace nbflip {
 
-double offsetForVolume(const CellField& phi, double target, double maxOffset, double tolerance,
-                       const CellFlags* frozen) {
+double offsetForVolume(const CellField& phi, double volume, double target, double maxOffset,
+                       double tolerance, const CellFlags* frozen, double& area) {
   // Secant iterations on V(d) = enclosedVolume(phi, d), which falls monotonically in d at the
-  // rate of the surface area; the first pair is 0 and a probe of a hundredth of a cell.
+  // rate of the surface area: the first step with the caller's area (the last call's, which
+  // changes little from one substep to the next; a probe of a hundredth of a cell without one).
   const double h = phi.geometry().h;
-  double d0 = 0.0, v0 = enclosedVolume(phi, 0.0, frozen);
+  double d0 = 0.0, v0 = volume;
   if (!(target > 0.0) || std::fabs(v0 - target) <= tolerance * target) return 0.0;
-  double d1 = (v0 > target ? 1.0 : -1.0) * 0.01 * h;
+  double d1 = area > 0.0 ? std::clamp((v0 - target) / area, -maxOffset, maxOffset)
+                         : (v0 > target ? 1.0 : -1.0) * 0.01 * h;
+  if (d1 == 0.0) return 0.0;
   double v1 = enclosedVolume(phi, d1, frozen);
   for (int iter = 0; iter < 6 && std::fabs(v1 - target) > tolerance * target; ++iter) {
     if (v1 == v0) break;  // no surface to move (all liquid or all air within reach)
+    area = (v0 - v1) / (d1 - d0);
     const double d2 = std::clamp(d1 + (target - v1) * (d1 - d0) / (v1 - v0), -maxOffset, maxOffset);
     d0 = d1;
     v0 = v1;
@@ -155,6 +159,7 @@ double offsetForVolume(const CellField& phi, double target, double maxOffset, do
     v1 = enclosedVolume(phi, d1, frozen);
     if (std::fabs(d1) == maxOffset) break;
   }
+  if (v1 != v0 && d1 != d0) area = (v0 - v1) / (d1 - d0);
   return d1;
 }
 

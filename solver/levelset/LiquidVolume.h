@@ -20,10 +20,11 @@ double enclosedVolume(const CellField& phi, double offset = 0.0, const CellFlags
 double enclosedVolumeNear(const CellField& phi, const Vec3i& lo, const Vec3i& hi);
 
 /// The constant d, |d| <= maxOffset, for which enclosedVolume(phi, d, frozen) is target to a
-/// relative `tolerance` (secant iterations, a few measures of the grid); the bound when it is out
-/// of reach. 0 when target <= 0 or already met.
-double offsetForVolume(const CellField& phi, double target, double maxOffset, double tolerance,
-                       const CellFlags* frozen = nullptr);
+/// relative `tolerance`, given volume = enclosedVolume(phi) (secant iterations, usually one or
+/// two measures of the grid); the bound when it is out of reach, 0 when target <= 0 or already
+/// met. `area` (m^2, -dV/dd) seeds the first step when > 0 and returns the last secant's.
+double offsetForVolume(const CellField& phi, double volume, double target, double maxOffset,
+                       double tolerance, const CellFlags* frozen, double& area);
 
 /// Fraction (0..1) of a tetrahedron where the linear function with these vertex values is
 /// negative. Exposed for the tests.

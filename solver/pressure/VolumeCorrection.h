@@ -20,6 +20,7 @@ struct VolumeAccount {
   double emitted = 0.0;  ///< m^3: the parts of emitter shapes that were not liquid when filled
   double outflow = 0.0;  ///< m^3: liquid carried out through open domain faces
   double errorIntegral = 0.0;  ///< s: the controller's integral of the relative error
+  double surfaceArea = 0.0;    ///< m^2: -dV/dd of the last surface hold (seeds the next one)
 
   double target() const { return initial + emitted - outflow; }
 };

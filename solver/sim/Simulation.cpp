@@ -39,7 +39,8 @@ CheckpointData makeCheckpoint(const NbflipSolver& solver, int frame) {
   cp.velocity = std::move(s.velocity);
   cp.liquidPhi = std::move(s.liquidPhi);
   cp.pressure = std::move(s.pressure);
-  cp.volumeAccount = {s.volume.initial, s.volume.emitted, s.volume.outflow, s.volume.errorIntegral};
+  cp.volumeAccount = {s.volume.initial, s.volume.emitted, s.volume.outflow, s.volume.errorIntegral,
+                      s.volume.surfaceArea};
   cp.sceneJson = resumeIdentity(solver.scene()).dump();
   return cp;
 }
@@ -150,10 +151,10 @@ class FrameLoop {
     s.liquidPhi = std::move(cp.liquidPhi);
     s.pressure = std::move(cp.pressure);
     const std::vector<double>& v = cp.volumeAccount;
-    if (v.size() == 4) s.volume = VolumeAccount{v[0], v[1], v[2], v[3]};
+    if (v.size() == 5) s.volume = VolumeAccount{v[0], v[1], v[2], v[3], v[4]};
     solver_.restore(std::move(s));
     // A checkpoint from before the volume account: hold the volume it resumes with.
-    if (v.size() != 4) solver_.resetVolumeTarget();
+    if (v.size() != 5) solver_.resetVolumeTarget();
     truncateStatsLog(run_.statsFile(), cp.frame);
     return cp.frame;
   }
