@@ -63,25 +63,6 @@ Submission readSubmission(const HttpRequest& req) {
   return s;
 }
 
-json parseDocument(const std::string& text) {
-  // A scene is a few levels deep; a body of a million '[' would otherwise be accepted here and
-  // overflow the stack in the recursive dump() below.
-  constexpr int kMaxDepth = 32;
-  const json::parser_callback_t depthGuard = [](int depth, json::parse_event_t, json&) {
-    if (depth > kMaxDepth)
-      throw ApiError(400, "malformed-json",
-                     "the scene nests deeper than " + std::to_string(kMaxDepth) + " levels");
-    return true;
-  };
-  try {
-    return json::parse(text, depthGuard);
-  } catch (const json::parse_error& e) {
-    throw ApiError(
-        400, "malformed-json",
-        "the scene is not valid JSON (near byte " + std::to_string(e.byte) + "): " + e.what());
-  }
-}
-
 std::string idempotencyKey(const HttpRequest& req) {
   const std::string key = req.header("Idempotency-Key");
   if (key.size() > 255 ||
@@ -156,7 +137,12 @@ void handleCreateJob(const ApiContext& ctx, const HttpRequest& req, HttpResponse
   const std::string key = idempotencyKey(req);
 
   Submission sub = readSubmission(req);
-  const json doc = parseDocument(sub.sceneText);
+  // Read as `nbflip validate` and the workers read it: repeated keys and out-of-range numbers
+  // are scene problems (422) with their pointers; text that is not JSON is a 400.
+  const SceneDocument doc = readSceneDocument(sub.sceneText);
+  if (doc.malformed)
+    throw ApiError(400, "malformed-json",
+                   "the scene is not valid JSON: " + doc.errors.front().reason);
   SceneLimits limits;
   limits.maxResolution = ctx.config.maxResolution;
   limits.maxCells = ctx.config.maxCells;
@@ -180,7 +166,7 @@ void handleCreateJob(const ApiContext& ctx, const HttpRequest& req, HttpResponse
 
   // The body hash covers the document and the mesh bytes but not the multipart framing, whose
   // boundary differs between two otherwise identical requests.
-  std::string canonical = doc.dump();
+  std::string canonical = doc.json->dump();
   for (const auto& [name, part] : sub.parts)
     canonical += '\0' + name + '\0' + sha256Hex(part.second);
   NewJob job;

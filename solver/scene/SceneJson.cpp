@@ -546,8 +546,19 @@ SceneParseResult parseScene(const nlohmann::json& doc, const SceneLimits& limits
   return parseDocument(diag, doc, limits);
 }
 
-SceneParseResult parseSceneText(std::string_view text, const SceneLimits& limits) {
+SceneParseResult parseScene(const SceneDocument& doc, const SceneLimits& limits) {
+  if (!doc.json) return {std::nullopt, doc.errors};
   Diagnostics diag;
+  diag.errors = doc.errors;
+  return parseDocument(diag, *doc.json, limits);
+}
+
+SceneParseResult parseSceneText(std::string_view text, const SceneLimits& limits) {
+  return parseScene(readSceneDocument(text), limits);
+}
+
+SceneDocument readSceneDocument(std::string_view text) {
+  SceneDocument result;
   // nlohmann keeps the last of two equal keys without a word; like an unknown key, a repeated
   // one is a mistake the user must see. Track the open containers to name its pointer.
   struct Container {
@@ -556,6 +567,7 @@ SceneParseResult parseSceneText(std::string_view text, const SceneLimits& limits
     std::size_t index = 0;
     std::set<std::string> keys;
   };
+  struct TooDeep {};
   std::vector<Container> open;
   const auto advance = [&open] {
     if (!open.empty() && !open.back().object) ++open.back().index;
@@ -570,16 +582,16 @@ SceneParseResult parseSceneText(std::string_view text, const SceneLimits& limits
   const auto onEvent = [&](int, Json::parse_event_t event, Json& parsed) {
     switch (event) {
       case Json::parse_event_t::object_start:
-        open.push_back({true, {}, 0, {}});
-        break;
       case Json::parse_event_t::array_start:
-        open.push_back({false, {}, 0, {}});
+        if (open.size() >= static_cast<std::size_t>(kMaxSceneDepth)) throw TooDeep{};
+        open.push_back({event == Json::parse_event_t::object_start, {}, 0, {}});
         break;
       case Json::parse_event_t::key:
         open.back().key = parsed.get<std::string>();
         if (!open.back().keys.insert(open.back().key).second) {
-          diag.fail(here(),
-                    "appears twice in this object; only the last would count, so remove one");
+          result.errors.push_back(
+              {here().to_string(),
+               "appears twice in this object; only the last would count, so remove one"});
         }
         break;
       case Json::parse_event_t::object_end:
@@ -599,20 +611,25 @@ SceneParseResult parseSceneText(std::string_view text, const SceneLimits& limits
     const std::size_t tag = what.find("] ");
     return tag == std::string::npos ? what : what.substr(tag + 2);
   };
-  Json doc;
   try {
-    doc = Json::parse(text.begin(), text.end(), onEvent);
+    result.json = std::make_shared<const Json>(Json::parse(text.begin(), text.end(), onEvent));
   } catch (const Json::parse_error& e) {
-    return {std::nullopt,
-            {{"", "malformed JSON at byte " + std::to_string(e.byte) + ": " + message(e)}}};
+    result = {nullptr,
+              {{"", "malformed JSON at byte " + std::to_string(e.byte) + ": " + message(e)}},
+              true};
+  } catch (const TooDeep&) {
+    result = {nullptr,
+              {{"", "the document nests deeper than " + std::to_string(kMaxSceneDepth) +
+                        " levels; a scene needs a few"}},
+              true};
   } catch (const Json::out_of_range& e) {
     // A literal beyond the double range (1e400): nlohmann refuses it while parsing, and the
     // open containers say where it stands.
-    return {std::nullopt,
-            {{here().to_string(),
-              "must be a finite number; " + message(e) + " is beyond the range of a double"}}};
+    result.json = nullptr;
+    result.errors.push_back({here().to_string(), "must be a finite number; " + message(e) +
+                                                     " is beyond the range of a double"});
   }
-  return parseDocument(diag, doc, limits);
+  return result;
 }
 
 nlohmann::json toJson(const Scene& scene) {

@@ -553,6 +553,18 @@ TEST(SceneJson, DuplicateKeysInTheTextAreErrors) {
   EXPECT_EQ(r.errors[1].pointer, "/fluids/1/radius");
 }
 
+TEST(SceneJson, NestingBeyondTheDepthGuardIsOneProblem) {
+  // One level short of the guard still reads (and is then a scene problem, not malformed).
+  const std::string shallow = std::string(kMaxSceneDepth, '[') + std::string(kMaxSceneDepth, ']');
+  EXPECT_FALSE(readSceneDocument(shallow).malformed);
+  const SceneDocument deep = readSceneDocument(std::string(1000000, '['));
+  EXPECT_TRUE(deep.malformed);
+  EXPECT_EQ(deep.json, nullptr);
+  ASSERT_EQ(deep.errors.size(), 1u);
+  EXPECT_THAT(deep.errors[0].reason, HasSubstr("nests deeper than 32 levels"));
+  EXPECT_EQ(parseSceneText(std::string(1000000, '{')).errors.size(), 1u);
+}
+
 template <class T, class Same>
 void sameEach(const std::vector<T>& a, const std::vector<T>& b, Same same) {
   ASSERT_EQ(a.size(), b.size());

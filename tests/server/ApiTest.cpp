@@ -369,6 +369,40 @@ TEST_F(ApiTest, EveryBadRequestGetsAProblemAndTheDaemonKeepsServing) {
   expectStillServing();
 }
 
+// The API reads a scene as `nbflip validate` does (issue 13, problem 6): a repeated key and a
+// number beyond the double range are scene problems at their pointers, never accepted or a 500.
+TEST_F(ApiTest, SubmissionsAreReadLikeValidate) {
+  std::string text = tinyScene(1).dump();
+  const std::string resolution = "\"resolution\":8";
+  ASSERT_NE(text.find(resolution), std::string::npos) << text;
+  std::string twice = text;
+  twice.replace(twice.find(resolution), resolution.size(),
+                "\"resolution\":100000,\"resolution\":8");
+  auto r = api->post("/v1/jobs", twice);
+  expectProblem(r, 422, "invalid-scene");
+  ASSERT_EQ(body(r)["errors"].size(), 1u) << r->body;
+  EXPECT_EQ(body(r)["errors"][0]["pointer"], "/domain/resolution");
+  EXPECT_NE(body(r)["errors"][0]["reason"].get<std::string>().find("appears twice"),
+            std::string::npos)
+      << r->body;
+
+  const std::string duration = "\"duration\":0.1";
+  ASSERT_NE(text.find(duration), std::string::npos) << text;
+  std::string huge = text;
+  huge.replace(huge.find(duration), duration.size(), "\"duration\":1e400");
+  r = api->post("/v1/jobs", huge);
+  expectProblem(r, 422, "invalid-scene");
+  ASSERT_EQ(body(r)["errors"].size(), 1u) << r->body;
+  EXPECT_EQ(body(r)["errors"][0]["pointer"], "/time/duration");
+  const std::string reason = body(r)["errors"][0]["reason"];
+  EXPECT_EQ(reason.rfind("must be a finite number", 0), 0u) << reason;
+  EXPECT_EQ(reason.find("json.exception"), std::string::npos) << reason;
+
+  expectProblem(api->post("/v1/jobs", std::string(100000, '[')), 400, "malformed-json");
+  EXPECT_EQ(body(api->get("/v1/jobs"))["count"], 0);
+  expectStillServing();
+}
+
 TEST_F(ApiTest, MultipartUploadsAreCheckedAndStoredUnderSafeNames) {
   const std::string cube =
       "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n"
