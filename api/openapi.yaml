@@ -286,12 +286,17 @@ components:
         detail: {type: string}
         errors:
           type: array
-          description: For invalid scenes, every problem with its JSON pointer
+          description: For invalid scenes, the problems with their JSON pointers (the first 100)
+          maxItems: 100
           items:
             type: object
             properties:
               pointer: {type: string, example: /domain/resolution}
               reason: {type: string}
+        error_count:
+          type: integer
+          minimum: 1
+          description: How many problems were found (errors lists the first 100); set with errors
     Progress:
       type: object
       properties:

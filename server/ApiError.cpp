@@ -1,5 +1,7 @@
 #include "server/ApiError.h"
 
+#include <algorithm>
+
 namespace nbflip::server {
 
 const char* statusTitle(int status) {
@@ -71,10 +73,13 @@ nlohmann::json problemBody(int status, const std::string& slug, const std::strin
                          {"status", status},
                          {"detail", detail}};
   if (!errors.empty()) {
+    // A body of a million unknown keys has a million problems; the answer lists the first ones
+    // (enough to act on) and the count, so its size does not grow with the request's.
     nlohmann::json list = nlohmann::json::array();
-    for (const FieldError& e : errors)
-      list.push_back({{"pointer", e.pointer}, {"reason", e.reason}});
+    for (std::size_t i = 0; i < std::min(errors.size(), kMaxListedErrors); ++i)
+      list.push_back({{"pointer", errors[i].pointer}, {"reason", errors[i].reason}});
     body["errors"] = std::move(list);
+    body["error_count"] = errors.size();
   }
   return body;
 }

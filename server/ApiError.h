@@ -43,7 +43,10 @@ class ApiError : public std::runtime_error {
 
 inline constexpr const char* kProblemMediaType = "application/problem+json";
 
-/// The RFC 9457 body: {type, title, status, detail[, errors]}.
+/// A problem body lists at most this many field errors (error_count has them all).
+inline constexpr std::size_t kMaxListedErrors = 100;
+
+/// The RFC 9457 body: {type, title, status, detail[, errors, error_count]}.
 nlohmann::json problemBody(int status, const std::string& slug, const std::string& detail,
                            const std::vector<FieldError>& errors = {});
 /// The standard reason phrase of an HTTP status ("Not Found").

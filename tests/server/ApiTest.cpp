@@ -403,6 +403,28 @@ TEST_F(ApiTest, SubmissionsAreReadLikeValidate) {
   expectStillServing();
 }
 
+// The 422 answer does not grow with the request (issue 13, problem 3): the first 100 problems,
+// in document order, and how many there were.
+TEST_F(ApiTest, InvalidSceneAnswerListsTheFirstHundredProblems) {
+  json scene = tinyScene(1);
+  for (int i = 0; i < 300; ++i)
+    scene["unknown_" + std::to_string(1000 + i)] = i;
+  auto r = api->post("/v1/jobs", scene.dump());
+  expectProblem(r, 422, "invalid-scene");
+  const json problem = body(r);
+  ASSERT_EQ(problem["errors"].size(), 100u);
+  EXPECT_EQ(problem["error_count"], 300);
+  EXPECT_EQ(problem["errors"][0]["pointer"], "/unknown_1000");
+  EXPECT_EQ(problem["errors"][99]["pointer"], "/unknown_1099");
+  EXPECT_NE(problem["detail"].get<std::string>().find("300 problem"), std::string::npos);
+
+  json one = tinyScene(1);
+  one["colour"] = "blue";
+  r = api->post("/v1/jobs", one.dump());
+  ASSERT_EQ(body(r)["errors"].size(), 1u) << r->body;
+  EXPECT_EQ(body(r)["error_count"], 1);
+}
+
 TEST_F(ApiTest, MultipartUploadsAreCheckedAndStoredUnderSafeNames) {
   const std::string cube =
       "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n"
