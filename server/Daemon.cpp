@@ -36,9 +36,14 @@ int Daemon::start() {
   // cpp-httplib 0.11.4 listens with a backlog of 5, too few for hundreds of clients connecting
   // at once (the rest wait for SYN retries, seconds each). Its socket-options hook sees the
   // listening socket before bind; listening on it again after bind only raises the backlog.
+  // The hook replaces the library's defaults, which add SO_REUSEPORT: with it a second daemon
+  // (any local user's) binds the same address and the kernel hands it part of the traffic,
+  // tokens included. SO_REUSEADDR alone still allows a restart over TIME_WAIT connections, and
+  // on Linux it never lets two sockets listen on one address.
   auto listening = std::make_shared<std::atomic<int>>(-1);
   server->set_socket_options([listening](int sock) {
-    httplib::default_socket_options(sock);
+    const int yes = 1;
+    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
     *listening = sock;
   });
   const int httpThreads = config_.httpThreads;
@@ -57,9 +62,14 @@ int Daemon::start() {
   } else {
     port_ = server->bind_to_port(config_.host, config_.port) ? config_.port : -1;
   }
-  if (port_ < 0)
+  if (port_ < 0) {
+    const int error = errno;
     throw std::runtime_error("cannot listen on " + config_.host + ":" +
-                             std::to_string(config_.port) + ": " + std::strerror(errno));
+                             std::to_string(config_.port) + ": " + std::strerror(error) +
+                             (error == EADDRINUSE ? " (another process, perhaps another nbflipd, "
+                                                    "listens there)"
+                                                  : ""));
+  }
   if (*listening >= 0) ::listen(*listening, 1024);
   httplib::Server* raw = server.get();
   http_ = std::move(server);

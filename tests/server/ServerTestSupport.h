@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -218,9 +219,12 @@ struct LocalDaemon {
 /// nbflipd as a child process (for SIGTERM / SIGKILL tests); its stderr goes to a file.
 class ChildDaemon {
  public:
-  ChildDaemon(const std::filesystem::path& dataDir, const std::filesystem::path& logFile) {
+  /// Starts nbflipd on `listen`; waits for its "listening" line unless waitUntilListening is
+  /// false (a daemon expected to fail at startup: see exitWithin).
+  ChildDaemon(const std::filesystem::path& dataDir, const std::filesystem::path& logFile,
+              const std::string& listen = "127.0.0.1:0", bool waitUntilListening = true) {
     const std::string exe = std::string(NBFLIP_BINARY_DIR) + "/server/nbflipd";
-    std::vector<std::string> args = {exe,          "--listen",          "127.0.0.1:0",
+    std::vector<std::string> args = {exe,          "--listen",          listen,
                                      "--data-dir", dataDir.string(),    "--workers",
                                      "1",          "--threads-per-job", "1"};
     std::vector<char*> argv;
@@ -234,6 +238,7 @@ class ChildDaemon {
     const int rc = posix_spawn(&pid_, exe.c_str(), &actions, nullptr, argv.data(), environ);
     posix_spawn_file_actions_destroy(&actions);
     if (rc != 0) throw std::runtime_error("cannot start " + exe);
+    if (!waitUntilListening) return;
     // The startup log line carries the bound port.
     const auto deadline = std::chrono::steady_clock::now() + 30s;
     while (port_ == 0 && std::chrono::steady_clock::now() < deadline) {
@@ -260,10 +265,27 @@ class ChildDaemon {
     int status = 0;
     ::waitpid(pid_, &status, 0);
     pid_ = -1;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return exitCode(status);
+  }
+  /// The exit status if the process ends within `timeout`; nothing while it still runs.
+  std::optional<int> exitWithin(std::chrono::milliseconds timeout) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    do {
+      int status = 0;
+      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        return exitCode(status);
+      }
+      std::this_thread::sleep_for(10ms);
+    } while (std::chrono::steady_clock::now() < deadline);
+    return std::nullopt;
   }
 
  private:
+  static int exitCode(int status) {
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+
   pid_t pid_ = -1;
   int port_ = 0;
 };
