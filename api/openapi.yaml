@@ -130,7 +130,17 @@ paths:
       summary: Cancel the job if active and remove it with its outputs
       responses:
         "204": {description: Removed}
-        "202": {description: Running; removed once the solver has stopped (within one substep)}
+        "202":
+          description: Running; removed once the solver has stopped (within one substep)
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [id, deleted, pending]
+                properties:
+                  id: {type: string}
+                  deleted: {type: boolean, enum: [true]}
+                  pending: {type: boolean, description: the files go once the solver has stopped}
         "401": {$ref: "#/components/responses/Problem"}
         "404": {$ref: "#/components/responses/Problem"}
   /v1/jobs/{id}/cancel:

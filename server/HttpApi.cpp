@@ -146,7 +146,14 @@ httplib::Server::HandlerResponse screen(const ApiContext& ctx, const httplib::Re
   // by handleDownload alone. 0.11.4 has no hook that passes the request as mutable and no option
   // to turn its range handling off, so the parsed ranges are cleared here, once, before any
   // handler runs: the Request is the library's own non-const local, so this is well defined.
-  const_cast<httplib::Request&>(req).ranges.clear();
+  auto& mutableReq = const_cast<httplib::Request&>(req);
+  mutableReq.ranges.clear();
+  // A request with neither Content-Length nor Transfer-Encoding has no body (RFC 9112 6.3), but
+  // 0.11.4 reads a POST or DELETE body until the client closes, which a keep-alive client never
+  // does: `curl -X POST .../cancel` waited for the read timeout and got 400. Saying so here, in
+  // the same place, makes the library read the empty body.
+  if (!req.has_header("Content-Length") && !req.has_header("Transfer-Encoding"))
+    mutableReq.set_header("Content-Length", "0");
   const HttpRequest request(req);
   std::optional<ApiError> refusal;
   std::string te = request.header("Transfer-Encoding");

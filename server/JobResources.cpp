@@ -67,7 +67,7 @@ void handleDeleteJob(const ApiContext& ctx, const HttpRequest& req, HttpResponse
   if (!status) throw ApiError(404, "job-not-found", "no job with id " + id);
   if (*status == JobStatus::Running && ctx.workers.cancelRunning(id, true)) {
     // The worker removes the rows and files once the solver has stopped (within a substep).
-    res.sendJson(202, {{"id", id}, {"deleted"}, {"pending", true}});
+    res.sendJson(202, {{"id", id}, {"deleted", true}, {"pending", true}});
     return;
   }
   ctx.store.purge(id);

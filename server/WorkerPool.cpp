@@ -89,6 +89,24 @@ class JobObserver : public SimulationObserver {
   std::deque<double> recentWallSeconds_;
 };
 
+void replaceAll(std::string& text, const std::string& from, const std::string& to) {
+  for (std::size_t at = text.find(from); at != std::string::npos;
+       at = text.find(from, at + to.size()))
+    text.replace(at, from.size(), to);
+}
+
+/// The job's error as clients see it: "checkpoint '/srv/nbflip/jobs/ID/checkpoint.h5': ..."
+/// becomes "checkpoint 'checkpoint.h5': ...", and any other path under the jobs folder loses
+/// that folder.
+std::string withoutServerPaths(std::string error, const std::filesystem::path& jobDir,
+                               const std::filesystem::path& jobsDir) {
+  replaceAll(error, jobDir.string() + "/", "");
+  replaceAll(error, jobDir.string(), "the job's folder");
+  replaceAll(error, jobsDir.string() + "/", "");
+  replaceAll(error, jobsDir.string(), "the jobs folder");
+  return error;
+}
+
 }  // namespace
 
 WorkerPool::WorkerPool(JobStore& store, Metrics& metrics, WorkerOptions options)
@@ -219,6 +237,9 @@ void WorkerPool::run(const JobRecord& job, Control& control) {
   } catch (const std::exception& e) {
     error = e.what();
   }
+  // The log keeps the whole message for the operator; clients see paths inside the job folder
+  // relative to it, and nothing of where the server keeps its data.
+  const std::string shownError = withoutServerPaths(error, run.dir(), options_.jobsDir);
   const double seconds = std::chrono::duration<double>(Clock::now() - started).count();
   try {
     if (suspended) {
@@ -226,7 +247,7 @@ void WorkerPool::run(const JobRecord& job, Control& control) {
       logLine("info", "job suspended for restart", {{"job", job.id}, {"seconds", seconds}});
       return;
     }
-    store_.finish(job.id, outcome, error);
+    store_.finish(job.id, outcome, shownError);
     logLine(
         outcome == JobStatus::Failed ? "warn" : "info", "job finished",
         {{"job", job.id}, {"status", toString(outcome)}, {"seconds", seconds}, {"error", error}});

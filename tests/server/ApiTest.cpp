@@ -1,4 +1,8 @@
 // The REST API over real HTTP on an ephemeral loopback port, with the real solver on tiny scenes.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -9,6 +13,32 @@
 
 namespace nbflip::server::test {
 namespace {
+
+/// Sends `request` as written on one connection that stays open and returns what arrives within
+/// `timeout` up to the end of the first answer's headers (for requests httplib::Client would
+/// not send as they are).
+std::string rawExchange(int port, const std::string& request, std::chrono::seconds timeout) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  timeval tv{static_cast<time_t>(timeout.count()), 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  std::string answer;
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0 &&
+      ::send(fd, request.data(), request.size(), MSG_NOSIGNAL) ==
+          static_cast<ssize_t>(request.size())) {
+    char buf[4096];
+    while (answer.find("\r\n\r\n") == std::string::npos) {
+      const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+      if (n <= 0) break;
+      answer.append(buf, static_cast<std::size_t>(n));
+    }
+  }
+  ::close(fd);
+  return answer;
+}
 
 class ApiTest : public ::testing::Test {
  protected:
@@ -203,6 +233,36 @@ TEST_F(ApiTest, CancelStopsARunningJobAndKeepsItsFrames) {
   EXPECT_EQ(api->waitFor(next, "succeeded")["status"], "succeeded");
 }
 
+// `curl -X POST .../cancel` sends neither a body nor Content-Length: that is an empty body
+// (RFC 9112 6.3), not a body that lasts until the connection closes (issue 13, problem 8).
+TEST_F(ApiTest, CancelWithoutContentLengthIsAccepted) {
+  const std::string id = api->submit(tinyScene(400));
+  ASSERT_GE(api->waitForFrames(id, 1), 1);
+  const auto asked = std::chrono::steady_clock::now();
+  const std::string answer = rawExchange(
+      daemon->port, "POST /v1/jobs/" + id + "/cancel HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n", 20s);
+  EXPECT_EQ(answer.rfind("HTTP/1.1 202", 0), 0u) << answer;
+  EXPECT_LT(std::chrono::steady_clock::now() - asked, 5s);
+  EXPECT_EQ(api->waitFor(id, "cancelled", 20s)["status"], "cancelled");
+}
+
+// A job's error names its files relative to the job, never where the server keeps its data.
+TEST_F(ApiTest, JobErrorsCarryNoServerPaths) {
+  const std::string busy = api->submit(tinyScene(400));
+  ASSERT_GE(api->waitForFrames(busy, 1), 1);
+  // Queued behind it (one worker): a corrupt checkpoint makes it fail when it resumes.
+  const std::string broken = api->submit(tinyScene(2, 8, "broken"));
+  std::filesystem::create_directories(jobDir(broken));
+  { std::ofstream(jobDir(broken) / "checkpoint.h5") << "not an HDF5 file"; }
+  ASSERT_EQ(api->post("/v1/jobs/" + busy + "/cancel", "")->status, 202);
+  const json failed = api->waitFor(broken, "failed", 30s);
+  ASSERT_EQ(failed["status"], "failed") << failed.dump();
+  const std::string error = failed["error"];
+  EXPECT_NE(error.find("checkpoint.h5"), std::string::npos) << error;
+  EXPECT_EQ(error.find(dir.path().string()), std::string::npos) << error;
+  EXPECT_EQ(error.find("/jobs/"), std::string::npos) << error;
+}
+
 TEST_F(ApiTest, DeleteRemovesFinishedAndRunningJobs) {
   const std::string done = api->submit(tinyScene(1));
   ASSERT_EQ(api->waitFor(done, "succeeded")["status"], "succeeded");
@@ -217,6 +277,8 @@ TEST_F(ApiTest, DeleteRemovesFinishedAndRunningJobs) {
   ASSERT_GE(api->waitForFrames(running, 1), 1);
   r = api->del("/v1/jobs/" + running);
   EXPECT_EQ(r->status, 202);
+  // An object like every other answer (issue 13, problem 8; it was [["id",..],["deleted"],..]).
+  EXPECT_EQ(body(r), json({{"id", running}, {"deleted", true}, {"pending", true}})) << r->body;
   expectProblem(api->get("/v1/jobs/" + running), 404);
   const auto deadline = std::chrono::steady_clock::now() + 10s;
   while (std::filesystem::exists(jobDir(running)) && std::chrono::steady_clock::now() < deadline)
