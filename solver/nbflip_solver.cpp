@@ -207,6 +207,7 @@ void NbflipSolver::initialize() {
     particles_.velocity.insert(particles_.velocity.end(), perSlabVel[k].begin(),
                                perSlabVel[k].end());
   }
+  particles_.numberNew();
   if (scene_.solver.method == Method::Apic)
     particles_.affine.assign(particles_.size(), Mat3f::Zero());
 

@@ -41,9 +41,11 @@ std::vector<WrittenFile> writeFrameFiles(const RunLayout& run, const OutputSetti
                                          const FrameInfo& info, const FrameData& data);
 
 /// A cell-centred signed distance field as an OpenVDB level set FloatGrid named `gridName`
-/// (voxel size = h, world transform at the grid's cell centres, background = bandWidth).
+/// (voxel size = h, world transform at the grid's cell centres turned to `up`, background =
+/// bandWidth), closed at the grid box (see makeLevelSetGrid). With `velocity`, the file also holds
+/// the grid "velocity" of writeVelocityVdb (output.velocity_in_surface).
 std::uint64_t writeLevelSetVdb(const std::filesystem::path& path, const CellField& phi,
-                               const std::string& gridName, double bandWidth,
-                               const FrameInfo* info);
+                               const std::string& gridName, double bandWidth, const FrameInfo* info,
+                               UpAxis up = UpAxis::Y, const MacGrid* velocity = nullptr);
 
 }  // namespace nbflip

@@ -8,6 +8,8 @@
 #include <mutex>
 #include <stdexcept>
 
+#include "solver/io/OutputFrame.h"
+
 namespace nbflip {
 namespace {
 
@@ -180,11 +182,31 @@ H5::DataSet writeRows(H5::Group& parent, const std::string& name, const std::vec
                                 rows.empty() ? nullptr : rows.front().data());
 }
 
-void writeFrameAttributes(H5::H5File& file, const FrameInfo& info) {
+void writeFrameAttributes(H5::H5File& file, const FrameInfo& info, UpAxis up) {
   writeScalarAttribute(file, "frame", info.frame);
   writeScalarAttribute(file, "time", info.time);
   writeStringAttribute(file, "scene", info.sceneName);
   writeStringAttribute(file, "method", info.method);
+  writeStringAttribute(file, "up_axis", toString(up));
+}
+
+std::vector<Vec3f> rotated(const std::vector<Vec3f>& values, UpAxis up) {
+  std::vector<Vec3f> out(values.size());
+  for (std::size_t n = 0; n < values.size(); ++n)
+    out[n] = toOutputFrame(values[n], up);
+  return out;
+}
+
+/// /id (uint64, N) and its next_id: the particles' stable numbers (Particles::id).
+void writeParticleIds(H5::Group& group, const Particles& p) {
+  if (!p.hasIds()) {
+    throw std::runtime_error(std::to_string(p.size()) + " particles but " +
+                             std::to_string(p.id.size()) + " ids");
+  }
+  H5::DataSet ids = writeDataset<std::uint64_t, 1>(group, "id", {p.id.size()}, p.id.data());
+  writeStringAttribute(ids, "description",
+                       "stable particle number: the same particle has the same id in every frame");
+  writeScalarAttribute(group, "next_id", p.nextId);
 }
 
 // ---- reading (checkpoints) ------------------------------------------------------------------
@@ -351,6 +373,14 @@ CheckpointData readCheckpointLayout(const H5::H5File& h5) {
   p.velocity.resize(n);
   readExact(particles, "position", {n, 3}, p.position.empty() ? nullptr : p.position[0].data());
   readExact(particles, "velocity", {n, 3}, p.velocity.empty() ? nullptr : p.velocity[0].data());
+  if (particles.nameExists("id")) {
+    p.id.resize(n);
+    readExact(particles, "id", {n}, p.id.data());
+    p.nextId = readScalarAttribute<std::uint64_t>(particles, "next_id");
+  } else {
+    // Written before particles had ids: number them now, as a fresh seeding would.
+    p.numberNew();
+  }
   p.withAffine = readScalarAttribute<int>(particles, "with_affine") != 0;
   if (p.withAffine) {
     p.affine.resize(n);
@@ -361,35 +391,42 @@ CheckpointData readCheckpointLayout(const H5::H5File& h5) {
 
 }  // namespace
 
-void writeFieldsH5(const std::filesystem::path& path, const FrameInfo& info,
-                   const FrameData& data) {
-  const GridGeometry& g = data.liquidPhi.geometry();
+void writeFieldsH5(const std::filesystem::path& path, const FrameInfo& info, const FrameData& data,
+                   UpAxis up) {
+  const GridGeometry g = toOutputFrame(data.liquidPhi.geometry(), up);
+  // The MAC components of the output frame: (u, v, w) -> (u, -w, v) when z is up.
+  const bool zUp = up == UpAxis::Z;
+  const FaceField u = toOutputFrame(data.velocity[0], up);
+  const FaceField v = toOutputFrame(data.velocity[zUp ? 2 : 1], up, zUp ? -1.0f : 1.0f);
+  const FaceField w = toOutputFrame(data.velocity[zUp ? 1 : 2], up);
+  const FaceField* faces[3] = {&u, &v, &w};
   withHdf5("cannot write fields file", path, [&] {
     H5::H5File file(path.string(), H5F_ACC_TRUNC);
-    writeFrameAttributes(file, info);
+    writeFrameAttributes(file, info, up);
     writeScalarAttribute(file, "cell_size", g.h);
     writeArrayAttribute(file, "origin", toArray(g.origin));
     writeArrayAttribute(file, "cells", toArray(g.cells));
     writeStringAttribute(file, "units",
                          "SI: length m, time s, velocity m/s, pressure Pa; origin is the grid's "
                          "minimum corner, cells are nx, ny, nz");
-    writeDescribedField(file, "phi", data.liquidPhi, "m",
+    writeDescribedField(file, "phi", toOutputFrame(data.liquidPhi, up), "m",
                         "liquid signed distance, negative inside the liquid");
-    writeDescribedField(file, "pressure", data.pressure, "Pa", "pressure, 0 in air");
+    writeDescribedField(file, "pressure", toOutputFrame(data.pressure, up), "Pa",
+                        "pressure, 0 in air");
     H5::Group vel = file.createGroup("velocity");
     writeStringAttribute(vel, "units", "m/s");
     const char* names[3] = {"u", "v", "w"};
     for (int a = 0; a < 3; ++a) {
-      writeDescribedField(vel, names[a], data.velocity[a], "m/s",
+      writeDescribedField(vel, names[a], *faces[a], "m/s",
                           std::string("MAC face velocity component ") + "xyz"[a]);
     }
-    writeDescribedField(file, "solid_phi", data.solidPhi, "m",
+    writeDescribedField(file, "solid_phi", toOutputFrame(data.solidPhi, up), "m",
                         "obstacle signed distance, negative inside solids, +large without any");
   });
 }
 
 void writeParticlesH5(const std::filesystem::path& path, const FrameInfo& info,
-                      const Particles& particles) {
+                      const Particles& particles, UpAxis up) {
   if (particles.velocity.size() != particles.size()) {
     throw std::runtime_error("particles file '" + path.string() +
                              "': " + std::to_string(particles.size()) + " positions but " +
@@ -397,13 +434,14 @@ void writeParticlesH5(const std::filesystem::path& path, const FrameInfo& info,
   }
   withHdf5("cannot write particles file", path, [&] {
     H5::H5File file(path.string(), H5F_ACC_TRUNC);
-    writeFrameAttributes(file, info);
+    writeFrameAttributes(file, info, up);
     writeScalarAttribute(file, "count", static_cast<std::uint64_t>(particles.size()));
     writeStringAttribute(file, "units", "SI: position m, velocity m/s");
-    H5::DataSet pos = writeRows(file, "position", particles.position, 3);
+    H5::DataSet pos = writeRows(file, "position", rotated(particles.position, up), 3);
     writeStringAttribute(pos, "units", "m");
-    H5::DataSet vel = writeRows(file, "velocity", particles.velocity, 3);
+    H5::DataSet vel = writeRows(file, "velocity", rotated(particles.velocity, up), 3);
     writeStringAttribute(vel, "units", "m/s");
+    writeParticleIds(file, particles);
   });
 }
 
@@ -440,6 +478,7 @@ void writeCheckpointH5(const std::filesystem::path& file, const CheckpointData& 
     H5::Group particles = h5.createGroup("particles");
     writeRows(particles, "position", p.position, 3);
     writeRows(particles, "velocity", p.velocity, 3);
+    writeParticleIds(particles, p);
     writeScalarAttribute(particles, "with_affine", p.hasAffine() ? 1 : 0);
     if (p.hasAffine()) {
       // Eigen's column-major storage as is: element [n][c][r] is C(r, c) of particle n.

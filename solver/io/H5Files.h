@@ -11,11 +11,13 @@ namespace nbflip {
 
 /// The writers fill `path` in place; callers add the atomic rename (writeAtomically).
 /// fields_NNNN.h5: /phi, /pressure (cells), /velocity/{u,v,w} (faces), /solid_phi (nodes), each
-/// (nz', ny', nx') float32, chunked and gzip-compressed, with units and sample locations.
-void writeFieldsH5(const std::filesystem::path& path, const FrameInfo& info, const FrameData& data);
-/// particles_NNNN.h5: /position and /velocity, N x 3 float32.
+/// (nz', ny', nx') float32, chunked and gzip-compressed, with units and sample locations; grids,
+/// geometry attributes and velocity components in the `up` frame (attribute up_axis).
+void writeFieldsH5(const std::filesystem::path& path, const FrameInfo& info, const FrameData& data,
+                   UpAxis up = UpAxis::Y);
+/// particles_NNNN.h5: /position and /velocity, N x 3 float32 in the `up` frame, /id (uint64).
 void writeParticlesH5(const std::filesystem::path& path, const FrameInfo& info,
-                      const Particles& particles);
+                      const Particles& particles, UpAxis up = UpAxis::Y);
 
 /// The checkpoint layout, written in place to `file` (writeCheckpoint adds the atomic rename).
 void writeCheckpointH5(const std::filesystem::path& file, const CheckpointData& data);

@@ -3,6 +3,7 @@
 #include <stdexcept>
 
 #include "solver/io/AtomicFile.h"
+#include "solver/io/OutputFrame.h"
 #include "solver/io/SurfaceMesh.h"
 
 namespace nbflip {
@@ -23,10 +24,30 @@ void appendLittleEndian(std::string& out, T value) {
 
 }  // namespace
 
+void sampleVertexVelocities(SurfaceMesh& mesh, const MacGrid& velocity) {
+  if (mesh.upAxis != UpAxis::Y) {
+    throw std::runtime_error("surface mesh: velocities are sampled in the solver's (y-up) frame");
+  }
+  mesh.velocities.resize(mesh.points.size());
+  for (std::size_t n = 0; n < mesh.points.size(); ++n)
+    mesh.velocities[n] = velocity.velocity(mesh.points[n].cast<double>()).cast<float>();
+}
+
+void toOutputFrame(SurfaceMesh& mesh, UpAxis up) {
+  if (mesh.upAxis == up) return;
+  if (mesh.upAxis != UpAxis::Y) throw std::runtime_error("surface mesh: already turned");
+  for (auto* list : {&mesh.points, &mesh.normals, &mesh.velocities})
+    for (Vec3f& v : *list)
+      v = toOutputFrame(v, up);
+  mesh.upAxis = up;  // a rotation keeps the triangles' winding
+}
+
 std::string encodeObj(const SurfaceMesh& mesh) {
   std::string out;
   out.reserve(mesh.points.size() * 64 + mesh.triangles.size() * 32);
-  out += "# nbflip liquid surface (zero level set), units m\n";
+  out += "# nbflip liquid surface (zero level set), units m\n# up_axis ";
+  out += toString(mesh.upAxis);
+  out += "\n";
   char line[128];
   for (const Vec3f& p : mesh.points) {
     out.append(line, std::snprintf(line, sizeof line, "v %.7g %.7g %.7g\n", p.x(), p.y(), p.z()));
@@ -43,19 +64,31 @@ std::string encodeObj(const SurfaceMesh& mesh) {
 }
 
 std::string encodePly(const SurfaceMesh& mesh) {
-  std::string out =
-      "ply\nformat binary_little_endian 1.0\ncomment nbflip liquid surface, units m\n";
+  const bool withVelocity = !mesh.velocities.empty();
+  if (withVelocity && mesh.velocities.size() != mesh.points.size()) {
+    throw std::runtime_error("surface mesh: " + std::to_string(mesh.points.size()) +
+                             " points but " + std::to_string(mesh.velocities.size()) +
+                             " velocities");
+  }
+  std::string out = "ply\nformat binary_little_endian 1.0\ncomment nbflip liquid surface, units m";
+  out += withVelocity ? ", velocity m/s\n" : "\n";
+  out += std::string("comment up_axis ") + toString(mesh.upAxis) + "\n";
   out += "element vertex " + std::to_string(mesh.points.size()) + "\n";
   out += "property float x\nproperty float y\nproperty float z\n";
   out += "property float nx\nproperty float ny\nproperty float nz\n";
+  if (withVelocity) out += "property float vx\nproperty float vy\nproperty float vz\n";
   out += "element face " + std::to_string(mesh.triangles.size()) + "\n";
   out += "property list uchar int vertex_indices\nend_header\n";
-  out.reserve(out.size() + mesh.points.size() * 24 + mesh.triangles.size() * 13);
+  out.reserve(out.size() + mesh.points.size() * (withVelocity ? 36 : 24) +
+              mesh.triangles.size() * 13);
   for (std::size_t n = 0; n < mesh.points.size(); ++n) {
     for (int a = 0; a < 3; ++a)
       appendLittleEndian(out, mesh.points[n][a]);
     for (int a = 0; a < 3; ++a)
       appendLittleEndian(out, mesh.normals[n][a]);
+    if (!withVelocity) continue;
+    for (int a = 0; a < 3; ++a)
+      appendLittleEndian(out, mesh.velocities[n][a]);
   }
   for (const auto& t : mesh.triangles) {
     out.push_back(static_cast<char>(3));

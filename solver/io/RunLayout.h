@@ -22,7 +22,9 @@ enum class FrameFile {
   SurfaceObj,
   SurfacePly,
   FieldsH5,
+  FieldsXmf,
   ParticlesH5,
+  ParticlesXmf,
   PreviewPng,
 };
 
@@ -41,7 +43,9 @@ inline constexpr FrameFileKind kFrameFileKinds[] = {
     {FrameFile::SurfaceObj, "surface", "obj", "model/obj"},
     {FrameFile::SurfacePly, "surface", "ply", "application/x-ply"},
     {FrameFile::FieldsH5, "fields", "h5", "application/x-hdf5"},
+    {FrameFile::FieldsXmf, "fields", "xmf", "application/xml"},  // XDMF: describes the .h5
     {FrameFile::ParticlesH5, "particles", "h5", "application/x-hdf5"},
+    {FrameFile::ParticlesXmf, "particles", "xmf", "application/xml"},
     {FrameFile::PreviewPng, "preview", "png", "image/png"},
 };
 

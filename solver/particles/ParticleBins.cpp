@@ -19,6 +19,7 @@ Vec3i cellOf(const GridGeometry& g, const Vec3f& x) {
 
 void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBins& bins) {
   const std::size_t n = particles.size();
+  const bool withIds = particles.hasIds();
   const std::size_t cellCount = g.cellCount();
   auto& key = bins.scratch.key;
   auto& order = bins.scratch.order;
@@ -63,6 +64,7 @@ void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBi
   permute(particles.position, bins.scratch.vec3);
   permute(particles.velocity, bins.scratch.vec3);
   if (particles.hasAffine()) permute(particles.affine, bins.scratch.mat3);
+  if (withIds) permute(particles.id, bins.scratch.ids);
 }
 
 ParticleBins sortParticlesByCell(Particles& particles, const GridGeometry& g) {

@@ -19,6 +19,7 @@ struct ParticleBins {
     std::vector<std::uint32_t> key, order, cursor;
     std::vector<Vec3f> vec3;
     std::vector<Mat3f> mat3;
+    std::vector<std::uint64_t> ids;
   } scratch;
 
   std::uint32_t begin(std::size_t cell) const { return start[cell]; }

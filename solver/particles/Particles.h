@@ -1,6 +1,7 @@
 #pragma once
 // Liquid marker particles, one array per attribute (structure of arrays).
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "solver/grid/Vec.h"
@@ -12,24 +13,39 @@ struct Particles {
   std::vector<Vec3f> velocity;  ///< m/s
   std::vector<Mat3f> affine;    ///< APIC affine velocity matrix C (only when withAffine)
   bool withAffine = false;      ///< APIC: every particle carries an affine matrix
+  /// Stable number of each particle, unique over the run (particles_NNNN.h5 /id: renderers key
+  /// motion blur and trails on it). Carried while id.size() == size(): add() and compact() keep
+  /// it; a copy that only fills positions (a scratch set) has none.
+  std::vector<std::uint64_t> id;
+  std::uint64_t nextId = 0;  ///< the id the next new particle gets (checkpointed)
 
   std::size_t size() const { return position.size(); }
   bool empty() const { return position.empty(); }
   bool hasAffine() const { return withAffine; }
+  bool hasIds() const { return id.size() == position.size(); }
+  /// Removes every particle; ids already handed out are not reused.
   void clear() {
     position.clear();
     velocity.clear();
     affine.clear();
+    id.clear();
   }
   void reserve(std::size_t n) {
     position.reserve(n);
     velocity.reserve(n);
     if (hasAffine()) affine.reserve(n);
+    id.reserve(n);
   }
   void add(const Vec3f& x, const Vec3f& v) {
+    if (hasIds()) id.push_back(nextId++);
     position.push_back(x);
     velocity.push_back(v);
     if (hasAffine()) affine.push_back(Mat3f::Zero());
+  }
+  /// Numbers the particles appended to position/velocity directly (bulk seeding), in order.
+  void numberNew() {
+    while (id.size() < position.size())
+      id.push_back(nextId++);
   }
   /// Keep the particles whose keep[n] is true, preserving order.
   void compact(const std::vector<unsigned char>& keep);

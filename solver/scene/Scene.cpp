@@ -61,4 +61,8 @@ std::vector<MeshReference> meshReferences(const Scene& scene) {
   return refs;
 }
 
+const char* toString(UpAxis a) {
+  return a == UpAxis::Z ? "z" : "y";
+}
+
 }  // namespace nbflip

@@ -17,6 +17,9 @@ enum class Method { Pic, Flip, Apic, NbFlip };
 enum class Preconditioner { Mic0, Multigrid, None };
 enum class ShapeKind { Box, Sphere, Mesh };
 enum class MeshFormat { None, Obj, Ply };
+/// Which world axis the output files call up: the solver is y-up; "z" rotates every output by
+/// (x, y, z) -> (x, -z, y), a right-handed turn of +90 degrees about x (Blender's convention).
+enum class UpAxis { Y, Z };
 
 /// "domain": the simulated box. resolution = cells along the longest side.
 struct DomainSettings {
@@ -120,11 +123,13 @@ struct OutputSettings {
   int every = 1;  ///< write frame outputs every N frames
   bool surfaceVdb = true;
   bool velocityVdb = false;
+  bool velocityInSurface = false;  ///< grid "velocity" beside "surface" in surface_NNNN.vdb
   MeshFormat surfaceMesh = MeshFormat::Obj;  ///< "obj", "ply" or "none"
   bool fieldsH5 = false;
   bool particlesH5 = false;
   bool previewPng = true;
   int checkpointEvery = 10;  ///< frames between checkpoints; 0 = never
+  UpAxis upAxis = UpAxis::Y;
 };
 
 struct Scene {
@@ -142,6 +147,7 @@ struct Scene {
 const char* toString(Method m);
 const char* toString(Preconditioner p);
 const char* toString(Boundary b);
+const char* toString(UpAxis a);
 
 /// A mesh a shape of the scene names, with the JSON pointer of its "mesh" key.
 struct MeshReference {

@@ -29,6 +29,7 @@ constexpr Choice<ShapeKind> kShapes[] = {
     {"box", ShapeKind::Box}, {"sphere", ShapeKind::Sphere}, {"mesh", ShapeKind::Mesh}};
 constexpr Choice<MeshFormat> kMeshFormats[] = {
     {"obj", MeshFormat::Obj}, {"ply", MeshFormat::Ply}, {"none", MeshFormat::None}};
+constexpr Choice<UpAxis> kUpAxes[] = {{"y", UpAxis::Y}, {"z", UpAxis::Z}};
 constexpr Choice<MotionSettings::Type> kMotionTypes[] = {
     {"linear", MotionSettings::Type::Linear}, {"keyframes", MotionSettings::Type::Keyframes}};
 /// In the order of DomainSettings::boundary.
@@ -417,11 +418,17 @@ void parseOutput(ObjectReader& r, OutputSettings& o) {
   r.integer("every", o.every, Bounds::atLeast(1));
   r.boolean("surface_vdb", o.surfaceVdb);
   r.boolean("velocity_vdb", o.velocityVdb);
+  r.boolean("velocity_in_surface", o.velocityInSurface);
   r.choice("surface_mesh", o.surfaceMesh, kMeshFormats);
   r.boolean("fields_h5", o.fieldsH5);
   r.boolean("particles_h5", o.particlesH5);
   r.boolean("preview_png", o.previewPng);
   r.integer("checkpoint_every", o.checkpointEvery, Bounds::atLeast(0));
+  r.choice("up_axis", o.upAxis, kUpAxes);
+  if (o.velocityInSurface && !o.surfaceVdb) {
+    r.diagnostics().fail(r.at("velocity_in_surface"),
+                         "needs surface_vdb: the velocity grid is written into surface_NNNN.vdb");
+  }
   r.finish();
 }
 
@@ -689,11 +696,13 @@ nlohmann::json toJson(const Scene& scene) {
        {{"every", o.every},
         {"surface_vdb", o.surfaceVdb},
         {"velocity_vdb", o.velocityVdb},
+        {"velocity_in_surface", o.velocityInSurface},
         {"surface_mesh", nameJson(kMeshFormats, o.surfaceMesh)},
         {"fields_h5", o.fieldsH5},
         {"particles_h5", o.particlesH5},
         {"preview_png", o.previewPng},
-        {"checkpoint_every", o.checkpointEvery}}},
+        {"checkpoint_every", o.checkpointEvery},
+        {"up_axis", nameJson(kUpAxes, o.upAxis)}}},
   };
 }
 

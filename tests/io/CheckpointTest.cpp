@@ -51,6 +51,8 @@ CheckpointData randomCheckpoint(bool withAffine) {
     d.particles.velocity.emplace_back(uni(rng), uni(rng), uni(rng));
     if (withAffine) d.particles.affine.push_back(Mat3f::Random());
   }
+  d.particles.nextId = 1000;  // ids handed out before, to particles that left
+  d.particles.numberNew();
   d.sceneJson = R"({"name":"round trip","domain":{"resolution":6}})";
   return d;
 }
@@ -79,6 +81,8 @@ void expectIdentical(const CheckpointData& a, const CheckpointData& b) {
   EXPECT_TRUE(sameBits(a.particles.velocity, b.particles.velocity));
   EXPECT_EQ(a.particles.withAffine, b.particles.withAffine);
   EXPECT_TRUE(sameBits(a.particles.affine, b.particles.affine));
+  EXPECT_EQ(a.particles.id, b.particles.id);
+  EXPECT_EQ(a.particles.nextId, b.particles.nextId);
   EXPECT_EQ(a.sceneJson, b.sceneJson);
 }
 

@@ -54,9 +54,10 @@ TEST(FrameFiles, EveryOutputAt64CubedWithSizesAndTimes) {
   const auto files = writeFrameFiles(RunLayout(dir.path()), testing::allOutputs(true), info, data);
   const double total =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  const char* names[] = {"surface_0042.vdb", "velocity_0042.vdb", "surface_0042.obj",
-                         "fields_0042.h5",   "particles_0042.h5", "preview_0042.png"};
-  ASSERT_EQ(files.size(), 6u);
+  const char* names[] = {"surface_0042.vdb",   "velocity_0042.vdb", "surface_0042.obj",
+                         "fields_0042.h5",     "fields_0042.xmf",   "particles_0042.h5",
+                         "particles_0042.xmf", "preview_0042.png"};
+  ASSERT_EQ(files.size(), 8u);
   std::uint64_t bytes = 0;
   for (std::size_t n = 0; n < files.size(); ++n) {
     EXPECT_EQ(files[n].path, dir / "frames" / names[n]);
@@ -64,14 +65,14 @@ TEST(FrameFiles, EveryOutputAt64CubedWithSizesAndTimes) {
     EXPECT_GT(files[n].bytes, 0u);
     bytes += files[n].bytes;
   }
-  // Only the six final names: no temporary file is left behind.
+  // Only the eight final names: no temporary file is left behind.
   std::size_t entries = 0;
   for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir / "frames"))
     ++entries;
-  EXPECT_EQ(entries, 6u);
+  EXPECT_EQ(entries, 8u);
 
   // Each output on its own, for the per-file cost.
-  std::printf("64^3 frame, %zu particles: all six files %.3f s, %llu bytes\n",
+  std::printf("64^3 frame, %zu particles: all eight files %.3f s, %llu bytes\n",
               frame.particles.size(), total, static_cast<unsigned long long>(bytes));
   struct Single {
     const char* label;
@@ -94,7 +95,11 @@ TEST(FrameFiles, EveryOutputAt64CubedWithSizesAndTimes) {
     const auto t0 = std::chrono::steady_clock::now();
     const auto written = writeFrameFiles(RunLayout(dir / "single"), one, info, data);
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    ASSERT_EQ(written.size(), 1u);
+    // An HDF5 file comes with its XDMF description.
+    ASSERT_EQ(written.size(), single.flag == &OutputSettings::fieldsH5 ||
+                                      single.flag == &OutputSettings::particlesH5
+                                  ? 2u
+                                  : 1u);
     std::printf("  %-13s %10llu bytes %7.3f s\n", single.label,
                 static_cast<unsigned long long>(written[0].bytes), s);
   }

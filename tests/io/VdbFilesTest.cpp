@@ -83,7 +83,7 @@ TEST_F(SphereVdb, LevelSetWithoutFrameInfoAndBadBand) {
 TEST_F(SphereVdb, VelocityGridIsCellCentredAverage) {
   const MacGrid vel = testing::linearVelocity(g, Vec3d(1.0, -2.0, 3.0));
   const auto path = dir / "velocity_0007.vdb";
-  writeVelocityVdb(path, vel, phi, band, &info);
+  writeVelocityVdb(path, vel, phi, band, UpAxis::Y, &info);
   auto grid = openvdb::gridPtrCast<openvdb::Vec3SGrid>(readOnlyGrid(path));
   ASSERT_TRUE(grid);
   EXPECT_EQ(grid->getName(), "velocity");
