@@ -14,6 +14,7 @@ security:
 paths:
   /healthz:
     get:
+      operationId: getHealth
       summary: Liveness; answers as soon as the port is bound
       security: []
       responses:
@@ -27,6 +28,7 @@ paths:
                   status: {type: string, enum: [ok]}
   /metrics:
     get:
+      operationId: getMetrics
       summary: Prometheus text format
       description: |
         nbflip_jobs{status}, nbflip_queue_depth, nbflip_event_streams, nbflip_frames_total,
@@ -35,11 +37,13 @@ paths:
         "200":
           description: Metrics
           content:
-            text/plain:
+            # The Prometheus exposition format's own media type, as the daemon sends it.
+            text/plain; version=0.0.4:
               schema: {type: string}
         "401": {$ref: "#/components/responses/Problem"}
   /v1/jobs:
     post:
+      operationId: createJob
       summary: Submit a scene job
       description: |
         The body is the scene JSON (DESIGN section 3), or multipart/form-data with a part named
@@ -51,11 +55,17 @@ paths:
           required: false
           description: Same key and same body return the same job (200); same key, other body is 422.
           schema: {type: string, maxLength: 255}
+          example: 3f2c9a40-dam-break-1
       requestBody:
         required: true
         content:
           application/json:
-            schema: {type: object}
+            schema: {$ref: "#/components/schemas/Scene"}
+            example:
+              name: tiny_dam
+              domain: {min: [0, 0, 0], max: [1, 1, 0.25], resolution: 8}
+              time: {duration: 0.0666667, fps: 30}
+              fluids: [{shape: box, min: [0, 0, 0], max: [0.25, 0.5, 0.25]}]
           multipart/form-data:
             schema:
               type: object
@@ -93,6 +103,7 @@ paths:
               schema: {$ref: "#/components/schemas/Problem"}
         "503": {$ref: "#/components/responses/Problem"}
     get:
+      operationId: listJobs
       summary: List jobs, newest first
       parameters:
         - name: status
@@ -117,6 +128,7 @@ paths:
     parameters:
       - $ref: "#/components/parameters/JobId"
     get:
+      operationId: getJob
       summary: One job with its progress
       responses:
         "200":
@@ -127,6 +139,7 @@ paths:
         "401": {$ref: "#/components/responses/Problem"}
         "404": {$ref: "#/components/responses/Problem"}
     delete:
+      operationId: deleteJob
       summary: Cancel the job if active and remove it with its outputs
       responses:
         "204": {description: Removed}
@@ -147,6 +160,7 @@ paths:
     parameters:
       - $ref: "#/components/parameters/JobId"
     post:
+      operationId: cancelJob
       summary: Cancel a queued or running job; finished frames are kept
       responses:
         "202":
@@ -161,6 +175,7 @@ paths:
     parameters:
       - $ref: "#/components/parameters/JobId"
     get:
+      operationId: getJobEvents
       summary: Server-Sent Events (status, progress, frame); ends at a terminal status
       description: |
         Every event has an `id:` (its sequence number in the job's stored event log).
@@ -187,6 +202,7 @@ paths:
     parameters:
       - $ref: "#/components/parameters/JobId"
     get:
+      operationId: getJobStats
       summary: The stats lines (stats.jsonl) as a JSON array, one object per frame
       responses:
         "200":
@@ -200,6 +216,7 @@ paths:
     parameters:
       - $ref: "#/components/parameters/JobId"
     get:
+      operationId: listJobFrames
       summary: Finished frames with their file URLs
       responses:
         "200":
@@ -228,15 +245,20 @@ paths:
       - name: n
         in: path
         required: true
+        description: The frame number (0 is the initial state)
         schema: {type: integer, minimum: 0}
+        example: 0
       - name: file
         in: path
         required: true
+        description: Which of the frame's files
+        example: surface.obj
         schema:
           type: string
           enum: [surface.vdb, velocity.vdb, surface.obj, surface.ply, fields.h5, particles.h5,
                  preview.png]
     get:
+      operationId: getFrameFile
       summary: Download one file of a finished frame (streamed; single byte ranges)
       parameters:
         - name: Range
@@ -251,16 +273,23 @@ paths:
           headers:
             ETag: {schema: {type: string}}
             Content-Length: {schema: {type: integer}}
-          content:
+          content: &frameFileTypes
+            # By the file's extension: .vdb, .obj, .ply, .h5, .png.
             application/octet-stream:
+              schema: {type: string, format: binary}
+            model/obj:
+              schema: {type: string, format: binary}
+            application/x-ply:
+              schema: {type: string, format: binary}
+            application/x-hdf5:
+              schema: {type: string, format: binary}
+            image/png:
               schema: {type: string, format: binary}
         "206":
           description: The requested range
           headers:
             Content-Range: {schema: {type: string}}
-          content:
-            application/octet-stream:
-              schema: {type: string, format: binary}
+          content: *frameFileTypes
         "304": {description: Not modified (If-None-Match)}
         "401": {$ref: "#/components/responses/Problem"}
         "404": {$ref: "#/components/responses/Problem"}
@@ -275,7 +304,9 @@ components:
       name: id
       in: path
       required: true
+      description: The job's id (32 hex digits), as createJob returned it
       schema: {type: string, pattern: "^[0-9a-f]{32}$"}
+      example: 8f14e45fceea167a5a36dedd4bea2543
   responses:
     Problem:
       description: An RFC 9457 problem
@@ -335,3 +366,14 @@ components:
             stats: {type: string}
             frames: {type: string}
             cancel: {type: string}
+    # BEGIN generated by scripts/embed_scene_schema.py from api/scene.schema.json
+    Scene: {"title": "nbflip scene", "description": "A liquid simulation scene for nbflip and nbflipd (DESIGN.md section 3). SI units, y is up. Every field but domain, time and at least one fluid or emitter has a default. Unknown keys are errors. `nbflip validate SCENE.json` checks a scene completely (some rules, such as unique keyframe times and shapes inside the domain, are beyond what a schema can say).", "type": "object", "additionalProperties": false, "required": ["domain", "time"], "anyOf": [{"required": ["fluids"], "properties": {"fluids": {"minItems": 1}}}, {"required": ["emitters"], "properties": {"emitters": {"minItems": 1}}}], "properties": {"name": {"description": "A name for job listings: 1 to 100 printable characters.", "type": "string", "minLength": 1, "maxLength": 100, "pattern": "^[^\\u0000-\\u001f\\u007f-\\u009f]*$", "default": "scene"}, "domain": {"description": "The simulated box.", "type": "object", "additionalProperties": false, "required": ["min", "max"], "properties": {"min": {"description": "Minimum corner (m).", "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "max": {"description": "Maximum corner (m); greater than min on every axis.", "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "resolution": {"description": "Cells along the longest side; the cell size is longest side / resolution. The whole grid may hold at most 2e8 cells.", "type": "integer", "minimum": 4, "maximum": 1024, "default": 64}, "boundary": {"description": "What each face of the domain is: a solid wall or open (liquid leaves).", "type": "object", "additionalProperties": false, "properties": {"x-": {"default": "wall", "allOf": [{"$ref": "#/components/schemas/SceneBoundary"}]}, "x+": {"default": "wall", "allOf": [{"$ref": "#/components/schemas/SceneBoundary"}]}, "y-": {"default": "wall", "allOf": [{"$ref": "#/components/schemas/SceneBoundary"}]}, "y+": {"default": "open", "allOf": [{"$ref": "#/components/schemas/SceneBoundary"}]}, "z-": {"default": "wall", "allOf": [{"$ref": "#/components/schemas/SceneBoundary"}]}, "z+": {"default": "wall", "allOf": [{"$ref": "#/components/schemas/SceneBoundary"}]}}}}}, "gravity": {"description": "Acceleration (m/s^2).", "default": [0, -9.81, 0], "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "time": {"description": "How long to simulate and how often to write a frame. The frame count round(duration * fps) must be between 1 and 100000.", "type": "object", "additionalProperties": false, "required": ["duration"], "properties": {"duration": {"description": "Simulated time (s).", "type": "number", "minimum": 0, "exclusiveMinimum": true, "maximum": 100000}, "fps": {"description": "Frames per second of simulated time.", "type": "number", "minimum": 0, "exclusiveMinimum": true, "maximum": 1000, "default": 30}}}, "solver": {"description": "How the liquid is simulated.", "type": "object", "additionalProperties": false, "properties": {"method": {"description": "pic, flip, apic, or nbflip (Narrow Band FLIP: particles only in a band below the surface).", "enum": ["pic", "flip", "apic", "nbflip"], "default": "nbflip"}, "flip_ratio": {"description": "FLIP share of the particle velocity update (1 = pure FLIP, 0 = PIC).", "type": "number", "minimum": 0, "maximum": 1, "default": 0.97}, "particles_per_cell": {"description": "Seeding density.", "type": "integer", "minimum": 1, "maximum": 64, "default": 8}, "narrow_band": {"description": "NB-FLIP bands, in cells (Ferstl et al. 2016).", "type": "object", "additionalProperties": false, "properties": {"width": {"description": "Band width R: particles live where -R <= phi <= 0.", "type": "number", "minimum": 1, "maximum": 20, "default": 3}, "combination": {"description": "Combination band r: grid faces with phi >= -r take the particle velocity. At most width.", "type": "number", "minimum": 0, "exclusiveMinimum": true, "maximum": 20, "default": 2}}}, "cfl": {"description": "Most cells a particle may travel in one substep.", "type": "number", "minimum": 0, "exclusiveMinimum": true, "maximum": 20, "default": 3}, "max_substeps": {"description": "Substeps per frame at most; past this a substep exceeds the CFL limit.", "type": "integer", "minimum": 1, "maximum": 1000, "default": 16}, "pressure": {"description": "The pressure solve (preconditioned conjugate gradient).", "type": "object", "additionalProperties": false, "properties": {"tolerance": {"description": "Relative residual ||r|| / ||b|| to reach.", "type": "number", "minimum": 0, "exclusiveMinimum": true, "maximum": 1, "exclusiveMaximum": true, "default": 1e-06}, "max_iterations": {"description": "Iterations at most per solve.", "type": "integer", "minimum": 1, "maximum": 100000, "default": 1000}, "preconditioner": {"description": "Preconditioner of the conjugate gradient: mic0 (modified incomplete Cholesky, serial), multigrid (geometric V-cycle, parallel, iterations nearly independent of resolution) or none.", "enum": ["mic0", "multigrid", "none"], "default": "multigrid"}}}, "density": {"description": "Liquid density (kg/m^3); pressure comes out in Pa.", "type": "number", "minimum": 0, "exclusiveMinimum": true, "default": 1000}, "seed": {"description": "Seeds the particle jitter: the same seed gives the same run.", "type": "integer", "minimum": 0, "maximum": 4294967295, "default": 1}}}, "fluids": {"description": "Liquid present at the start.", "type": "array", "items": {"$ref": "#/components/schemas/SceneFluid"}, "default": []}, "emitters": {"description": "Sources that keep adding liquid between start and end.", "type": "array", "items": {"$ref": "#/components/schemas/SceneEmitter"}, "default": []}, "obstacles": {"description": "Solid bodies, static or moving, that the liquid flows around.", "type": "array", "items": {"$ref": "#/components/schemas/SceneObstacle"}, "default": []}, "output": {"description": "What is written for each frame (DESIGN.md section 4).", "type": "object", "additionalProperties": false, "properties": {"every": {"description": "Write frame outputs every N frames.", "type": "integer", "minimum": 1, "default": 1}, "surface_vdb": {"description": "frames/surface_NNNN.vdb: the liquid level set.", "type": "boolean", "default": true}, "velocity_vdb": {"description": "frames/velocity_NNNN.vdb: the velocity grid.", "type": "boolean", "default": false}, "velocity_in_surface": {"description": "Also write the cell-centred velocity grid \"velocity\" (m/s) inside frames/surface_NNNN.vdb beside \"surface\", one file per frame for motion blur; needs surface_vdb.", "type": "boolean", "default": false}, "surface_mesh": {"description": "frames/surface_NNNN.obj or .ply: the liquid surface mesh, or none.", "enum": ["obj", "ply", "none"], "default": "obj"}, "fields_h5": {"description": "frames/fields_NNNN.h5: phi, pressure, velocity, solid_phi.", "type": "boolean", "default": false}, "particles_h5": {"description": "frames/particles_NNNN.h5: particle positions and velocities.", "type": "boolean", "default": false}, "preview_png": {"description": "frames/preview_NNNN.png: a picture to judge at a glance.", "type": "boolean", "default": true}, "checkpoint_every": {"description": "Frames between checkpoints (for --resume); 0 = never.", "type": "integer", "minimum": 0, "default": 10}, "up_axis": {"description": "The up axis of every output file (VDB, OBJ/PLY, HDF5, XDMF), written into each as metadata up_axis. The simulation is y-up; \"y\" writes it as is (Houdini, ParaView), \"z\" (Blender) rotates every position, vector and grid by (x, y, z) -> (x, -z, y): +90 degrees about x, right-handed, as Blender's OBJ importer converts.", "enum": ["y", "z"], "default": "y"}}}}}
+    SceneVec3: {"description": "[x, y, z]", "type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+    SceneBoundary: {"enum": ["wall", "open"]}
+    SceneTransform: {"description": "Pose of the shape: world = translate + R(rotate_deg) * (scale * local).", "type": "object", "additionalProperties": false, "properties": {"translate": {"description": "Offset (m).", "default": [0, 0, 0], "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "scale": {"description": "One positive factor for all axes, or one per axis.", "oneOf": [{"type": "number", "minimum": 0, "exclusiveMinimum": true}, {"type": "array", "items": {"type": "number", "minimum": 0, "exclusiveMinimum": true}, "minItems": 3, "maxItems": 3}], "default": [1, 1, 1]}, "rotate_deg": {"description": "Degrees about x, then y, then z (R = Rz Ry Rx).", "default": [0, 0, 0], "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}}}
+    SceneShape: {"description": "A box (min, max), a sphere (center, radius) or a triangle mesh (mesh), posed by transform. The keys shared by fluids, emitters and obstacles; each of those closes the object.", "required": ["shape"], "properties": {"shape": {"description": "Which kind of shape; only its own keys are allowed.", "enum": ["box", "sphere", "mesh"]}, "min": {"description": "box: minimum corner (m).", "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "max": {"description": "box: maximum corner (m); greater than min on every axis.", "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "center": {"description": "sphere: center (m).", "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "radius": {"description": "sphere: radius (m).", "type": "number", "minimum": 0, "exclusiveMinimum": true}, "mesh": {"description": "mesh: \"builtin:bunny\", a path relative to the scene file (OBJ, STL or PLY) for the CLI, or the name of an uploaded part for nbflipd.", "type": "string", "minLength": 1}, "transform": {"$ref": "#/components/schemas/SceneTransform"}}}
+    SceneMotion: {"description": "Rigid motion on top of the transform: linear (constant velocity and spin) or keyframes (linear interpolation).", "type": "object", "additionalProperties": false, "required": ["type"], "properties": {"type": {"enum": ["linear", "keyframes"]}, "velocity": {"description": "linear: velocity (m/s).", "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "angular_velocity_deg": {"description": "linear: spin (deg/s) about the shape's translate point.", "default": [0, 0, 0], "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "keys": {"description": "keyframes: poses over time; each t at most once. Sorted by t when read.", "type": "array", "minItems": 1, "items": {"type": "object", "additionalProperties": false, "required": ["t"], "properties": {"t": {"description": "Time (s).", "type": "number", "minimum": 0}, "translate": {"description": "Offset at t; defaults to the shape's transform.", "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "rotate_deg": {"description": "Rotation at t; defaults to the shape's transform.", "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}}}}}}
+    SceneFluid: {"description": "Liquid filling a shape at the start. Fluids do not move: for liquid from a moving source use an emitter with a motion. A box or sphere must reach into the domain.", "type": "object", "properties": {"velocity": {"description": "Initial velocity (m/s).", "default": [0, 0, 0], "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}}, "allOf": [{"$ref": "#/components/schemas/SceneShape"}]}
+    SceneEmitter: {"description": "A shape that fills with liquid between start and end. A static box or sphere must reach into the domain.", "type": "object", "properties": {"velocity": {"description": "Velocity of the emitted liquid (m/s).", "default": [0, 0, 0], "allOf": [{"$ref": "#/components/schemas/SceneVec3"}]}, "start": {"description": "When emission starts (s).", "type": "number", "minimum": 0, "default": 0}, "end": {"description": "When emission ends (s); greater than start. Defaults to the duration.", "type": "number"}, "motion": {"$ref": "#/components/schemas/SceneMotion"}}, "allOf": [{"$ref": "#/components/schemas/SceneShape"}]}
+    SceneObstacle: {"description": "A solid body.", "type": "object", "properties": {"motion": {"$ref": "#/components/schemas/SceneMotion"}}, "allOf": [{"$ref": "#/components/schemas/SceneShape"}]}
+    # END generated

@@ -79,6 +79,15 @@ TEST(ViewerTools, BlenderImportLinesUpMeshAndVolumeOnEveryFrame) {
     ASSERT_EQ(r["meshes"].size(), 4u);
     ASSERT_EQ(r["volumes"].size(), 1u);  // one sequence of 4 files
     EXPECT_EQ(r["volumes"][0]["files"], 4);
+    // The volume object turns y-up VDB space by +90 degrees about x, exactly as the OBJ importer
+    // turns the mesh (the io tests show the VDB and the mesh agree in the files' own frame);
+    // z-up files are taken as they are.
+    const auto& m = r["volumes"][0]["matrix"];
+    const double c = up == UpAxis::Y ? 0.0 : 1.0, sn = up == UpAxis::Y ? 1.0 : 0.0;
+    const double expected[3][3] = {{1, 0, 0}, {0, c, -sn}, {0, sn, c}};
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        EXPECT_NEAR(m[i][j].get<double>(), expected[i][j], 1e-6) << i << "," << j;
     for (int frame = 0; frame <= 3; ++frame) {
       const auto& shown = r["bounds"][std::to_string(frame)];
       // Exactly this frame's mesh is visible on Blender frame 1 + frame, and the volume.
@@ -88,9 +97,9 @@ TEST(ViewerTools, BlenderImportLinesUpMeshAndVolumeOnEveryFrame) {
       const auto& mesh = shown["mesh"][0]["bounds"];
       const auto& volume = shown["volume"][0]["bounds"];
       for (int a = 0; a < 3; ++a) {
-        // Blender's volume bounds are its active voxels' (the band), up to band + a voxel
-        // beyond the surface; the mesh lies inside them.
-        const double slack = (scene.solver.narrowBand.width + 2.0) / 16.0;
+        // Blender bounds a volume by its active leaf nodes (8^3 voxels), so its box holds the
+        // mesh with up to a leaf and the band to spare on each side.
+        const double slack = (8.0 + scene.solver.narrowBand.width + 1.0) / 16.0;
         EXPECT_LE(volume[0][a].get<double>(), mesh[0][a].get<double>() + 1e-4) << "axis " << a;
         EXPECT_GE(volume[1][a].get<double>(), mesh[1][a].get<double>() - 1e-4) << "axis " << a;
         EXPECT_NEAR(volume[0][a].get<double>(), mesh[0][a].get<double>(), slack) << "axis " << a;

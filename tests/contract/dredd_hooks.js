@@ -1,0 +1,138 @@
+// Dredd hooks: api/openapi.yaml's examples made real on a live nbflipd. The example job id is
+// replaced by jobs created here (one finished, one to delete, two long ones to delete and cancel
+// while they run or wait), and each transaction gets the headers its documented status needs.
+// Transactions whose status needs a request the examples do not make (bad input, no token,
+// limits) are skipped with the reason printed.
+const hooks = require("hooks");
+const http = require("http");
+
+const EXAMPLE_ID = "8f14e45fceea167a5a36dedd4bea2543";
+const TOKEN = process.env.NBFLIP_CONTRACT_TOKEN;
+const jobs = {};
+let setupError = null;
+
+function request(method, path, body) {
+  const url = new URL(path, process.env.NBFLIP_CONTRACT_URL);
+  return new Promise((resolve, reject) => {
+    const headers = TOKEN ? {Authorization: `Bearer ${TOKEN}`} : {};
+    const payload = body ? JSON.stringify(body) : null;
+    if (payload) {
+      headers["Content-Type"] = "application/json";
+      headers["Content-Length"] = Buffer.byteLength(payload);
+    }
+    const req = http.request(url, {method, headers}, (res) => {
+      let data = "";
+      res.on("data", (chunk) => (data += chunk));
+      res.on("end", () => resolve({status: res.statusCode, headers: res.headers, body: data}));
+    });
+    req.on("error", reject);
+    if (payload) req.write(payload);
+    req.end();
+  });
+}
+
+function scene(name, resolution, frames, output = {}) {
+  return {
+    name,
+    domain: {min: [0, 0, 0], max: [1, 1, 0.25], resolution},
+    time: {duration: frames / 30, fps: 30},
+    fluids: [{shape: "box", min: [0, 0, 0], max: [0.25, 0.5, 0.25]}],
+    output,
+  };
+}
+
+// The download route answers with the type of the file's extension: one transaction per type.
+const FILE_OF_TYPE = {
+  "application/octet-stream": "surface.vdb",
+  "model/obj": "surface.obj",
+  "application/x-ply": "surface.ply",
+  "application/x-hdf5": "fields.h5",
+  "image/png": "preview.png",
+};
+
+async function submit(body) {
+  const res = await request("POST", "/v1/jobs", body);
+  if (res.status !== 201) throw new Error(`submit ${body.name}: ${res.status} ${res.body}`);
+  return JSON.parse(res.body).id;
+}
+
+async function waitFor(id, status) {
+  for (let i = 0; i < 600; ++i) {
+    const res = await request("GET", `/v1/jobs/${id}`);
+    const job = JSON.parse(res.body);
+    if (job.status === status) return;
+    if (["failed", "cancelled"].includes(job.status) && job.status !== status)
+      throw new Error(`job ${id} ended ${job.status}: ${job.error}`);
+    await new Promise((r) => setTimeout(r, 100));
+  }
+  throw new Error(`job ${id} did not reach ${status}`);
+}
+
+hooks.beforeAll(async (transactions, done) => {
+  try {
+    // One worker: the finished jobs first, then one long job runs while the other waits.
+    jobs.done = await submit(scene("contract_done", 8, 2, {fields_h5: true, particles_h5: true}));
+    jobs.ply = await submit(scene("contract_ply", 8, 1, {surface_mesh: "ply"}));
+    jobs.doomed = await submit(scene("contract_delete", 8, 1));
+    for (const id of [jobs.done, jobs.ply, jobs.doomed]) await waitFor(id, "succeeded");
+    jobs.running = await submit(scene("contract_running", 32, 3000));
+    jobs.queued = await submit(scene("contract_queued", 32, 3000));
+    await waitFor(jobs.running, "running");
+    const file = await request("GET", `/v1/jobs/${jobs.done}/frames/0/surface.obj`);
+    jobs.etag = file.headers.etag;
+  } catch (e) {
+    setupError = String(e);
+    hooks.log(`setup failed: ${setupError}`);
+  }
+  done();
+});
+
+function skip(transaction, reason) {
+  transaction.skip = true;
+  hooks.log(`skip ${transaction.name}: ${reason}`);
+}
+
+hooks.beforeEach((transaction) => {
+  if (setupError) {
+    transaction.fail = `the hooks' setup failed: ${setupError}`;
+    return;
+  }
+  const status = Number(transaction.expected.statusCode);
+  const method = transaction.request.method;
+  const path = transaction.origin.resourceName;
+  const headers = transaction.request.headers;
+  const type = transaction.origin.actionName;
+  if (headers["Content-Type"] && headers["Content-Type"].startsWith("multipart/form-data")) {
+    return skip(transaction, "Dredd cannot build a multipart body (the JSON scene body is tested)");
+  }
+  let id = jobs.done;
+  const expectedType = transaction.expected.headers["Content-Type"];
+  if (path.endsWith("/{file}") && FILE_OF_TYPE[expectedType]) {
+    const file = FILE_OF_TYPE[expectedType];
+    if (file.endsWith(".ply")) id = jobs.ply;
+    transaction.request.uri = transaction.request.uri.replace(/[^/]+$/, file);
+    transaction.fullPath = transaction.fullPath.replace(/[^/]+$/, file);
+  }
+  if (method === "DELETE") id = status === 202 ? jobs.running : jobs.doomed;
+  if (path.endsWith("/cancel")) id = jobs.queued;
+  transaction.request.uri = transaction.request.uri.replace(EXAMPLE_ID, id);
+  transaction.fullPath = transaction.fullPath.replace(EXAMPLE_ID, id);
+  if (TOKEN && transaction.expected.statusCode !== "401") headers.Authorization = `Bearer ${TOKEN}`;
+
+  delete headers.Range;
+  delete headers["If-None-Match"];
+  delete headers["Last-Event-ID"];
+  if (path.endsWith("/{file}")) {
+    if (status === 206) headers.Range = "bytes=0-99";
+    if (status === 304) headers["If-None-Match"] = jobs.etag;
+  }
+  if (method === "POST" && path === "/v1/jobs") {
+    // 201 creates the job, 200 repeats it under the same key: the idempotent replay.
+    if (status === 201 || status === 200) headers["Idempotency-Key"] = "contract-test-submission";
+  }
+  const runnable =
+    (status >= 200 && status < 300) || (status === 304 && path.endsWith("/{file}"));
+  if (!runnable) {
+    skip(transaction, `status ${status} needs a failing request (${type}); the server tests cover it`);
+  }
+});
