@@ -255,8 +255,8 @@ paths:
         example: surface.obj
         schema:
           type: string
-          enum: [surface.vdb, velocity.vdb, surface.obj, surface.ply, fields.h5, particles.h5,
-                 preview.png]
+          enum: [surface.vdb, velocity.vdb, surface.obj, surface.ply, fields.h5, fields.xmf,
+                 particles.h5, particles.xmf, preview.png]
     get:
       operationId: getFrameFile
       summary: Download one file of a finished frame (streamed; single byte ranges)
@@ -274,7 +274,7 @@ paths:
             ETag: {schema: {type: string}}
             Content-Length: {schema: {type: integer}}
           content: &frameFileTypes
-            # By the file's extension: .vdb, .obj, .ply, .h5, .png.
+            # By the file's extension: .vdb, .obj, .ply, .h5, .xmf (XDMF), .png.
             application/octet-stream:
               schema: {type: string, format: binary}
             model/obj:
@@ -283,6 +283,8 @@ paths:
               schema: {type: string, format: binary}
             application/x-hdf5:
               schema: {type: string, format: binary}
+            application/xml:
+              schema: {type: string}
             image/png:
               schema: {type: string, format: binary}
         "206":

@@ -47,6 +47,7 @@ const FILE_OF_TYPE = {
   "model/obj": "surface.obj",
   "application/x-ply": "surface.ply",
   "application/x-hdf5": "fields.h5",
+  "application/xml": "fields.xmf",
   "image/png": "preview.png",
 };
 

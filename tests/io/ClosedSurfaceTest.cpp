@@ -102,7 +102,7 @@ TEST_F(WallLiquid, UpAxisZTurnsVdbAndMeshAlike) {
   const CellField pressure = makeCellField(g);
   const NodeField solid = makeNodeField(g, 1e6f);
   const Particles particles;
-  writeFrameFiles(dir / "frames", out, FrameInfo{3, 0.1, "z", "flip"},
+  writeFrameFiles(RunLayout(dir.path()), out, FrameInfo{3, 0.1, "z", "flip"},
                   FrameData{phi, vel, pressure, solid, particles, band});
 
   // The VDB, meshed by OpenVDB itself through its own transform, and our PLY: same bounds.

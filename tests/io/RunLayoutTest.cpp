@@ -36,8 +36,8 @@ TEST(RunLayout, EveryKindRoundTrips) {
   }
   EXPECT_EQ(names.size(), std::size(kFrameFileKinds));
   EXPECT_EQ(publicFrameFileNames(),
-            "surface.vdb, velocity.vdb, surface.obj, surface.ply, fields.h5, particles.h5, "
-            "preview.png");
+            "surface.vdb, velocity.vdb, surface.obj, surface.ply, fields.h5, fields.xmf, "
+            "particles.h5, particles.xmf, preview.png");
 }
 
 TEST(RunLayout, PublicNamesAreAWhitelist) {

@@ -111,7 +111,9 @@ TEST(ViewerTools, BlenderImportLinesUpMeshAndVolumeOnEveryFrame) {
       EXPECT_NEAR(mesh[0][1].get<double>(), -0.5, 1e-4);
       EXPECT_NEAR(mesh[1][1].get<double>(), 0.0, 1e-4);
       EXPECT_NEAR(mesh[0][0].get<double>(), 0.0, 1e-4);
-      if (frame == 0) EXPECT_NEAR(mesh[1][2].get<double>(), 0.5, 1.5 / 16);
+      if (frame == 0) {
+        EXPECT_NEAR(mesh[1][2].get<double>(), 0.5, 1.5 / 16);
+      }
     }
   }
 }

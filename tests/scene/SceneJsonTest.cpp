@@ -89,6 +89,8 @@ TEST(SceneJson, MinimalSceneGetsEveryDefault) {
   EXPECT_FALSE(s.output.particlesH5);
   EXPECT_TRUE(s.output.previewPng);
   EXPECT_EQ(s.output.checkpointEvery, 10);
+  EXPECT_FALSE(s.output.velocityInSurface);
+  EXPECT_EQ(s.output.upAxis, UpAxis::Y);
 }
 
 TEST(SceneJson, PartialBoundaryKeepsTheOtherDefaults) {
@@ -257,6 +259,13 @@ TEST(SceneJson, RequiredPartsAreNamed) {
   expectOnlyError(doc, "/fluids/0/shape", "is required");
 }
 
+TEST(SceneJson, VelocityInSurfaceNeedsTheSurfaceVdb) {
+  Json doc = with(minimalDoc(), "/output/velocity_in_surface", true);
+  EXPECT_TRUE(parseOk(doc).output.velocityInSurface);
+  expectOnlyError(with(doc, "/output/surface_vdb", false), "/output/velocity_in_surface",
+                  "needs surface_vdb");
+}
+
 TEST(SceneJson, BadEnumValuesListTheChoices) {
   expectOnlyError(with(minimalDoc(), "/solver/method", "nbfilp"), "/solver/method",
                   "must be one of \"pic\", \"flip\", \"apic\" or \"nbflip\", got \"nbfilp\" (did "
@@ -276,6 +285,8 @@ TEST(SceneJson, BadEnumValuesListTheChoices) {
                   "must be one of \"wall\" or \"open\"");
   expectOnlyError(with(minimalDoc(), "/output/surface_mesh", "stl"), "/output/surface_mesh",
                   "\"obj\", \"ply\" or \"none\"");
+  expectOnlyError(with(minimalDoc(), "/output/up_axis", "x"), "/output/up_axis",
+                  "must be one of \"y\" or \"z\", got \"x\"");
   expectOnlyError(with(minimalDoc(), "/fluids/0/shape", "cube"), "/fluids/0/shape",
                   "must be one of \"box\", \"sphere\" or \"mesh\", got \"cube\"");
   expectOnlyError(with(minimalDoc(), "/obstacles",
@@ -702,7 +713,13 @@ Scene richScene() {
   o.shape.max = Vec3d(0.3, 0.3, 1);
   o.motion = MotionSettings{};
   s.obstacles.push_back(o);
-  s.output = {5, false, true, MeshFormat::Ply, true, true, false, 0};
+  s.output.every = 5;
+  s.output.velocityVdb = s.output.velocityInSurface = true;
+  s.output.surfaceMesh = MeshFormat::Ply;
+  s.output.fieldsH5 = s.output.particlesH5 = true;
+  s.output.previewPng = false;
+  s.output.checkpointEvery = 0;
+  s.output.upAxis = UpAxis::Z;
   return s;
 }
 
