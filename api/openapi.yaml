@@ -209,7 +209,7 @@ paths:
           description: Stats
           content:
             application/json:
-              schema: {type: array, items: {type: object}}
+              schema: {type: array, items: {$ref: "#/components/schemas/StatsLine"}}
         "401": {$ref: "#/components/responses/Problem"}
         "404": {$ref: "#/components/responses/Problem"}
   /v1/jobs/{id}/frames:
@@ -340,6 +340,26 @@ components:
           type: integer
           minimum: 1
           description: How many problems were found (errors lists the first 100); set with errors
+    StatsLine:
+      type: object
+      description: One line of stats.jsonl (README, "Output layout"); later versions may add keys.
+      properties:
+        frame: {type: integer}
+        time: {type: number, description: simulated seconds at the end of the frame}
+        particles: {type: integer}
+        liquid_volume: {type: number, description: "m^3, from the level set"}
+        kinetic_energy: {type: number, description: "J"}
+        substeps: {type: integer}
+        pcg_iterations: {type: integer, description: max over the frame's substeps}
+        pcg_residual: {type: number, description: max over the frame's substeps}
+        wall_seconds: {type: number}
+        phase_seconds:
+          type: object
+          additionalProperties: {type: number}
+        bytes_written: {type: integer}
+        files:
+          type: array
+          items: {type: string, description: "path relative to the run directory, frames/<kind>_NNNN.<ext>"}
     Progress:
       type: object
       properties:

@@ -39,13 +39,16 @@ TEST(ViewerTools, ParaViewReadsPhiAndParticlesThroughXdmf) {
   if (!testing::haveProgram("pvpython"))
     GTEST_SKIP() << "pvpython is not installed (scripts/setup.sh installs paraview)";
   testing::RunDir dir;
-  testing::runScene(smallRun(UpAxis::Y), dir.path());
-  const auto [rc, text] =
-      testing::shell("pvpython --force-offscreen-rendering " + kSource +
-                     "/tests/outputs/paraview_read.py " + (dir / "frames").string());
-  EXPECT_EQ(rc, 0) << text;
-  EXPECT_NE(text.find("ok: ParaView read 4 fields and 4 particles files"), std::string::npos)
-      << text;
+  for (UpAxis up : {UpAxis::Y, UpAxis::Z}) {
+    const auto run = dir / toString(up);
+    testing::runScene(smallRun(up), run);
+    const auto [rc, text] =
+        testing::shell("pvpython --force-offscreen-rendering " + kSource +
+                       "/tests/outputs/paraview_read.py " + (run / "frames").string());
+    EXPECT_EQ(rc, 0) << text;
+    EXPECT_NE(text.find("ok: ParaView read 4 fields and 4 particles files"), std::string::npos)
+        << text;
+  }
 }
 
 /// Blender's view of a run: the JSON report of blender_import.py.
