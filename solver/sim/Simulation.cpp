@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <future>
+#include <map>
 #include <stdexcept>
 #include <utility>
 
@@ -128,7 +129,10 @@ class FrameLoop {
       }
       const double seconds =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - frameStart).count();
-      finishFrame(frame, adv, seconds, frameCount);
+      if (finished_.count(frame))
+        replayFinishedFrame(frame, frameCount);
+      else
+        finishFrame(frame, adv, seconds, frameCount);
       summary.framesDone = frame;
     }
     checkpoint_.wait();  // the run's files are complete when it returns
@@ -155,8 +159,39 @@ class FrameLoop {
     solver_.restore(std::move(s));
     // A checkpoint from before the volume account: hold the volume it resumes with.
     if (v.size() != 5) solver_.resetVolumeTarget();
-    truncateStatsLog(run_.statsFile(), cp.frame);
+    keepFinishedFrames(cp.frame);
     return cp.frame;
+  }
+
+  /// Frames after the checkpoint whose stats line is on disk were finished before the stop (a
+  /// line is appended only after its frame's files are in place; checkpoints are written in the
+  /// background, so a hard kill can leave the newest one a frame or more behind). They are
+  /// recomputed to reach the state, which is exact, but their files and lines are kept: a frame
+  /// once announced never changes (an OpenVDB file is never byte-identical twice, its header
+  /// carries a fresh UUID). The lines of later frames, if a shorter run is resumed, are dropped.
+  void keepFinishedFrames(int checkpointFrame) {
+    const int frameCount = scene_.time.frameCount();
+    int last = checkpointFrame;
+    for (FrameStats& s : readStatsLog(run_.statsFile()).frames) {
+      if (s.frame <= checkpointFrame) continue;
+      if (s.frame != last + 1 || s.frame > frameCount) break;  // a gap: recompute from there
+      last = s.frame;
+      finished_.emplace(s.frame, std::move(s));
+    }
+    truncateStatsLog(run_.statsFile(), last);
+  }
+
+  /// A frame finished by the stopped run: its checkpoint if one is due, and the observer hears
+  /// of it again (nbflipd's store records each frame once).
+  void replayFinishedFrame(int frame, int frameCount) {
+    startCheckpointIfDue(frame, frameCount);
+    if (observer_) observer_->onFrame(finished_.at(frame), frameCount);
+  }
+
+  void startCheckpointIfDue(int frame, int frameCount) {
+    const int every = scene_.output.checkpointEvery;
+    if (frame > 0 && every > 0 && (frame % every == 0 || frame == frameCount))
+      checkpoint_.start(run_.checkpointFile(), makeCheckpoint(solver_, frame));
   }
 
   void finishFrame(int frame, const FrameAdvance& adv, double stepSeconds, int frameCount) {
@@ -187,10 +222,7 @@ class FrameLoop {
         st.bytesWritten += f.bytes;
       }
     }
-    if (frame > 0 && out.checkpointEvery > 0 &&
-        (frame % out.checkpointEvery == 0 || frame == frameCount)) {
-      checkpoint_.start(run_.checkpointFile(), makeCheckpoint(solver_, frame));
-    }
+    startCheckpointIfDue(frame, frameCount);
     const double outSeconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - outStart).count();
     st.phaseSeconds[kOutputPhase] = outSeconds;
@@ -204,7 +236,8 @@ class FrameLoop {
   SimulationObserver* observer_;
   RunLayout run_;
   NbflipSolver solver_;
-  BackgroundCheckpoint checkpoint_;  ///< last, so it is joined before the solver goes
+  std::map<int, FrameStats> finished_;  ///< frames a resumed run recomputes but keeps as they were
+  BackgroundCheckpoint checkpoint_;     ///< last, so it is joined before the solver goes
 };
 
 }  // namespace

@@ -9,6 +9,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <map>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -171,6 +173,55 @@ TEST_F(CliTest, ResumedRunMatchesAnUninterruptedOne) {
     EXPECT_NEAR(a[f]["kinetic_energy"].get<double>(), b[f]["kinetic_energy"].get<double>(),
                 1e-6 * a[f]["kinetic_energy"].get<double>());
   }
+}
+
+TEST_F(CliTest, FramesFinishedAfterTheCheckpointStayAsTheyWereOnResume) {
+  // Checkpoints are written in the background, so a hard kill can leave the newest checkpoint
+  // behind frames whose files and stats lines are already out. Those frames are recomputed on
+  // resume but must not be rewritten: a VDB file differs on every write (its header has a UUID).
+  const fs::path scene = smallDamBreak();
+  const fs::path whole = dir_ / "whole", split = dir_ / "split";
+  ASSERT_EQ(run("run " + scene.string() + " --quiet --frames 6 --out " + whole.string()).exitCode,
+            0);
+  ASSERT_EQ(run("run " + scene.string() + " --quiet --frames 3 --out " + split.string()).exitCode,
+            0);
+  const fs::path saved = dir_ / "checkpoint_frame3.h5";
+  fs::copy_file(split / "checkpoint.h5", saved);
+  ASSERT_EQ(run("run " + scene.string() + " --quiet --frames 5 --resume --out " + split.string())
+                .exitCode,
+            0);
+  const auto bytes = [](const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  std::map<std::string, std::string> kept;
+  for (const auto& e : fs::directory_iterator(split / "frames")) {
+    const std::string name = e.path().filename().string();
+    if (name.find("_0004.") != std::string::npos || name.find("_0005.") != std::string::npos)
+      kept[name] = bytes(e.path());
+  }
+  ASSERT_GE(kept.size(), 4u);  // at least surface VDB and preview of frames 4 and 5
+  const auto linesBefore = stats(split);
+  ASSERT_EQ(linesBefore.size(), 6u);
+
+  // As if killed while the checkpoint of frame 5 was still being written.
+  fs::copy_file(saved, split / "checkpoint.h5", fs::copy_options::overwrite_existing);
+  const Result resumed =
+      run("run " + scene.string() + " --frames 6 --resume --out " + split.string());
+  ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
+  EXPECT_NE(resumed.output.find("resuming at frame 4"), std::string::npos) << resumed.output;
+
+  for (const auto& [name, content] : kept)
+    EXPECT_TRUE(bytes(split / "frames" / name) == content) << name << " was rewritten";
+  const auto a = stats(whole), b = stats(split);
+  ASSERT_EQ(b.size(), 7u);
+  for (int f = 4; f <= 5; ++f)
+    EXPECT_EQ(b[f], linesBefore[f]) << "stats line of frame " << f << " changed";
+  // The state after the recomputed frames is exact: frame 6 is what the uninterrupted run has.
+  EXPECT_EQ(a[6]["particles"], b[6]["particles"]);
+  EXPECT_EQ(a[6]["substeps"], b[6]["substeps"]);
+  EXPECT_EQ(a[6]["liquid_volume"], b[6]["liquid_volume"]);
+  EXPECT_EQ(a[6]["kinetic_energy"], b[6]["kinetic_energy"]);
 }
 
 TEST_F(CliTest, AKilledRunLeavesOnlyCompleteFilesUnderFinalNames) {
