@@ -26,6 +26,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/Plot.h"
+#include "solver/errors/Errors.h"
 #include "solver/io/AtomicFile.h"
 #include "solver/io/RunLayout.h"
 #include "solver/sim/FrameStats.h"
@@ -39,7 +40,6 @@ using nlohmann::json;
 
 namespace {
 
-constexpr int kOk = 0, kFailure = 1;
 // The paper's section 5: particles summed over 500 frames, 51,872,474 NB-FLIP against 376,245,524
 // FLIP (Fig. 18); time per frame over the first 250 frames, 0.638 s against 0.998 s (Fig. 22).
 constexpr double kPaperParticleReduction = 0.862;
@@ -800,7 +800,7 @@ int runCompare(const CompareSettings& s) {
         std::string(kMethodLabels[m]) + " (" + std::to_string(m + 1) + "/2), " + at;
     std::optional<MethodRun> r =
         runMethod(s, m, s.outDir / kMethods[m], s.frames, s.resolution, header);
-    if (!r) return kFailure;
+    if (!r) return kExitFailure;
     runs[m] = std::move(*r);
   }
   if (runs[0].rows.size() != runs[1].rows.size())
@@ -813,7 +813,7 @@ int runCompare(const CompareSettings& s) {
   Report report{s, runs, {flip, nb}, ratiosOf(runs, flip, nb), phases, {}};
   writeReport(report);  // the comparison stands on its own if the scaling study fails
   std::cerr << "== compare: report -> " << (s.outDir / "report.md").string() << "\n";
-  if (s.scalingScenes.empty()) return kOk;
+  if (s.scalingScenes.empty()) return kExitOk;
 
   const std::size_t total = 2 * s.scalingScenes.size();
   std::size_t done = 0;
@@ -829,7 +829,7 @@ int runCompare(const CompareSettings& s) {
                                  std::to_string(total) + ")";
       const std::optional<MethodRun> r =
           runMethod(s, m, s.outDir / "scaling" / name, s.scalingFrames, res, header);
-      if (!r) return kFailure;
+      if (!r) return kExitFailure;
       const std::size_t first = firstTimedRow(*r);
       p.secondsPerFrame[m] =
           meanFrom(*r, first, [](const FrameStats& f) { return f.solverSeconds(); });
@@ -844,7 +844,7 @@ int runCompare(const CompareSettings& s) {
   report.scaling = std::move(points);
   writeReport(report);
   std::cerr << "== compare: report with scaling -> " << (s.outDir / "report.md").string() << "\n";
-  return kOk;
+  return kExitOk;
 }
 
 }  // namespace nbflip

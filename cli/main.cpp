@@ -14,6 +14,7 @@
 #include <CLI/CLI.hpp>
 
 #include "cli/Compare.h"
+#include "solver/errors/Errors.h"
 #include "solver/obstacles/MeshSdfFile.h"
 #include "solver/obstacles/Shape.h"
 #include "solver/scene/SceneJson.h"
@@ -23,8 +24,6 @@ namespace fs = std::filesystem;
 using namespace nbflip;
 
 namespace {
-
-constexpr int kOk = 0, kFailure = 1, kBadInput = 2;
 
 /// Reads and validates a scene file, printing every problem; nullopt on any error.
 std::optional<Scene> loadScene(const fs::path& path, const SceneOverrides& overrides = {}) {
@@ -57,8 +56,7 @@ MeshLocator sceneRelativeLocator(const fs::path& scenePath) {
   return [base](const std::string& name) -> fs::path {
     const fs::path p = fs::path(name).is_absolute() ? fs::path(name) : base / name;
     if (!fs::is_regular_file(p))
-      throw std::runtime_error("mesh file \"" + name + "\" not found (looked for " + p.string() +
-                               ")");
+      throw BadInput("mesh file \"" + name + "\" not found (looked for " + p.string() + ")");
     return p;
   };
 }
@@ -111,7 +109,7 @@ class StderrProgress : public SimulationObserver {
 int runCommand(const fs::path& scenePath, const fs::path& outDir, const SceneOverrides& o,
                int threads, bool resume, bool quiet) {
   const std::optional<Scene> scene = loadScene(scenePath, o);
-  if (!scene) return kBadInput;
+  if (!scene) return kExitBadInput;
   RunOptions opt;
   opt.outDir = outDir;
   opt.resume = resume;
@@ -122,28 +120,28 @@ int runCommand(const fs::path& scenePath, const fs::path& outDir, const SceneOve
   if (!quiet)
     std::cerr << "done: " << s.framesDone << " frames in " << formatSeconds(s.wallSeconds) << " -> "
               << outDir.string() << "\n";
-  return kOk;
+  return kExitOk;
 }
 
 /// Validates everything before any child starts: the scene as compared, the --scaling list and
 /// the scene at every scaling resolution.
 int compareCommand(CompareSettings s, const SceneOverrides& o, const std::string& scalingList) {
   const std::optional<Scene> scene = loadScene(s.scenePath, o);
-  if (!scene) return kBadInput;
+  if (!scene) return kExitBadInput;
   s.scene = *scene;
   if (!scalingList.empty()) {
     std::string error;
     const std::optional<std::vector<int>> resolutions = parseScalingList(scalingList, error);
     if (!resolutions) {
       std::cerr << "error: " << error << "\n";
-      return kBadInput;
+      return kExitBadInput;
     }
     for (const int r : *resolutions) {
       SceneOverrides at;
       at.frames = s.scalingFrames;
       at.resolution = r;
       const std::optional<Scene> sc = loadScene(s.scenePath, at);
-      if (!sc) return kBadInput;
+      if (!sc) return kExitBadInput;
       s.scalingScenes.push_back(*sc);
     }
   }
@@ -211,32 +209,26 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
-    return code == 0 ? kOk : kBadInput;
+    return code == 0 ? kExitOk : kExitBadInput;
   }
 
   try {
     if (*validate) {
       const std::optional<Scene> scene = loadScene(validatePath);
-      if (!scene) return kBadInput;
+      if (!scene) return kExitBadInput;
       const GridGeometry g = scene->domain.geometry();
       std::cout << validatePath.string() << ": ok (" << g.cells.x() << "x" << g.cells.y() << "x"
                 << g.cells.z() << " cells, " << scene->time.frameCount() << " frames, "
                 << toString(scene->solver.method) << ")\n";
-      return kOk;
+      return kExitOk;
     }
     if (*sdf) {
       if (!(cellSize > 0.0) || !std::isfinite(cellSize)) {
         std::cerr << "error: --cell-size must be a positive number\n";
-        return kBadInput;
+        return kExitBadInput;
       }
-      const fs::path file = locateMesh(meshPath.string(), nullptr);
-      try {
-        writeMeshSdfVdb(file, cellSize, sdfOut);
-      } catch (const std::exception& e) {
-        std::cerr << "error: " << e.what() << "\n";
-        return kBadInput;
-      }
-      return kOk;
+      writeMeshSdfVdb(locateMesh(meshPath.string(), nullptr), cellSize, sdfOut);
+      return kExitOk;
     }
     SceneOverrides o;
     if (frames != 0) o.frames = frames;
@@ -251,12 +243,13 @@ int main(int argc, char** argv) {
       if (!o.method) {
         std::cerr << "error: --method must be one of pic, flip, apic, nbflip (got \"" << method
                   << "\")\n";
-        return kBadInput;
+        return kExitBadInput;
       }
     }
     return runCommand(scenePath, outDir, o, threads, resume, quiet);
   } catch (const std::exception& e) {
+    // The type says whose the problem is (solver/errors/Errors.h): 2 bad input, 1 failure.
     std::cerr << "\nerror: " << e.what() << "\n";
-    return kFailure;
+    return exitCodeFor(e);
   }
 }

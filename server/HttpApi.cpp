@@ -8,6 +8,7 @@
 #include "server/HttpMessage.h"
 #include "server/JobJson.h"
 #include "server/Log.h"
+#include "solver/errors/Errors.h"
 
 // The only API file that sees the library (see HttpMessage.h).
 #include <httplib.h>
@@ -119,6 +120,10 @@ void dispatch(const ApiContext& ctx, const Route& route, const httplib::Request&
   } catch (const ApiError& e) {
     res = HttpResponse();
     res.sendProblem(e);
+  } catch (const BadInput& e) {
+    // Input the client can fix that a handler did not name a field for.
+    res = HttpResponse();
+    res.sendProblem(ApiError(422, "invalid-input", e.what()));
   } catch (const std::exception& e) {
     logLine("error", "request failed",
             {{"method", req.method()}, {"path", req.path()}, {"error", e.what()}});

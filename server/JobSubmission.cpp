@@ -11,6 +11,7 @@
 #include "server/JobJson.h"
 #include "server/Log.h"
 #include "server/MeshUpload.h"
+#include "solver/errors/Errors.h"
 #include "solver/io/AtomicFile.h"
 #include "solver/io/RunLayout.h"
 #include "solver/obstacles/Shape.h"
@@ -95,9 +96,10 @@ std::map<std::string, std::string> checkMeshes(const ApiContext& ctx, const Scen
   for (const MeshReference& ref : meshReferences(scene)) {
     const std::string& name = ref.name;
     if (isBuiltinMeshName(name)) {
+      // An unknown name is the client's to fix; a missing data file (a Failure) is ours: 500.
       try {
         builtinMeshPath(name);
-      } catch (const std::exception& e) {
+      } catch (const BadInput& e) {
         errors.push_back({ref.pointer, e.what()});
       }
       continue;

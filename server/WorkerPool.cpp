@@ -6,6 +6,7 @@
 
 #include "server/JobJson.h"
 #include "server/Log.h"
+#include "solver/errors/Errors.h"
 #include "solver/io/RunLayout.h"
 #include "solver/obstacles/Shape.h"
 #include "solver/scene/SceneJson.h"
@@ -216,7 +217,7 @@ void WorkerPool::run(const JobRecord& job, Control& control) {
     options.meshLocator = [run, meshes](const std::string& name) -> std::filesystem::path {
       const auto it = meshes.find(name);
       if (it == meshes.end() || !it->is_string())
-        throw std::runtime_error("mesh '" + name + "' was not uploaded with the job");
+        throw Failure("mesh '" + name + "' was not uploaded with the job");
       return run.meshesDir() / it->get<std::string>();
     };
     logLine("info", "job started",

@@ -1,8 +1,10 @@
 # The solver library, built from one component per concept folder (see cmake/NbflipHelpers.cmake).
+# BadInput / Failure (solver/errors/Errors.h): header only, for every component that reports either.
+nbflip_component(errors)
 nbflip_component(grid DEPS Eigen3::Eigen TBB::tbb)
 nbflip_component(scene DEPS nbflip_grid nlohmann_json::nlohmann_json)
 find_package(assimp 5.2 REQUIRED)  # mesh files: OBJ, STL and PLY, ascii and binary
-nbflip_component(obstacles DEPS nbflip_grid nbflip_scene OpenVDB::openvdb TBB::tbb assimp::assimp)
+nbflip_component(obstacles DEPS nbflip_errors nbflip_grid nbflip_scene OpenVDB::openvdb TBB::tbb assimp::assimp)
 target_compile_definitions(nbflip_obstacles PRIVATE NBFLIP_DATA_DIR="${NBFLIP_DATA_DIR}")
 nbflip_component(particles DEPS nbflip_grid)
 nbflip_component(transfer DEPS nbflip_grid nbflip_particles)
@@ -17,5 +19,5 @@ file(GLOB sim_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp")
 add_library(nbflip_solver STATIC nbflip_solver.cpp ${sim_sources})
 target_include_directories(nbflip_solver PUBLIC "${CMAKE_SOURCE_DIR}")
 target_compile_options(nbflip_solver PRIVATE ${NBFLIP_WARNINGS})
-target_link_libraries(nbflip_solver PUBLIC nbflip_grid nbflip_scene nbflip_obstacles
+target_link_libraries(nbflip_solver PUBLIC nbflip_errors nbflip_grid nbflip_scene nbflip_obstacles
                       nbflip_particles nbflip_transfer nbflip_levelset nbflip_pressure nbflip_io)

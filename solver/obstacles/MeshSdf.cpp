@@ -14,6 +14,7 @@
 #include <openvdb/tools/SignedFloodFill.h>
 #include <openvdb/tree/LeafManager.h>
 
+#include "solver/errors/Errors.h"
 #include "solver/obstacles/BoxShape.h"
 
 namespace nbflip {
@@ -41,9 +42,9 @@ void checkGridSize(const TriangleMesh& mesh, double voxel, double bandVoxels) {
         (mesh.corner(t, 1) - mesh.corner(t, 0)).cross(mesh.corner(t, 2) - mesh.corner(t, 0)).norm();
   const double voxels = area / (voxel * voxel) * 2.0 * bandVoxels;
   if (voxels > 4e8)
-    throw std::runtime_error("mesh SDF: about " + std::to_string(static_cast<long long>(voxels)) +
-                             " narrow-band voxels at voxel size " + std::to_string(voxel) +
-                             " m; use a coarser cell size or scale the mesh down");
+    throw BadInput("mesh SDF: about " + std::to_string(static_cast<long long>(voxels)) +
+                   " narrow-band voxels at voxel size " + std::to_string(voxel) +
+                   " m; use a coarser cell size or scale the mesh down");
 }
 
 }  // namespace
@@ -60,12 +61,12 @@ MeshSdf::MeshSdf(TriangleMesh mesh, const MeshReport& report, const Options& opt
       bvh_(timedBvh(mesh_, info_.bvhSeconds)) {
   info_.method = options.method;
   info_.mesh = report;
-  if (mesh_.triangles.empty()) throw std::runtime_error("mesh SDF: the mesh has no triangles");
+  if (mesh_.triangles.empty()) throw BadInput("mesh SDF: the mesh has no triangles");
   if (options.method == Method::Exact) return;
   const double voxel = options.voxelSize;
   if (!(voxel > 0.0) || !std::isfinite(voxel) || !(options.bandWidth > 0.0) ||
       !std::isfinite(options.bandWidth))
-    throw std::runtime_error("mesh SDF: voxel size and band width must be positive numbers");
+    throw BadInput("mesh SDF: voxel size and band width must be positive numbers");
   // Two voxels more than asked: a trilinear stencil reaches sqrt(3) voxels from the point, so
   // within bandWidth every stencil voxel is an active, true distance.
   const double bandVoxels = std::ceil(options.bandWidth / voxel) + 2.0;
@@ -189,7 +190,7 @@ void MeshSdf::writeVdb(const std::filesystem::path& file, const std::string& gri
 }
 
 std::shared_ptr<const Shape> makeMeshShape(const ShapeSettings& s, const ShapeBuildOptions& opt) {
-  if (s.mesh.empty()) throw std::runtime_error("mesh shape: no mesh file given");
+  if (s.mesh.empty()) throw BadInput("mesh shape: no mesh file given");
   const std::filesystem::path file = locateMesh(s.mesh, opt.locator);
   MeshReport report;
   TriangleMesh mesh = loadTriangleMesh(file, opt.maxTriangles, &report);

@@ -5,14 +5,15 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include "solver/errors/Errors.h"
 
 namespace nbflip {
 
 void writeMeshSdfVdb(const std::filesystem::path& mesh, double cellSize,
                      const std::filesystem::path& outVdb) {
   if (!(cellSize > 0.0) || !std::isfinite(cellSize))
-    throw std::runtime_error("sdf: cell size must be a positive number");
-  if (outVdb.empty()) throw std::runtime_error("sdf: no output file given");
+    throw BadInput("sdf: cell size must be a positive number");
+  if (outVdb.empty()) throw BadInput("sdf: no output file given");
   MeshReport report;
   TriangleMesh m = loadTriangleMesh(mesh, ShapeBuildOptions{}.maxTriangles, &report);
   MeshSdf::Options o;
@@ -26,7 +27,7 @@ void writeMeshSdfVdb(const std::filesystem::path& mesh, double cellSize,
   // Temporary name in the destination folder, so the rename is atomic (same file system).
   const std::filesystem::path dir = outVdb.has_parent_path() ? outVdb.parent_path() : ".";
   if (!std::filesystem::is_directory(dir))
-    throw std::runtime_error("sdf: output folder " + dir.string() + " does not exist");
+    throw Failure("sdf: output folder " + dir.string() + " does not exist");
   const std::filesystem::path tmp =
       dir / ("." + outVdb.filename().string() + ".tmp" + std::to_string(::getpid()));
   try {
@@ -35,7 +36,7 @@ void writeMeshSdfVdb(const std::filesystem::path& mesh, double cellSize,
   } catch (const std::exception& e) {
     std::error_code ec;
     std::filesystem::remove(tmp, ec);
-    throw std::runtime_error("sdf: cannot write " + outVdb.string() + ": " + e.what());
+    throw Failure("sdf: cannot write " + outVdb.string() + ": " + e.what());
   }
 }
 

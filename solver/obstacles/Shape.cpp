@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include "solver/errors/Errors.h"
 #include "solver/obstacles/BoxShape.h"
 #include "solver/obstacles/EllipsoidShape.h"
 #include "solver/obstacles/MeshSdf.h"
@@ -14,7 +15,7 @@ namespace nbflip {
 namespace {
 
 void requireFinite(const Vec3d& v, const char* what) {
-  if (!v.allFinite()) throw std::runtime_error(std::string("shape: ") + what + " is not finite");
+  if (!v.allFinite()) throw BadInput(std::string("shape: ") + what + " is not finite");
 }
 
 }  // namespace
@@ -23,14 +24,13 @@ std::shared_ptr<const Shape> makeShape(const ShapeSettings& s, const ShapeBuildO
   const Vec3d& scale = s.transform.scale;
   requireFinite(scale, "transform.scale");
   if ((scale.array().abs() == 0.0).any())
-    throw std::runtime_error(
-        "shape: transform.scale has a zero component (the shape would be flat)");
+    throw BadInput("shape: transform.scale has a zero component (the shape would be flat)");
   switch (s.kind) {
     case ShapeKind::Box: {
       requireFinite(s.min, "box min");
       requireFinite(s.max, "box max");
       if ((s.min.array() >= s.max.array()).any())
-        throw std::runtime_error("box shape: min must be below max on every axis");
+        throw BadInput("box shape: min must be below max on every axis");
       // A negative scale mirrors the box; its body-frame corners are re-sorted.
       const Vec3d a = scale.cwiseProduct(s.min), b = scale.cwiseProduct(s.max);
       return std::make_shared<BoxShape>(a.cwiseMin(b), a.cwiseMax(b));
@@ -38,7 +38,7 @@ std::shared_ptr<const Shape> makeShape(const ShapeSettings& s, const ShapeBuildO
     case ShapeKind::Sphere: {
       requireFinite(s.center, "sphere center");
       if (!(s.radius > 0.0) || !std::isfinite(s.radius))
-        throw std::runtime_error("sphere shape: radius must be a positive number");
+        throw BadInput("sphere shape: radius must be a positive number");
       return std::make_shared<EllipsoidShape>(scale.cwiseProduct(s.center),
                                               (scale.array().abs() * s.radius).matrix());
     }
@@ -70,7 +70,7 @@ std::filesystem::path builtinMeshPath(const std::string& name) {
     std::string list;
     for (const char* k : kKnown)
       list += (list.empty() ? "" : ", ") + prefix + k;
-    throw std::runtime_error("unknown builtin mesh '" + name + "' (known: " + list + ")");
+    throw BadInput("unknown builtin mesh '" + name + "' (known: " + list + ")");
   }
   // The environment wins so that an installed binary finds the data away from the build tree.
   const char* env = std::getenv("NBFLIP_DATA_DIR");
@@ -79,8 +79,8 @@ std::filesystem::path builtinMeshPath(const std::string& name) {
                                         : std::filesystem::path(NBFLIP_DATA_DIR);
   const std::filesystem::path file = dir / (base + ".obj");
   if (!std::filesystem::is_regular_file(file))
-    throw std::runtime_error("builtin mesh '" + name + "': data file " + file.string() +
-                             " not found (set NBFLIP_DATA_DIR to the folder holding it)");
+    throw Failure("builtin mesh '" + name + "': data file " + file.string() +
+                  " not found (set NBFLIP_DATA_DIR to the folder holding it)");
   return file;
 }
 

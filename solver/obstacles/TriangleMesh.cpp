@@ -9,12 +9,13 @@
 #include <assimp/scene.h>
 #include <assimp/Importer.hpp>
 
+#include "solver/errors/Errors.h"
 namespace nbflip {
 
 namespace {
 
 [[noreturn]] void fail(const std::string& name, const std::string& reason) {
-  throw std::runtime_error("mesh " + name + ": " + reason);
+  throw BadInput("mesh " + name + ": " + reason);
 }
 
 /// Appends the triangles of `node` and its children, with the node transforms applied (OBJ, STL

@@ -9,6 +9,7 @@
 #include <tbb/task_arena.h>
 #include <nlohmann/json.hpp>
 
+#include "solver/errors/Errors.h"
 #include "solver/io/AtomicFile.h"
 #include "solver/io/Checkpoint.h"
 #include "solver/io/FrameWriter.h"
@@ -145,8 +146,8 @@ class FrameLoop {
   int resumeFromCheckpoint() {
     CheckpointData cp = readCheckpoint(run_.checkpointFile());
     if (cp.sceneJson != resumeIdentity(scene_).dump())
-      throw std::runtime_error(run_.checkpointFile().string() +
-                               " was written for a different scene; run without --resume");
+      throw BadInput(run_.checkpointFile().string() +
+                     " was written for a different scene; run without --resume");
     SolverSnapshot s;
     s.time = cp.time;
     s.substepCount = cp.substepCount;

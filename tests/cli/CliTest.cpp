@@ -114,6 +114,55 @@ TEST_F(CliTest, BadArgumentsAndMissingFilesExit2) {
   EXPECT_NE(sdf.output.find("nope.obj"), std::string::npos) << sdf.output;
 }
 
+TEST_F(CliTest, ExitCodesFollowTheErrorType) {
+  // A unit cube: 8 corners, 12 outward triangles.
+  const fs::path cube = writeScene("cube.obj", R"(v 0 0 0
+v 1 0 0
+v 1 1 0
+v 0 1 0
+v 0 0 1
+v 1 0 1
+v 1 1 1
+v 0 1 1
+f 1 3 2
+f 1 4 3
+f 5 6 7
+f 5 7 8
+f 1 2 6
+f 1 6 5
+f 2 3 7
+f 2 7 6
+f 3 4 8
+f 3 8 7
+f 4 1 5
+f 4 5 8
+)");
+  const std::string sdf = "sdf " + cube.string() + " --cell-size 0.1 --out ";
+  ASSERT_EQ(run(sdf + (dir_ / "cube.vdb").string()).exitCode, 0);
+  EXPECT_TRUE(fs::is_regular_file(dir_ / "cube.vdb"));
+  // The input is fine, the output cannot be written: a failure (1), not bad input (2).
+  const Result noFolder = run(sdf + (dir_ / "cube.obj" / "x.vdb").string());
+  EXPECT_EQ(noFolder.exitCode, 1) << noFolder.output;
+  EXPECT_NE(noFolder.output.find("output folder"), std::string::npos) << noFolder.output;
+  fs::create_directories(dir_ / "taken.vdb");  // a folder where the file should go
+  const Result taken = run(sdf + (dir_ / "taken.vdb").string());
+  EXPECT_EQ(taken.exitCode, 1) << taken.output;
+  EXPECT_NE(taken.output.find("cannot write"), std::string::npos) << taken.output;
+  // Inputs the user can fix: 2.
+  EXPECT_EQ(run("sdf builtin:teapot --cell-size 0.1 --out " + (dir_ / "t.vdb").string()).exitCode,
+            2);
+  const fs::path missingMesh = writeScene("mesh.json", R"({
+      "domain": {"min": [0, 0, 0], "max": [1, 1, 1], "resolution": 8},
+      "time": {"duration": 0.1, "fps": 10},
+      "fluids": [{"shape": "box", "min": [0, 0, 0], "max": [0.5, 0.5, 0.5]}],
+      "obstacles": [{"shape": "mesh", "mesh": "no_such_mesh.obj"}]
+    })");
+  const Result run2 =
+      run("run " + missingMesh.string() + " --quiet --out " + (dir_ / "m").string());
+  EXPECT_EQ(run2.exitCode, 2) << run2.output;
+  EXPECT_NE(run2.output.find("no_such_mesh.obj"), std::string::npos) << run2.output;
+}
+
 TEST_F(CliTest, RunWritesTheContractOutputs) {
   const fs::path out = dir_ / "out";
   const Result r =
