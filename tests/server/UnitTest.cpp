@@ -101,9 +101,19 @@ TEST(DaemonConfig, ParsesFlagsAndReportsEveryError) {
   EXPECT_EQ(a.config->threadsPerJob, 2);
   EXPECT_EQ(a.config->token, "secret");
 
-  a = parseDaemonArgs({"--listen", "nohost", "--workers", "0", "--bogus", "--max-frames"}, nullptr);
-  EXPECT_FALSE(a.config);
-  EXPECT_EQ(a.errors.size(), 4u);
+  // Each bad argument is refused with a message naming its option (CLI11 stops at the first).
+  for (const std::vector<std::string>& bad : {std::vector<std::string>{"--listen", "nohost"},
+                                              {"--workers", "0"},
+                                              {"--bogus"},
+                                              {"--max-frames"},
+                                              {"--max-cells=12"},
+                                              {"--listen", "h:70000"}}) {
+    a = parseDaemonArgs(bad, nullptr);
+    EXPECT_FALSE(a.config) << bad[0];
+    ASSERT_EQ(a.errors.size(), 1u) << bad[0];
+    EXPECT_NE(a.errors[0].find(bad[0].substr(0, bad[0].find('='))), std::string::npos)
+        << a.errors[0];
+  }
 
   a = parseDaemonArgs({"--token-file", "/nonexistent/token"}, nullptr);
   EXPECT_FALSE(a.config);
@@ -115,6 +125,21 @@ TEST(DaemonConfig, ParsesFlagsAndReportsEveryError) {
   a = parseDaemonArgs({"--token-file", empty}, nullptr);
   EXPECT_FALSE(a.config);
   EXPECT_TRUE(parseDaemonArgs({"--help"}, nullptr).help);
+  EXPECT_TRUE(parseDaemonArgs({"-h"}, nullptr).help);
+}
+
+TEST(DaemonConfig, UsageListsEveryOptionWithTheDefaultsOfDaemonConfig) {
+  const std::string usage = daemonUsage();
+  for (const char* option :
+       {"--listen", "--data-dir", "--workers", "--threads-per-job", "--http-threads",
+        "--token-file", "--max-body-bytes", "--max-mesh-triangles", "--max-cells",
+        "--max-resolution", "--max-frames", "--max-queued", "--max-event-streams",
+        "--keep-alive-seconds", "--help"})
+    EXPECT_NE(usage.find(option), std::string::npos) << option << " missing in\n" << usage;
+  const DaemonConfig defaults;
+  EXPECT_NE(usage.find("127.0.0.1:8080"), std::string::npos) << usage;
+  EXPECT_NE(usage.find(std::to_string(defaults.maxBodyBytes)), std::string::npos) << usage;
+  EXPECT_NE(usage.find(std::to_string(defaults.keepAliveSeconds)), std::string::npos) << usage;
 }
 
 TEST(JobIds, AreRandom128BitHex) {
