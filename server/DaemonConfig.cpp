@@ -63,6 +63,14 @@ struct DaemonCli {
   std::string listen = config.host + ":" + std::to_string(config.port);
   std::string tokenFile;
 
+  /// A numeric option no smaller than `min`. Its default is shown unless the field's 0 means
+  /// "derived", which the help text then says.
+  template <typename T>
+  void number(const char* name, T& field, const char* help, double min, bool showDefault = true) {
+    CLI::Option* option = app.add_option(name, field, help)->check(atLeast(min));
+    if (showDefault) option->capture_default_str();
+  }
+
   DaemonCli() {
     app.get_formatter()->column_width(34);
     app.add_option("--listen", listen, "HOST:PORT to bind (port 0 = ephemeral)")
@@ -74,43 +82,22 @@ struct DaemonCli {
         ->check(CLI::Validator(
             [](std::string& v) { return v.empty() ? std::string("must not be empty") : ""; },
             "DIR"));
-    app.add_option("--workers", config.workers, "jobs run at the same time")
-        ->capture_default_str()
-        ->check(atLeast(1));
-    app.add_option("--threads-per-job", config.threadsPerJob,
-                   "solver threads per job (default: cores / workers)")
-        ->check(atLeast(1));
-    app.add_option("--http-threads", config.httpThreads,
-                   "HTTP worker threads; each open event stream holds one")
-        ->capture_default_str()
-        ->check(atLeast(8));
+    number("--workers", config.workers, "jobs run at the same time", 1);
+    number("--threads-per-job", config.threadsPerJob,
+           "solver threads per job (default: cores / workers)", 1, false);
+    number("--http-threads", config.httpThreads,
+           "HTTP worker threads; each open event stream holds one", 8);
     app.add_option("--token-file", tokenFile,
                    "require 'Authorization: Bearer <token>' (or set NBFLIP_TOKEN)");
-    app.add_option("--max-body-bytes", config.maxBodyBytes, "largest request body")
-        ->capture_default_str()
-        ->check(atLeast(1));
-    app.add_option("--max-mesh-triangles", config.maxMeshTriangles, "largest uploaded mesh")
-        ->capture_default_str()
-        ->check(atLeast(1));
-    app.add_option("--max-cells", config.maxCells, "grid cells per job")
-        ->capture_default_str()
-        ->check(atLeast(64));
-    app.add_option("--max-resolution", config.maxResolution, "largest domain resolution")
-        ->capture_default_str()
-        ->check(atLeast(4));
-    app.add_option("--max-frames", config.maxFrames, "frames per job")
-        ->capture_default_str()
-        ->check(atLeast(1));
-    app.add_option("--max-queued", config.maxQueued, "queued jobs before POST answers 429")
-        ->capture_default_str()
-        ->check(atLeast(1));
-    app.add_option("--max-event-streams", config.maxEventStreams,
-                   "open /events streams (default: http-threads - 32)")
-        ->check(atLeast(1));
-    app.add_option("--keep-alive-seconds", config.keepAliveSeconds,
-                   "SSE keep-alive comment interval")
-        ->capture_default_str()
-        ->check(atLeast(1));
+    number("--max-body-bytes", config.maxBodyBytes, "largest request body", 1);
+    number("--max-mesh-triangles", config.maxMeshTriangles, "largest uploaded mesh", 1);
+    number("--max-cells", config.maxCells, "grid cells per job", 64);
+    number("--max-resolution", config.maxResolution, "largest domain resolution", 4);
+    number("--max-frames", config.maxFrames, "frames per job", 1);
+    number("--max-queued", config.maxQueued, "queued jobs before POST answers 429", 1);
+    number("--max-event-streams", config.maxEventStreams,
+           "open /events streams (default: http-threads - 32)", 1, false);
+    number("--keep-alive-seconds", config.keepAliveSeconds, "SSE keep-alive comment interval", 1);
   }
 };
 
