@@ -46,7 +46,7 @@ paths:
       operationId: createJob
       summary: Submit a scene job
       description: |
-        The body is the scene JSON (DESIGN section 3), or multipart/form-data with a part named
+        The body is the scene JSON (docs/ARCHITECTURE.md section 3), or multipart/form-data with a part named
         `scene` and one part per uploaded mesh; a scene's `"mesh": "NAME"` refers to the part
         named NAME (.obj, .stl or .ply by the part's filename). `builtin:bunny` needs no upload.
       parameters:

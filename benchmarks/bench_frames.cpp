@@ -66,7 +66,7 @@ void registerAll(const std::vector<int>& resolutions) {
             ->Unit(benchmark::kMillisecond)
             ->UseRealTime();
       }
-  // Thread scaling at the smallest resolution asked for, the two methods the issue compares.
+  // Thread scaling at the smallest resolution asked for, the two methods nbflip compare reports.
   const int res = *std::min_element(resolutions.begin(), resolutions.end());
   for (Method m : {Method::Flip, Method::NbFlip}) {
     const std::string name = std::string("BM_FrameOneThread/basin_dam/") + toString(m);

@@ -1,6 +1,6 @@
 // `nbflip compare`: FLIP and NB-FLIP on the same scene, each as a child `nbflip run` process, then
 // a report (report.json, report.md, PNG plots) of particles, solver time, energy, volume, memory
-// and, on request, a resolution scaling study (issue 6, items 1 and 5).
+// and, on request, a resolution scaling study.
 #pragma once
 
 #include <filesystem>
@@ -32,9 +32,11 @@ struct CompareSettings {
 /// what was written so far stays on disk).
 int runCompare(const CompareSettings& settings);
 
-/// Parses a --scaling list such as "32,48,64": integers in [8, 512], no repeats, at least two.
-/// Returns the resolutions ascending, or nullopt with `error` naming the bad item and the reason.
-std::optional<std::vector<int>> parseScalingList(const std::string& text, std::string& error);
+/// The resolutions a --scaling list may hold.
+inline constexpr int kScalingMin = 8, kScalingMax = 512;
+/// The list as a whole (CLI11 has split it at the commas and checked each item's range): no
+/// repeats and at least two, to fit an exponent. Sorts it ascending; returns the error or "".
+std::string checkScalingList(std::vector<int>& resolutions);
 
 /// Least-squares slope k of log y = k log x + c: the growth exponent of y ~ x^k. Needs at least
 /// two distinct x and every x, y > 0 (else NaN).

@@ -1,4 +1,4 @@
-# All third-party packages come from Debian 12; see scripts/setup.sh and ../shared/BUILD-NOTES.md.
+# All third-party packages come from Debian 12; see scripts/setup.sh and docs/ARCHITECTURE.md section 9.
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)
 list(APPEND CMAKE_MODULE_PATH "/usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB")

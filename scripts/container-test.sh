@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds the nbflip image with podman (no registry needed: the base image is made locally with
 # debootstrap), runs it, submits a small dam break, waits for success and downloads a frame.
-# Needs root or sudo for the package install and debootstrap (see ../shared/BUILD-NOTES.md).
+# Needs root or sudo for the package install and debootstrap (see docs/ARCHITECTURE.md section 9).
 # --format docker keeps the HEALTHCHECK (the OCI format drops it).
 #   scripts/container-test.sh            # RUN_TESTS=0 skips ctest in the build stage
 #   BASE_IMAGE=debian:bookworm-slim scripts/container-test.sh   # with a registry at hand

@@ -74,7 +74,7 @@ int Daemon::start() {
   httplib::Server* raw = server.get();
   http_ = std::move(server);
   httpThread_ = std::thread([raw] { raw->listen_after_bind(); });
-  // stop() before the accept loop runs would leave join() blocked (BUILD-NOTES).
+  // stop() before the accept loop runs would leave join() blocked (docs/ARCHITECTURE.md section 9).
   while (!http_->is_running())
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
 

@@ -58,7 +58,7 @@ CLI::Validator atLeast(double min) {
 
 /// The options, each bound to its DaemonConfig field; the defaults shown are the fields' own.
 struct DaemonCli {
-  CLI::App app{"nbflipd: the nbflip REST daemon (DESIGN section 5)", "nbflipd"};
+  CLI::App app{"nbflipd: the nbflip REST daemon (docs/ARCHITECTURE.md section 5)", "nbflipd"};
   DaemonConfig config;
   std::string listen = config.host + ":" + std::to_string(config.port);
   std::string tokenFile;

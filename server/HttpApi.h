@@ -1,5 +1,5 @@
 #pragma once
-// The REST API of DESIGN section 5 on cpp-httplib: the route table, and dispatch, the one place
+// The REST API of docs/ARCHITECTURE.md section 5 on cpp-httplib: the route table, and dispatch, the one place
 // where exceptions become RFC 9457 problem responses. The handlers live in the files
 // ApiHandlers.h lists, and see the project's HttpRequest/HttpResponse, not the library.
 #include <atomic>

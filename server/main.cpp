@@ -1,4 +1,4 @@
-// nbflipd: the REST daemon (DESIGN section 5). SIGTERM/SIGINT stop it gracefully: running jobs
+// nbflipd: the REST daemon (docs/ARCHITECTURE.md section 5). SIGTERM/SIGINT stop it gracefully: running jobs
 // checkpoint and resume on the next start.
 #include <pthread.h>
 #include <signal.h>

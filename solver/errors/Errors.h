@@ -1,6 +1,6 @@
 #pragma once
 // What went wrong, by type, so that every front end answers from the type alone and not from
-// where it caught the exception (DESIGN section 2: exit 2 bad input, 1 failure):
+// where it caught the exception (docs/ARCHITECTURE.md section 2: exit 2 bad input, 1 failure):
 //   BadInput  the user can fix it: a mesh that does not load, a shape or option out of range,
 //             a checkpoint written for another scene. nbflip exits 2; nbflipd answers 422.
 //   Failure   the input was fine but the work could not be done: an unwritable output, a

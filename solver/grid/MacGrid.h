@@ -51,7 +51,8 @@ struct MacGrid : MacField<float> {
             (face[2](i, j, k + 1) - face[2](i, j, k))) /
            h;
   }
-  /// Largest |component| over all faces (for CFL).
+  /// Largest |component| over all faces, air and solid included (a bound for tests; the CFL
+  /// step reads only faces near liquid: NbflipSolver::cflTimeStep).
   double maxAbsComponent() const;
 };
 

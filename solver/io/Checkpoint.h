@@ -1,6 +1,8 @@
 #pragma once
-// Everything a run needs to continue exactly where it stopped (DESIGN section 4,
-// DIR/checkpoint.h5): the clock, the random stream, the particles and the grids.
+// Everything a run needs to continue exactly where it stopped (docs/ARCHITECTURE.md section 4,
+// DIR/checkpoint.h5): the clock, the particles and the grids. No random stream needs saving:
+// seeding hashes the scene's seed with cell and sample indices (hashJitter in nbflip_solver.cpp),
+// so a resumed run seeds what an unbroken one would.
 #include <cstdint>
 #include <filesystem>
 #include <string>

@@ -1,5 +1,5 @@
 #pragma once
-// Writes the per-frame result files of DESIGN section 4 from the solver's grids.
+// Writes the per-frame result files of docs/ARCHITECTURE.md section 4 from the solver's grids.
 // The OpenVDB, HDF5 and libpng includes stay in the .cpp files behind this header.
 #include <cstdint>
 #include <filesystem>

@@ -1,5 +1,5 @@
 #pragma once
-// A quick look at a frame (DESIGN section 4, preview_NNNN.png): the liquid and the obstacles
+// A quick look at a frame (docs/ARCHITECTURE.md section 4, preview_NNNN.png): the liquid and the obstacles
 // ray-marched from a fixed three-quarter camera onto the domain box, with its edges and floor.
 #include <array>
 #include <cstdint>

@@ -1,7 +1,7 @@
 #pragma once
 // Every file name of a run directory, built and parsed in this one place (as leveldb's
 // db/filename.h does for a database): the frame loop writes through it, nbflipd lists and serves
-// through it, `nbflip compare` reads through it. The layout is the contract of DESIGN section 4
+// through it, `nbflip compare` reads through it. The layout is the contract of docs/ARCHITECTURE.md section 4
 // (docs/ARCHITECTURE.md, "The run directory"):
 //   DIR/scene.json               the normalised scene
 //   DIR/stats.jsonl              one FrameStats line per frame (solver/sim/FrameStats.h)

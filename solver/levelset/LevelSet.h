@@ -14,9 +14,9 @@ namespace nbflip {
 /// union of spheres, not Zhu & Bridson 2005's weighted-average surface: NB-FLIP uses phi^p only
 /// through phi = min(phi^0 + h, phi^p) followed by redistancing, and the union is exact, cheap and
 /// parameter-free); cells with no particle near get `farValue`.
-/// `radius` is the sphere radius in metres. With 8 particles per cell on a jittered h/2 lattice
-/// every point of the liquid lies within sqrt(3)/4 h = 0.433 h of a particle, so a radius of
-/// 0.5-0.6 h leaves no holes inside the liquid. Values are exact (to float round-off) at cells
+/// `radius` is the sphere radius in metres. The solver uses 0.5 sqrt(3) 1.01 h = 0.875 h
+/// (NbflipSolver::particleRadius, as mantaflow's unionParticleLevelset): jittered particles leave
+/// gaps up to a sub-cell diagonal, which a smaller radius opens into air bubbles. Values are exact (to float round-off) at cells
 /// whose nearest particle is within radius + 2h of the cell centre; other cells get farValue.
 /// Throws on a cell field that is not cell-centred, a radius <= 0 or a non-finite particle.
 void particleLevelSet(const Particles& particles, double radius, float farValue, CellField& phi);

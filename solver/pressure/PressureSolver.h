@@ -25,7 +25,7 @@ struct PressureInput {
   double divergenceSource = 0.0;
 };
 
-/// Solver result: what the PCG did (DESIGN style rule 5: no printing).
+/// Solver result: what the PCG did (docs/ARCHITECTURE.md section 8, rule 5: no printing).
 struct PressureResult {
   int iterations = 0;
   double residual = 0.0;  ///< final relative residual ||b - Ap|| / ||b||

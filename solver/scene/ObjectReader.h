@@ -2,7 +2,7 @@
 // Private to solver/scene: reads one JSON object of a scene document, collecting every problem
 // (with its RFC 6901 pointer) instead of stopping at the first. The keys the parser asks for are
 // exactly the keys it accepts; finish() reports any other key present, so a typo can never fall
-// back silently to a default (DESIGN section 3).
+// back silently to a default (docs/ARCHITECTURE.md section 3).
 #include <algorithm>
 #include <cstdint>
 #include <limits>

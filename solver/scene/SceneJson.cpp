@@ -194,7 +194,7 @@ void checkInsideDomain(ObjectReader& r, const ShapeSettings& s, const DomainSett
                                         formatVec(d.max) + "), so " + consequence);
 }
 
-// ---- readers, one per object of the format (DESIGN section 3) --------------------------------
+// ---- readers, one per object of the format (docs/ARCHITECTURE.md section 3) --------------------------------
 
 bool parseDomain(ObjectReader& r, DomainSettings& d, const SceneLimits& limits) {
   bool ok = r.vec3("min", d.min, Presence::Required);

@@ -55,7 +55,7 @@ SceneParseResult parseSceneText(std::string_view text, const SceneLimits& limits
 /// The normalised document: every field, defaults filled in. parseScene(toJson(s)) == s.
 nlohmann::json toJson(const Scene& scene);
 
-/// Command-line overrides (DESIGN section 2). frames sets duration = frames / fps.
+/// Command-line overrides (docs/ARCHITECTURE.md section 2). frames sets duration = frames / fps.
 struct SceneOverrides {
   std::optional<int> frames;
   std::optional<Method> method;

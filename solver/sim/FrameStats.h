@@ -1,5 +1,5 @@
 #pragma once
-// The stats schema: one FrameStats per frame, one JSON line of DIR/stats.jsonl (DESIGN section 4).
+// The stats schema: one FrameStats per frame, one JSON line of DIR/stats.jsonl (docs/ARCHITECTURE.md section 4).
 // Written by the frame loop and read back by the resume, nbflipd's /stats and `nbflip compare`,
 // all through to_json/from_json here. A new field is a member and its row in kStatsFields below.
 #include <cstdint>

@@ -1,5 +1,5 @@
 #pragma once
-// Wall-clock seconds accumulated per named solver phase (DESIGN style rule 1: every phase of the
+// Wall-clock seconds accumulated per named solver phase (docs/ARCHITECTURE.md section 8, rule 1: every phase of the
 // step is timed into the stats).
 #include <chrono>
 #include <map>

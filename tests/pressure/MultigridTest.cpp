@@ -121,7 +121,7 @@ TEST(Multigrid, PreconditionerIsSymmetricPositiveDefinite) {
 
 TEST(Multigrid, IterationsStayFlatUnderRefinement) {
   // Doubling the resolution multiplies the unknowns by 8; MIC(0) needs about sqrt(2) times more
-  // iterations per doubling, multigrid at most 1.5 times (issue 6's bound for 64^3 -> 128^3).
+  // iterations per doubling, multigrid at most 1.5 times (the bound for 64^3 -> 128^3).
   const auto iterations = [](const PressureScene& s) {
     const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
     const Solved r = solve(sys, Preconditioner::Multigrid, 1e-6);

@@ -765,7 +765,7 @@ TEST(SceneJson, NormalisedDocumentFillsDefaults) {
 }
 
 TEST(SceneJson, DesignExampleParses) {
-  // DESIGN.md section 3, verbatim.
+  // docs/ARCHITECTURE.md section 3, verbatim.
   const std::string text = R"({
   "name": "dam_break",
   "domain": {"min": [0, 0, 0], "max": [1, 1, 0.25], "resolution": 64,

@@ -53,7 +53,7 @@ TEST(OpenApi, DocumentsExactlyTheServedRoutes) {
 }
 
 TEST(OpenApi, DocumentsTheContractRoutesOfTheDesign) {
-  // DESIGN section 5, verbatim.
+  // The route table of docs/ARCHITECTURE.md section 5, verbatim.
   const std::set<std::pair<std::string, std::string>> contract = {
       {"get", "/healthz"},
       {"post", "/v1/jobs"},

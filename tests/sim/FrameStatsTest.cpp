@@ -30,7 +30,7 @@ FrameStats sample(int frame) {
 
 TEST(FrameStats, WritesTheContractKeys) {
   const nlohmann::json j = sample(1);
-  // DESIGN section 4: a stats line has at least these.
+  // docs/ARCHITECTURE.md section 4: a stats line has at least these.
   for (const char* key :
        {"frame", "time", "particles", "liquid_volume", "kinetic_energy", "substeps",
         "pcg_iterations", "pcg_residual", "wall_seconds", "phase_seconds"})
