@@ -45,7 +45,6 @@ namespace {
 constexpr double kPaperParticleReduction = 0.862;
 constexpr double kPaperTimeReduction = 0.361;
 constexpr double kPaperSecondsPerFrame[2] = {0.998, 0.638};
-constexpr int kScalingMin = 8, kScalingMax = 512;
 constexpr std::size_t kMaxTableRows = 60;
 constexpr double kMiB = 1024.0 * 1024.0;
 constexpr const char* kSecondsFormat = "%.4g";
@@ -755,39 +754,14 @@ double fitPowerLawExponent(const std::vector<double>& x, const std::vector<doubl
   return sxx > 0.0 ? sxy / sxx : nan;
 }
 
-std::optional<std::vector<int>> parseScalingList(const std::string& text, std::string& error) {
-  std::vector<int> out;
-  std::stringstream in(text);
-  std::string item;
-  while (std::getline(in, item, ',')) {
-    const auto bad = [&](const std::string& why) {
-      error = "--scaling: item \"" + item + "\" " + why;
-      return std::nullopt;
-    };
-    std::size_t used = 0;
-    int v = 0;
-    try {
-      v = std::stoi(item, &used);
-    } catch (const std::exception&) {
-      return bad("is not an integer");
-    }
-    if (used != item.size()) return bad("is not an integer");
-    if (v < kScalingMin || v > kScalingMax)
-      return bad("is outside " + std::to_string(kScalingMin) + ".." + std::to_string(kScalingMax));
-    if (std::find(out.begin(), out.end(), v) != out.end()) return bad("is listed twice");
-    out.push_back(v);
-  }
-  if (!text.empty() && text.back() == ',') {
-    error = "--scaling: the list \"" + text + "\" ends with an empty item";
-    return std::nullopt;
-  }
-  if (out.size() < 2) {
-    error = "--scaling: \"" + text +
-            "\" needs at least two distinct resolutions to fit a growth exponent";
-    return std::nullopt;
-  }
-  std::sort(out.begin(), out.end());
-  return out;
+std::string checkScalingList(std::vector<int>& resolutions) {
+  std::sort(resolutions.begin(), resolutions.end());
+  const auto twice = std::adjacent_find(resolutions.begin(), resolutions.end());
+  if (twice != resolutions.end())
+    return "--scaling: item \"" + std::to_string(*twice) + "\" is listed twice";
+  if (resolutions.size() < 2)
+    return "--scaling: needs at least two distinct resolutions to fit a growth exponent";
+  return "";
 }
 
 int runCompare(const CompareSettings& s) {

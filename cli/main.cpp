@@ -1,5 +1,5 @@
-// nbflip: run, compare, validate and mesh-to-SDF from the command line (DESIGN section 2).
-// Exit codes: 0 ok, 2 bad input, 1 failure.
+// nbflip: run, compare, validate and mesh-to-SDF from the command line (docs/ARCHITECTURE.md
+// section 2). Exit codes: 0 ok, 2 bad input, 1 failure.
 #include <unistd.h>
 
 #include <chrono>
@@ -125,18 +125,16 @@ int runCommand(const fs::path& scenePath, const fs::path& outDir, const SceneOve
 
 /// Validates everything before any child starts: the scene as compared, the --scaling list and
 /// the scene at every scaling resolution.
-int compareCommand(CompareSettings s, const SceneOverrides& o, const std::string& scalingList) {
+int compareCommand(CompareSettings s, const SceneOverrides& o, std::vector<int> scaling) {
   const std::optional<Scene> scene = loadScene(s.scenePath, o);
   if (!scene) return kExitBadInput;
   s.scene = *scene;
-  if (!scalingList.empty()) {
-    std::string error;
-    const std::optional<std::vector<int>> resolutions = parseScalingList(scalingList, error);
-    if (!resolutions) {
+  if (!scaling.empty()) {
+    if (const std::string error = checkScalingList(scaling); !error.empty()) {
       std::cerr << "error: " << error << "\n";
       return kExitBadInput;
     }
-    for (const int r : *resolutions) {
+    for (const int r : scaling) {
       SceneOverrides at;
       at.frames = s.scalingFrames;
       at.resolution = r;
@@ -170,7 +168,7 @@ int main(int argc, char** argv) {
   run->add_flag("--quiet", quiet, "no progress on stderr");
 
   CompareSettings cmp;
-  std::string scalingList;
+  std::vector<int> scaling;
   auto* compare = app.add_subcommand(
       "compare", "run FLIP and NB-FLIP on one scene and write a comparison report");
   compare->add_option("scene", cmp.scenePath, "scene JSON file")->required();
@@ -179,9 +177,22 @@ int main(int argc, char** argv) {
   compare->add_option("--resolution", resolution, "cells along the longest side");
   compare->add_option("--threads", cmp.threads, "solver threads of each run (default: all cores)")
       ->check(CLI::Range(1, 1024));
-  compare->add_option("--scaling", scalingList,
-                      "also run both methods at these resolutions (e.g. 32,48,64,96,128; each "
-                      "8..512, at least two) and fit seconds and memory ~ N^k");
+  compare
+      ->add_option("--scaling", scaling,
+                   "also run both methods at these resolutions (e.g. 32,48,64,96,128; each "
+                   "8..512, at least two) and fit seconds and memory ~ N^k")
+      ->delimiter(',')
+      ->check(CLI::Validator(
+          [](std::string& item) -> std::string {
+            int v = 0;
+            if (!CLI::detail::lexical_cast(item, v))
+              return "item \"" + item + "\" is not an integer";
+            if (v < kScalingMin || v > kScalingMax)
+              return "item \"" + item + "\" is outside " + std::to_string(kScalingMin) + ".." +
+                     std::to_string(kScalingMax);
+            return "";
+          },
+          "RESOLUTION"));
   compare->add_option("--scaling-frames", cmp.scalingFrames, "frames of each scaling run")
       ->check(CLI::Range(1, 10000))
       ->capture_default_str();
@@ -236,7 +247,7 @@ int main(int argc, char** argv) {
     if (*compare) {
       cmp.frames = frames;
       cmp.resolution = resolution;
-      return compareCommand(cmp, o, scalingList);
+      return compareCommand(cmp, o, scaling);
     }
     if (!method.empty()) {
       o.method = parseMethod(method);
