@@ -1,5 +1,6 @@
 # nbflipd in a container. Stage 1 builds and tests with the same set-up script as the README;
-# stage 2 carries only the daemon, its runtime libraries and the shipped data.
+# stage 2 carries only what `cmake --install` installs (nbflip, nbflipd, the shipped data) and
+# their runtime libraries.
 #   podman build -t nbflip .            (or docker build; see scripts/container-test.sh)
 #   podman run -p 127.0.0.1:8080:8080 -v nbflip-data:/data nbflip
 # The daemon listens on 0.0.0.0 inside the container only; publish the port to loopback (as
@@ -16,7 +17,8 @@ RUN scripts/setup.sh && rm -rf /var/lib/apt/lists/*
 COPY . .
 RUN cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DNBFLIP_BUILD_BENCHMARKS=OFF \
  && cmake --build build -j "${JOBS}" \
- && if [ "${RUN_TESTS}" = 1 ]; then ctest --test-dir build --output-on-failure -j "${JOBS}"; fi
+ && if [ "${RUN_TESTS}" = 1 ]; then ctest --test-dir build --output-on-failure -j "${JOBS}"; fi \
+ && cmake --install build --prefix /opt/nbflip --strip
 
 FROM ${BASE_IMAGE} AS runtime
 ENV DEBIAN_FRONTEND=noninteractive
@@ -28,10 +30,9 @@ RUN apt-get update -qq \
  && rm -rf /var/lib/apt/lists/* \
  && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin nbflip \
  && mkdir -p /data && chown nbflip:nbflip /data
-COPY --from=build /src/build/server/nbflipd /usr/local/bin/nbflipd
-COPY --from=build /src/build/cli/nbflip /usr/local/bin/nbflip
-COPY --from=build /src/data /usr/share/nbflip
-ENV NBFLIP_DATA_DIR=/usr/share/nbflip
+# What `cmake --install` put under the prefix: bin/nbflip, bin/nbflipd, share/nbflip/ (the
+# binaries find the data relative to themselves).
+COPY --from=build /opt/nbflip /usr/local
 USER nbflip
 VOLUME /data
 EXPOSE 8080

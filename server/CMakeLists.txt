@@ -13,6 +13,7 @@ target_link_libraries(nbflip_server PUBLIC nbflip_solver PkgConfig::HTTPLIB SQLi
 add_executable(nbflipd main.cpp)
 target_compile_options(nbflipd PRIVATE ${NBFLIP_WARNINGS})
 target_link_libraries(nbflipd PRIVATE nbflip_server)
+install(TARGETS nbflipd RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 
 # The restart tests run nbflipd as a child process, so test_server needs it built. tests/ is
 # added after this folder: make the link once the top-level directory is fully processed.

@@ -5,12 +5,13 @@ nbflip_component(grid DEPS Eigen3::Eigen TBB::tbb)
 nbflip_component(scene DEPS nbflip_grid nlohmann_json::nlohmann_json)
 find_package(assimp 5.2 REQUIRED)  # mesh files: OBJ, STL and PLY, ascii and binary
 nbflip_component(obstacles DEPS nbflip_errors nbflip_grid nbflip_scene OpenVDB::openvdb TBB::tbb assimp::assimp)
-target_compile_definitions(nbflip_obstacles PRIVATE NBFLIP_DATA_DIR="${NBFLIP_DATA_DIR}")
-nbflip_component(particles DEPS nbflip_grid)
-nbflip_component(transfer DEPS nbflip_grid nbflip_particles)
-nbflip_component(levelset DEPS nbflip_grid nbflip_particles)
-nbflip_component(pressure DEPS nbflip_grid)
-nbflip_component(io DEPS nbflip_grid nbflip_particles nbflip_scene OpenVDB::openvdb
+target_compile_definitions(nbflip_obstacles PRIVATE
+                           NBFLIP_DATA_DIR_FROM_BIN="${NBFLIP_DATA_DIR_FROM_BIN}")
+nbflip_component(particles DEPS nbflip_grid TBB::tbb)
+nbflip_component(transfer DEPS nbflip_grid nbflip_particles TBB::tbb)
+nbflip_component(levelset DEPS nbflip_grid nbflip_particles TBB::tbb)
+nbflip_component(pressure DEPS nbflip_grid nbflip_scene TBB::tbb)  # Scene.h: PressureSettings
+nbflip_component(io DEPS nbflip_grid nbflip_particles nbflip_scene OpenVDB::openvdb TBB::tbb
                  hdf5::hdf5_cpp hdf5::hdf5 PNG::PNG nlohmann_json::nlohmann_json)
 
 # nbflip_solver: the step as named phases (nbflip_solver.cpp) and the frame loop that runs it,
@@ -20,4 +21,5 @@ add_library(nbflip_solver STATIC nbflip_solver.cpp ${sim_sources})
 target_include_directories(nbflip_solver PUBLIC "${CMAKE_SOURCE_DIR}")
 target_compile_options(nbflip_solver PRIVATE ${NBFLIP_WARNINGS})
 target_link_libraries(nbflip_solver PUBLIC nbflip_errors nbflip_grid nbflip_scene nbflip_obstacles
-                      nbflip_particles nbflip_transfer nbflip_levelset nbflip_pressure nbflip_io)
+                      nbflip_particles nbflip_transfer nbflip_levelset nbflip_pressure nbflip_io
+                      nlohmann_json::nlohmann_json TBB::tbb)

@@ -28,3 +28,9 @@ endif()
 if(TARGET nbflipd)
   add_subdirectory(contract)
 endif()
+if(TARGET nbflip AND TARGET nbflipd)
+  add_test(NAME Install.InstalledBinariesFindTheShippedData
+           COMMAND "${CMAKE_COMMAND}" -DBUILD=${CMAKE_BINARY_DIR}
+                   -DPREFIX=${CMAKE_BINARY_DIR}/install-test
+                   -P "${CMAKE_CURRENT_SOURCE_DIR}/install/InstallTest.cmake")
+endif()

@@ -49,7 +49,20 @@ std::shared_ptr<const Shape> makeShape(const ShapeSettings& s, const ShapeBuildO
 }
 
 namespace {
+
 constexpr std::string_view kBuiltinPrefix = "builtin:";
+
+/// NBFLIP_DATA_DIR when set, else the install layout relative to the running executable
+/// (BIN/../share/nbflip; CMakeLists.txt mirrors it in the build tree), so an installed or
+/// relocated binary needs no environment.
+std::filesystem::path shippedDataDir() {
+  if (const char* env = std::getenv("NBFLIP_DATA_DIR"); env != nullptr && *env != '\0')
+    return env;
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  return (exe.parent_path() / NBFLIP_DATA_DIR_FROM_BIN).lexically_normal();
+}
+
 }  // namespace
 
 bool isBuiltinMeshName(std::string_view name) {
@@ -72,12 +85,7 @@ std::filesystem::path builtinMeshPath(const std::string& name) {
       list += (list.empty() ? "" : ", ") + prefix + k;
     throw BadInput("unknown builtin mesh '" + name + "' (known: " + list + ")");
   }
-  // The environment wins so that an installed binary finds the data away from the build tree.
-  const char* env = std::getenv("NBFLIP_DATA_DIR");
-  const std::filesystem::path dir = env != nullptr && *env != '\0'
-                                        ? std::filesystem::path(env)
-                                        : std::filesystem::path(NBFLIP_DATA_DIR);
-  const std::filesystem::path file = dir / (base + ".obj");
+  const std::filesystem::path file = shippedDataDir() / (base + ".obj");
   if (!std::filesystem::is_regular_file(file))
     throw Failure("builtin mesh '" + name + "': data file " + file.string() +
                   " not found (set NBFLIP_DATA_DIR to the folder holding it)");
