@@ -18,6 +18,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tests/support/TempDir.h"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -42,15 +44,6 @@ Result run(const std::string& args) {
 
 class CliTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("nbflip_cli_" + std::to_string(getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
   fs::path writeScene(const std::string& name, const std::string& json) {
     const fs::path p = dir_ / name;
     std::ofstream(p) << json;
@@ -76,7 +69,8 @@ class CliTest : public ::testing::Test {
     return lines;
   }
 
-  fs::path dir_;
+  nbflip::testing::TempDir tmp_;
+  const fs::path& dir_ = tmp_.path();
 };
 
 TEST_F(CliTest, ValidateAcceptsTheExampleScenes) {

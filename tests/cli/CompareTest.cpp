@@ -18,6 +18,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tests/support/Files.h"
+#include "tests/support/TempDir.h"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -26,13 +29,6 @@ namespace {
 const fs::path kNbflip = fs::path(NBFLIP_BINARY_DIR) / "cli" / "nbflip";
 const fs::path kDamBreak = fs::path(NBFLIP_SOURCE_DIR) / "client_examples/scenes/dam_break.json";
 constexpr double kTight = 1e-12;  // relative: the report's numbers are sums of its own doubles
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 /// Exit code and combined output of `nbflip ARGS`, the output kept in `log`.
 struct Outcome {
@@ -43,7 +39,7 @@ struct Outcome {
 Outcome nbflip(const std::string& args, const fs::path& log) {
   const std::string cmd = kNbflip.string() + " " + args + " > " + log.string() + " 2>&1";
   const int status = std::system(cmd.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(log)};
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, testing::readFile(log)};
 }
 
 void expectNear(double expected, double actual, const std::string& what) {
@@ -110,32 +106,20 @@ std::vector<json> statsLines(const fs::path& file) {
   return lines;
 }
 
-/// A fresh directory under the system temp dir, named after `tag` and this process, removed
-/// with the object.
-struct ScratchDir {
-  fs::path path;
-  explicit ScratchDir(const std::string& tag)
-      : path(fs::temp_directory_path() /
-             ("nbflip_compare_" + tag + "_" + std::to_string(getpid()))) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~ScratchDir() { fs::remove_all(path); }
-};
-
 /// Runs `nbflip compare` on the example dam break into a scratch directory; the report is
 /// parsed when the run wrote one.
 struct CompareRun {
-  ScratchDir dir;
+  testing::TempDir dir;
   Outcome outcome;
   json report;
 
   CompareRun(const std::string& tag, const std::string& options) : dir(tag) {
     outcome = nbflip("compare " + kDamBreak.string() + " --out " + out().string() + " " + options,
-                     dir.path / "log.txt");
-    if (fs::exists(out() / "report.json")) report = json::parse(slurp(out() / "report.json"));
+                     dir.path() / "log.txt");
+    if (fs::exists(out() / "report.json"))
+      report = json::parse(testing::readFile(out() / "report.json"));
   }
-  fs::path out() const { return dir.path / "out"; }
+  fs::path out() const { return dir.path() / "out"; }
 };
 
 /// One compare run shared by the tests that read its report: dam_break at 16 cells across
@@ -272,7 +256,7 @@ TEST_F(CompareReportTest, PlotsAreValidPngsShowingBothMethods) {
 }
 
 TEST_F(CompareReportTest, MarkdownHasTheHeadlineTablesAndPlots) {
-  const std::string md = slurp(out() / "report.md");
+  const std::string md = testing::readFile(out() / "report.md");
   char headline[128];
   std::snprintf(headline, sizeof headline, "**NB-FLIP used %.1f%% fewer particles than FLIP",
                 100.0 * report()["reductions"]["particles"].get<double>());
@@ -295,7 +279,7 @@ TEST(CompareScalingTest, ExponentsAreTheLeastSquaresFitOfTheListedPoints) {
   ASSERT_EQ(run.outcome.exitCode, 0) << run.outcome.output;
   const fs::path out = run.out();
   expectPlotOfBothMethods(out / "scaling.png");
-  const std::string md = slurp(out / "report.md");
+  const std::string md = testing::readFile(out / "report.md");
   for (const char* s : {"## Scaling with resolution", "![Solver seconds per frame and peak memory",
                         "(scaling.png)", "| seconds per frame ~ N^k |", "| peak memory ~ N^k |"})
     EXPECT_NE(md.find(s), std::string::npos) << s;
@@ -347,8 +331,8 @@ class CompareInputTest : public ::testing::Test {
   }
   bool anyRunStarted() const { return fs::exists(dir_ / "out" / "flip"); }
 
-  ScratchDir scratch_{::testing::UnitTest::GetInstance()->current_test_info()->name()};
-  const fs::path& dir_ = scratch_.path;
+  testing::TempDir scratch_{::testing::UnitTest::GetInstance()->current_test_info()->name()};
+  const fs::path& dir_ = scratch_.path();
 };
 
 TEST_F(CompareInputTest, AMissingOrInvalidSceneExits2WithTheValidatorsMessages) {
@@ -401,7 +385,8 @@ TEST_F(CompareInputTest, AFailingRunExits1NamingTheMethodAndItsExitStatus) {
   const Outcome o = compare(scene.string());
   EXPECT_EQ(o.exitCode, 1) << o.output;
   EXPECT_NE(o.output.find("the FLIP run (flip"), std::string::npos) << o.output;
-  EXPECT_NE(o.output.find("failed with exit status 1"), std::string::npos) << o.output;
+  // The child's missing mesh is bad input (2); compare's own outcome is a failed run (1).
+  EXPECT_NE(o.output.find("failed with exit status 2"), std::string::npos) << o.output;
   // The child's own message reached the user.
   EXPECT_NE(o.output.find("no_such_mesh.obj"), std::string::npos) << o.output;
   // The comparison stopped there.

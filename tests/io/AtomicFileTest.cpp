@@ -8,16 +8,10 @@
 #include <thread>
 
 #include "IoTestUtil.h"
+#include "tests/support/Files.h"
 
 namespace nbflip {
 namespace {
-
-std::string readAll(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 std::size_t entryCount(const std::filesystem::path& dir) {
   std::size_t n = 0;
@@ -27,17 +21,17 @@ std::size_t entryCount(const std::filesystem::path& dir) {
 }
 
 TEST(AtomicFile, WritesContentsAndReturnsSize) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const auto path = dir / "a.txt";
   EXPECT_EQ(writeFileAtomically(path, "hello\n"), 6u);
-  EXPECT_EQ(readAll(path), "hello\n");
+  EXPECT_EQ(testing::readFile(path), "hello\n");
   EXPECT_EQ(writeFileAtomically(path, "replaced"), 8u);  // overwrite goes through a rename too
-  EXPECT_EQ(readAll(path), "replaced");
+  EXPECT_EQ(testing::readFile(path), "replaced");
   EXPECT_EQ(entryCount(dir.path()), 1u);
 }
 
 TEST(AtomicFile, TemporaryNameIsHiddenSiblingAndGoneAfterwards) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const auto path = dir / "frame.vdb";
   std::filesystem::path seen;
   writeAtomically(path, [&](const std::filesystem::path& tmp) {
@@ -52,7 +46,7 @@ TEST(AtomicFile, TemporaryNameIsHiddenSiblingAndGoneAfterwards) {
 }
 
 TEST(AtomicFile, ThrowingWriterLeavesNoTempAndNoFinalFile) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const auto path = dir / "broken.h5";
   EXPECT_THROW(writeAtomically(path,
                                [](const std::filesystem::path& tmp) {
@@ -64,7 +58,7 @@ TEST(AtomicFile, ThrowingWriterLeavesNoTempAndNoFinalFile) {
 }
 
 TEST(AtomicFile, ThrowingWriterKeepsThePreviousVersion) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const auto path = dir / "checkpoint.h5";
   writeFileAtomically(path, "good");
   EXPECT_THROW(writeAtomically(path,
@@ -73,12 +67,12 @@ TEST(AtomicFile, ThrowingWriterKeepsThePreviousVersion) {
                                  throw std::runtime_error("interrupted");
                                }),
                std::runtime_error);
-  EXPECT_EQ(readAll(path), "good");
+  EXPECT_EQ(testing::readFile(path), "good");
   EXPECT_EQ(entryCount(dir.path()), 1u);
 }
 
 TEST(AtomicFile, WriterThatCreatesNothingIsAnError) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   try {
     writeAtomically(dir / "x.png", [](const std::filesystem::path&) {});
     FAIL() << "expected an error";
@@ -88,7 +82,7 @@ TEST(AtomicFile, WriterThatCreatesNothingIsAnError) {
 }
 
 TEST(AtomicFile, MissingDirectoryNamesThePath) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   try {
     writeFileAtomically(dir / "no" / "such" / "dir.txt", "x");
     FAIL() << "expected an error";
@@ -98,7 +92,7 @@ TEST(AtomicFile, MissingDirectoryNamesThePath) {
 }
 
 TEST(AtomicFile, AppendLineFromTwoThreadsKeepsLinesWhole) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const auto path = dir / "stats.jsonl";
   // Long lines (well past a stdio buffer) so that a non-atomic append would interleave.
   const std::string lineA(5000, 'a');
@@ -129,7 +123,7 @@ TEST(AtomicFile, AppendLineFromTwoThreadsKeepsLinesWhole) {
 }
 
 TEST(AtomicFile, AppendLineToMissingDirectoryThrows) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   EXPECT_THROW(appendLine(dir / "missing" / "stats.jsonl", "{}"), std::runtime_error);
 }
 

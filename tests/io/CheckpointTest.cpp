@@ -87,7 +87,7 @@ void expectIdentical(const CheckpointData& a, const CheckpointData& b) {
 }
 
 TEST(Checkpoint, RoundTripIsBitExact) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const CheckpointData written = randomCheckpoint(false);
   writeCheckpoint(dir / "checkpoint.h5", written);
   const CheckpointData read = readCheckpoint(dir / "checkpoint.h5");
@@ -101,7 +101,7 @@ TEST(Checkpoint, RoundTripIsBitExact) {
 }
 
 TEST(Checkpoint, RoundTripWithAffineAndOverwrite) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const auto path = dir / "checkpoint.h5";
   writeCheckpoint(path, randomCheckpoint(false));
   const CheckpointData written = randomCheckpoint(true);
@@ -113,7 +113,7 @@ TEST(Checkpoint, RoundTripWithAffineAndOverwrite) {
 }
 
 TEST(Checkpoint, EmptyParticlesAndStrings) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   CheckpointData d = randomCheckpoint(false);
   d.particles.clear();
   d.rngState.clear();
@@ -133,7 +133,7 @@ std::string errorOf(const std::filesystem::path& path) {
 }
 
 TEST(Checkpoint, MissingCorruptAndTruncatedFilesAreClearErrors) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   EXPECT_NE(errorOf(dir / "nope.h5").find("does not exist"), std::string::npos);
 
   std::ofstream(dir / "text.h5") << "this is not HDF5\n";
@@ -156,7 +156,7 @@ TEST(Checkpoint, MissingCorruptAndTruncatedFilesAreClearErrors) {
 }
 
 TEST(Checkpoint, ShapeMismatchIsNamed) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const auto path = dir / "checkpoint.h5";
   writeCheckpoint(path, randomCheckpoint(false));
   {
@@ -174,7 +174,7 @@ TEST(Checkpoint, ShapeMismatchIsNamed) {
 }
 
 TEST(Checkpoint, InconsistentDataIsRefusedBeforeWriting) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   CheckpointData d = randomCheckpoint(false);
   d.pressure = makeCellField(testing::unitCube(3));
   EXPECT_THROW(writeCheckpoint(dir / "c.h5", d), std::runtime_error);

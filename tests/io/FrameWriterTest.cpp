@@ -45,7 +45,7 @@ struct PoolFrame {
 };
 
 TEST(FrameFiles, EveryOutputAt64CubedWithSizesAndTimes) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const PoolFrame frame;
   const FrameInfo info{42, 1.4, "pool", "nbflip"};
   const FrameData data = frame.data();
@@ -107,7 +107,7 @@ TEST(FrameFiles, EveryOutputAt64CubedWithSizesAndTimes) {
 }
 
 TEST(FrameFiles, NothingAskedNothingWritten) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const PoolFrame frame;
   EXPECT_TRUE(
       writeFrameFiles(RunLayout(dir.path()), testing::allOutputs(false), FrameInfo{}, frame.data())
@@ -116,7 +116,7 @@ TEST(FrameFiles, NothingAskedNothingWritten) {
 }
 
 TEST(FrameFiles, FramesDirectoryThatIsAFileIsAClearError) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   std::ofstream(dir / "frames") << "not a directory";
   const PoolFrame frame;
   try {

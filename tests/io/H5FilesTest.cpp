@@ -62,7 +62,7 @@ bool hasDeflate(const H5::DataSet& ds) {
 }
 
 TEST(FieldsH5, ShapesAxisOrderAttributesAndValues) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const GridGeometry g = oddGrid();
   CellField phi = makeCellField(g), pressure = makeCellField(g);
   fillIndexCode(phi, 0.0f);
@@ -130,7 +130,7 @@ TEST(FieldsH5, ShapesAxisOrderAttributesAndValues) {
 }
 
 TEST(ParticlesH5, RoundTripAndEmpty) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   Particles p;
   for (int n = 0; n < 1000; ++n) {
     p.add(Vec3f(0.001f * n, 0.5f - 0.0003f * n, 1.0f / (n + 1)), Vec3f(n, -n, 0.5f * n));
@@ -164,7 +164,7 @@ TEST(ParticlesH5, RoundTripAndEmpty) {
 }
 
 TEST(FieldsH5, UnwritablePathIsAClearError) {
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const GridGeometry g = oddGrid();
   const CellField phi = makeCellField(g);
   const MacGrid vel(g);

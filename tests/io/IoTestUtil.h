@@ -1,5 +1,6 @@
 #pragma once
-// Shared fixtures of the io tests: a scratch directory and a sphere-shaped liquid.
+// Shared fixtures of the io tests: a sphere-shaped liquid (scratch directories and grids come
+// from tests/support/).
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -8,35 +9,10 @@
 #include "solver/grid/Field3.h"
 #include "solver/grid/MacGrid.h"
 #include "solver/scene/Scene.h"
+#include "tests/support/Grids.h"
+#include "tests/support/TempDir.h"
 
 namespace nbflip::testing {
-
-/// A fresh directory under the build tree, removed when the test ends.
-class ScratchDir {
- public:
-  ScratchDir() {
-    const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = std::filesystem::path(NBFLIP_BINARY_DIR) / "test_io_scratch" /
-            (std::string(test->test_suite_name()) + "." + test->name());
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~ScratchDir() { std::filesystem::remove_all(path_); }
-  const std::filesystem::path& path() const { return path_; }
-  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  std::filesystem::path path_;
-};
-
-/// n^3 cells of size 1/n on the unit cube.
-inline GridGeometry unitCube(int n) {
-  GridGeometry g;
-  g.cells = Vec3i(n, n, n);
-  g.h = 1.0 / n;
-  g.origin = Vec3d::Zero();
-  return g;
-}
 
 /// Exact signed distance to a sphere, sampled at cell centres.
 inline CellField sphereCellPhi(const GridGeometry& g, const Vec3d& centre, double radius) {

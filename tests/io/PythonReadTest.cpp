@@ -65,7 +65,7 @@ print("ok")
 
 TEST(PythonRead, PyopenvdbAndH5pyReadTheFrameFiles) {
   if (!pythonCanRead()) GTEST_SKIP() << "/usr/bin/python3 cannot import pyopenvdb, h5py, numpy";
-  testing::ScratchDir dir;
+  testing::TempDir dir;
   const GridGeometry g = testing::unitCube(32);
   const CellField phi = testing::sphereCellPhi(g, Vec3d(0.5, 0.5, 0.5), 0.25);
   const MacGrid vel = testing::linearVelocity(g, Vec3d(1.0, -2.0, 3.0));

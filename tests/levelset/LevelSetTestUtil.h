@@ -1,21 +1,15 @@
 #pragma once
-// Helpers shared by the level-set tests: small grids and running code on a fixed thread count.
+// Helpers shared by the level-set tests: fields sampled from a function and running code on a
+// fixed thread count (grids come from tests/support/Grids.h).
 #include <functional>
 
 #include <tbb/task_arena.h>
 
 #include "solver/grid/Field3.h"
 #include "solver/grid/GridGeometry.h"
+#include "tests/support/Grids.h"
 
 namespace nbflip::testing {
-
-inline GridGeometry cubeGrid(int cells, double h, const Vec3d& origin = Vec3d::Zero()) {
-  GridGeometry g;
-  g.cells = Vec3i(cells, cells, cells);
-  g.h = h;
-  g.origin = origin;
-  return g;
-}
 
 /// A cell-centred field of f at the cell centres of g.
 inline CellField sampleCells(const GridGeometry& g, const std::function<double(const Vec3d&)>& f) {

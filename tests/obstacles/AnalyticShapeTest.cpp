@@ -6,27 +6,13 @@
 #include <stdexcept>
 
 #include "solver/obstacles/Shape.h"
+#include "tests/support/Shapes.h"
 
 namespace nbflip {
 namespace {
 
-ShapeSettings box(const Vec3d& lo, const Vec3d& hi, const Vec3d& scale = Vec3d::Ones()) {
-  ShapeSettings s;
-  s.kind = ShapeKind::Box;
-  s.min = lo;
-  s.max = hi;
-  s.transform.scale = scale;
-  return s;
-}
-
-ShapeSettings sphere(const Vec3d& c, double r, const Vec3d& scale = Vec3d::Ones()) {
-  ShapeSettings s;
-  s.kind = ShapeKind::Sphere;
-  s.center = c;
-  s.radius = r;
-  s.transform.scale = scale;
-  return s;
-}
+using testing::box;
+using testing::sphere;
 
 TEST(BoxShape, ExactDistanceInsideAndOutside) {
   const auto b = makeShape(box(Vec3d(0, 0, 0), Vec3d(2, 1, 1)), {});

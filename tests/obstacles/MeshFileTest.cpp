@@ -52,7 +52,7 @@ TEST(MeshFile, InsideOutClosedMeshIsFlipped) {
 TEST(MeshFile, BadFilesNameTheFileAndTheReason) {
   const TempDir dir("bad");
   expectMeshError(dir / "missing.obj", "not a readable file");
-  expectMeshError(dir.path, "not a readable file");
+  expectMeshError(dir.path(), "not a readable file");
 
   testing::writeText(dir / "empty.obj", "");
   expectMeshError(dir / "empty.obj", "is empty");

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "solver/obstacles/TriangleMesh.h"
+#include "tests/support/TempDir.h"
 
 namespace nbflip::testing {
 
@@ -62,22 +63,6 @@ inline TriangleMesh bunnyInUnitDomain(MeshReport* report = nullptr) {
     v += shift;
   return m;
 }
-
-/// A fresh folder under the system temp dir, removed with the object.
-struct TempDir {
-  std::filesystem::path path;
-  explicit TempDir(const std::string& tag)
-      : path(std::filesystem::temp_directory_path() /
-             ("nbflip_obst_" + tag + "_" + std::to_string(::getpid()))) {
-    std::filesystem::remove_all(path);
-    std::filesystem::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path, ec);
-  }
-  std::filesystem::path operator/(const std::string& name) const { return path / name; }
-};
 
 inline void writeText(const std::filesystem::path& p, const std::string& text) {
   std::ofstream(p, std::ios::binary) << text;

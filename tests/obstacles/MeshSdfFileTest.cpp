@@ -16,7 +16,7 @@ TEST(MeshSdfFile, WritesANamedLevelSetWithItsTransform) {
   const auto out = dir / "bunny.vdb";
   writeMeshSdfVdb(testing::bunnyPath(), h, out);
   // Nothing but the result is left in the folder: the temporary was renamed.
-  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path), {}), 1);
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path()), {}), 1);
 
   openvdb::initialize();
   openvdb::io::File file(out.string());

@@ -4,31 +4,20 @@
 #include <cmath>
 
 #include "solver/obstacles/ObstacleSet.h"
+#include "tests/support/Grids.h"
+#include "tests/support/Shapes.h"
 
 namespace nbflip {
 namespace {
 
 PlacedShape sphereAt(const Vec3d& c, double r, const MotionSettings& mo = {}) {
-  ShapeSettings s;
-  s.kind = ShapeKind::Sphere;
-  s.radius = r;
+  ShapeSettings s = testing::sphere(Vec3d::Zero(), r);
   s.transform.translate = c;
   return makePlacedShape(s, mo, {});
 }
 
 PlacedShape boxAt(const Vec3d& lo, const Vec3d& hi, const MotionSettings& mo = {}) {
-  ShapeSettings s;
-  s.kind = ShapeKind::Box;
-  s.min = lo;
-  s.max = hi;
-  return makePlacedShape(s, mo, {});
-}
-
-GridGeometry unitGrid(int n) {
-  GridGeometry g;
-  g.cells = Vec3i(n, n, n);
-  g.h = 1.0 / n;
-  return g;
+  return makePlacedShape(testing::box(lo, hi), mo, {});
 }
 
 TEST(ObstacleSet, EmptySetIsFarAndStill) {
@@ -36,11 +25,11 @@ TEST(ObstacleSet, EmptySetIsFarAndStill) {
   EXPECT_TRUE(set.empty());
   EXPECT_FALSE(set.anyMoving());
   EXPECT_EQ(set.signedDistance(Vec3d(0.5, 0.5, 0.5), 0.0), ObstacleSet::kNoObstacleDistance);
-  NodeField phi = makeNodeField(unitGrid(4));
+  NodeField phi = makeNodeField(testing::unitCube(4));
   set.sampleNodes(phi, 0.0);
   for (std::size_t n = 0; n < phi.size(); ++n)
     EXPECT_EQ(phi[n], 1e6f);
-  MacGrid vel(unitGrid(4), 7.0f);
+  MacGrid vel(testing::unitCube(4), 7.0f);
   set.sampleFaceVelocity(vel, phi, 0.0);
   EXPECT_EQ(vel.maxAbsComponent(), 0.0);
 }
@@ -55,7 +44,7 @@ TEST(ObstacleSet, UnionIsTheMinimum) {
   const Vec3d g = set.gradient(Vec3d(0.25, 0.5, 0.3), 0, 1e-4);
   EXPECT_TRUE(g.isApprox(Vec3d(0, 0, -1), 1e-6)) << g.transpose();
 
-  const GridGeometry geo = unitGrid(8);
+  const GridGeometry geo = testing::unitCube(8);
   NodeField nodes = makeNodeField(geo);
   CellField cells = makeCellField(geo);
   set.sampleNodes(nodes, 0);
@@ -76,7 +65,7 @@ TEST(ObstacleSet, CullingKeepsTheExactUnionWithManyObstacles) {
   for (int s = 0; s < 10; ++s)
     shapes.push_back(sphereAt(Vec3d(0.05 + 0.1 * s, 0.3, 0.6), 0.03));
   const ObstacleSet set(shapes);
-  const GridGeometry geo = unitGrid(12);
+  const GridGeometry geo = testing::unitCube(12);
   NodeField nodes = makeNodeField(geo);
   set.sampleNodes(nodes, 0);
   for (int k = 0; k <= 12; ++k)
@@ -97,7 +86,7 @@ TEST(ObstacleSet, FaceVelocityFollowsTheNearestMovingObstacle) {
   const ObstacleSet set(
       {boxAt(Vec3d(0, 0, 0), Vec3d(0.25, 1, 1), moving), boxAt(Vec3d(0.75, 0, 0), Vec3d(1, 1, 1))});
   EXPECT_TRUE(set.anyMoving());
-  const GridGeometry geo = unitGrid(16);  // h = 1/16, band = 2h = 0.125
+  const GridGeometry geo = testing::unitCube(16);  // h = 1/16, band = 2h = 0.125
   NodeField nodes = makeNodeField(geo);
   set.sampleNodes(nodes, 0);
   MacGrid vel(geo);
@@ -123,7 +112,7 @@ TEST(ObstacleSet, SpinningObstacleGivesRigidFaceVelocity) {
   spin.type = MotionSettings::Type::Linear;
   spin.angularVelocityDeg = Vec3d(0, 0, 90);
   const ObstacleSet set({sphereAt(Vec3d(0.5, 0.5, 0.5), 0.25, spin)});
-  const GridGeometry geo = unitGrid(8);
+  const GridGeometry geo = testing::unitCube(8);
   NodeField nodes = makeNodeField(geo);
   set.sampleNodes(nodes, 0);
   MacGrid vel(geo);
@@ -135,7 +124,7 @@ TEST(ObstacleSet, SpinningObstacleGivesRigidFaceVelocity) {
   EXPECT_EQ(vel.w()(4, 4, 4), 0.0f);
   // Far corner face: more than 2h from the sphere.
   EXPECT_EQ(vel.u()(0, 0, 0), 0.0f);
-  const NodeField wrong = makeNodeField(unitGrid(4));
+  const NodeField wrong = makeNodeField(testing::unitCube(4));
   EXPECT_THROW(set.sampleFaceVelocity(vel, wrong, 0), std::invalid_argument);
 }
 

@@ -2,26 +2,20 @@
 #include <gtest/gtest.h>
 
 #include "solver/scene/Scene.h"
+#include "tests/support/Shapes.h"
 
 namespace nbflip {
 namespace {
 
-ShapeSettings mesh(const std::string& name) {
-  ShapeSettings s;
-  s.kind = ShapeKind::Mesh;
-  s.mesh = name;
-  return s;
-}
-
 TEST(MeshReferences, ListsEveryMeshShapeWithItsPointerInDocumentOrder) {
   Scene scene;
-  scene.fluids.push_back({mesh("duck.obj"), Vec3d::Zero()});
+  scene.fluids.push_back({testing::meshShape("duck.obj"), Vec3d::Zero()});
   scene.fluids.push_back({ShapeSettings{}, Vec3d::Zero()});  // a box: no mesh
   scene.emitters.emplace_back();
-  scene.emitters.back().shape = mesh("nozzle.stl");
+  scene.emitters.back().shape = testing::meshShape("nozzle.stl");
   scene.obstacles.emplace_back();
   scene.obstacles.emplace_back();
-  scene.obstacles.back().shape = mesh("builtin:bunny");
+  scene.obstacles.back().shape = testing::meshShape("builtin:bunny");
   const std::vector<MeshReference> refs = meshReferences(scene);
   ASSERT_EQ(refs.size(), 3u);
   EXPECT_EQ(refs[0].pointer, "/fluids/0/mesh");

@@ -22,32 +22,19 @@
 #include <vector>
 
 #include "server/Daemon.h"
+#include "tests/support/Files.h"
+#include "tests/support/TempDir.h"
 
 // Last: httplib pulls in <resolv.h>, whose `_res` macro breaks Eigen.
 #include <httplib.h>
 
 namespace nbflip::server::test {
 
+using nbflip::testing::readFile;
+using nbflip::testing::TempDir;
+
 using json = nlohmann::json;
 using namespace std::chrono_literals;
-
-class TempDir {
- public:
-  TempDir() {
-    std::random_device rd;
-    path_ = std::filesystem::temp_directory_path() /
-            ("nbflipd-test-" + std::to_string(::getpid()) + "-" + std::to_string(rd()));
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  const std::filesystem::path& path() const { return path_; }
-
- private:
-  std::filesystem::path path_;
-};
 
 /// A dam break at `resolution` cells with `frames` frames at 10 fps (a checkpoint every frame,
 /// so a resumed run repeats at most one).
@@ -61,13 +48,6 @@ inline json tinyScene(int frames, int resolution = 8, const std::string& name = 
             {"surface_mesh", "obj"},
             {"preview_png", true},
             {"checkpoint_every", 1}}}};
-}
-
-inline std::string readFile(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 inline json body(const httplib::Result& r) {

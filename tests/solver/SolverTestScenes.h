@@ -3,24 +3,9 @@
 #include <utility>
 
 #include "solver/scene/Scene.h"
+#include "tests/support/Shapes.h"
 
 namespace nbflip::testing {
-
-inline ShapeSettings box(const Vec3d& lo, const Vec3d& hi) {
-  ShapeSettings s;
-  s.kind = ShapeKind::Box;
-  s.min = lo;
-  s.max = hi;
-  return s;
-}
-
-inline ShapeSettings sphere(const Vec3d& c, double r) {
-  ShapeSettings s;
-  s.kind = ShapeKind::Sphere;
-  s.center = c;
-  s.radius = r;
-  return s;
-}
 
 /// An obstacle placed at `at` and moving with constant velocity `velocity`.
 inline ObstacleSettings movingObstacle(ShapeSettings shape, const Vec3d& at,
