@@ -6,6 +6,7 @@
 
 #include "IoTestUtil.h"
 #include "solver/io/FrameWriter.h"
+#include "tests/support/Files.h"
 
 namespace nbflip {
 namespace {
@@ -84,8 +85,7 @@ TEST(PythonRead, PyopenvdbAndH5pyReadTheFrameFiles) {
   const std::string cmd = "/usr/bin/python3 " + (dir / "read.py").string() + " " +
                           (dir / "frames").string() + " > " + (dir / "out.txt").string() + " 2>&1";
   const int rc = std::system(cmd.c_str());
-  std::ifstream in(dir / "out.txt");
-  const std::string output((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string output = testing::readFile(dir / "out.txt");
   EXPECT_EQ(rc, 0) << output;
   EXPECT_EQ(output, "ok\n");
 }
