@@ -209,6 +209,8 @@ void describeLibraryError(const ApiContext& ctx, const httplib::Request& req,
   }
   res.set_content(dumpJson(problemBody(res.status, defaultSlug(res.status), detail)),
                   kProblemMediaType);
+  // The error handler answers Unhandled (below), and then the library adds no length itself.
+  res.set_header("Content-Length", std::to_string(res.body.size()));
   ctx.metrics.countRequest("unmatched", req.method, res.status);
 }
 
@@ -238,7 +240,8 @@ void installApi(httplib::Server& server, const ApiContext& context) {
     return screen(*ctx, req, res);
   });
   // Called for every status >= 400. Answering Unhandled keeps the library from applying the
-  // request's ranges to the body (it does so for Handled); dispatch's own problems pass through.
+  // request's ranges to the body of its own errors (a malformed Range can leave some parsed, and
+  // the screen has not run for those); dispatch's own problems pass through unchanged.
   server.set_error_handler(httplib::Server::HandlerWithResponse(
       [ctx](const httplib::Request& req, httplib::Response& res) {
         if (res.get_header_value("Content-Type") != kProblemMediaType)

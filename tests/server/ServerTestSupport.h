@@ -59,6 +59,8 @@ inline void expectProblem(const httplib::Result& r, int status, const std::strin
   ASSERT_TRUE(r) << "no response";
   EXPECT_EQ(r->status, status) << r->body;
   EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
+  // Framed by its length: without one a keep-alive client waits for the connection to close.
+  EXPECT_EQ(r->get_header_value("Content-Length"), std::to_string(r->body.size()));
   const json p = body(r);
   ASSERT_TRUE(p.is_object()) << r->body;
   EXPECT_EQ(p.value("status", 0), status);
