@@ -64,7 +64,7 @@ class SphereLiquidTest : public ::testing::Test {
   double radius = 0.25;
   double band = 3.0 / 32;
   CellField phi = sphereCellPhi(g, centre, radius);
-  ScratchDir dir;
+  TempDir dir;
 };
 
 }  // namespace nbflip::testing
