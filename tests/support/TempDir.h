@@ -12,11 +12,15 @@ namespace nbflip::testing {
 
 class TempDir {
  public:
-  TempDir() {
+  /// Named after `tag`, or after the running test when there is none.
+  explicit TempDir(const std::string& tag = "") {
     const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
     std::string name =
         "nbflip-test-" + std::to_string(::getpid()) + "-" + std::to_string(std::random_device{}());
-    if (test) name += std::string("-") + test->test_suite_name() + "." + test->name();
+    if (!tag.empty())
+      name += "-" + tag;
+    else if (test)
+      name += std::string("-") + test->test_suite_name() + "." + test->name();
     // Parameterised test names hold '/'.
     for (char& c : name)
       if (c == '/') c = '_';
