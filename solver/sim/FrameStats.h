@@ -1,7 +1,8 @@
 #pragma once
-// The stats schema: one FrameStats per frame, one JSON line of DIR/stats.jsonl (docs/ARCHITECTURE.md section 4).
-// Written by the frame loop and read back by the resume, nbflipd's /stats and `nbflip compare`,
-// all through to_json/from_json here. A new field is a member and its row in kStatsFields below.
+// The stats schema: one FrameStats per frame, one JSON line of DIR/stats.jsonl
+// (docs/ARCHITECTURE.md section 4). Written by the frame loop and read back by the resume,
+// nbflipd's /stats and `nbflip compare`, all through to_json/from_json here. A new field is a
+// member and its row in kStatsFields below.
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -20,9 +21,9 @@ struct FrameStats {
   int frame = 0;
   double time = 0.0;  ///< simulated seconds at the end of the frame
   std::size_t particles = 0;
-  double liquidVolume = 0.0;   ///< m^3, from the level set
-  double targetVolume = 0.0;   ///< m^3, initial + emitted - outflow (DESIGN section 7)
-  double volumeError = 0.0;    ///< liquidVolume / targetVolume - 1 (0 with no target)
+  double liquidVolume = 0.0;  ///< m^3, from the level set
+  double targetVolume = 0.0;  ///< m^3, initial + emitted - outflow (docs/ARCHITECTURE.md section 4)
+  double volumeError = 0.0;   ///< liquidVolume / targetVolume - 1 (0 with no target)
   double emittedVolume = 0.0;  ///< m^3, what the emitters have added since the start
   double outflowVolume = 0.0;  ///< m^3, what has left through open domain faces
   double kineticEnergy = 0.0;  ///< J, 1/2 rho |u|^2 over liquid cells
