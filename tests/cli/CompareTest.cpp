@@ -39,7 +39,7 @@ struct Outcome {
 Outcome nbflip(const std::string& args, const fs::path& log) {
   const std::string cmd = kNbflip.string() + " " + args + " > " + log.string() + " 2>&1";
   const int status = std::system(cmd.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, testing::readFile(log)};
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, nbflip::testing::readFile(log)};
 }
 
 void expectNear(double expected, double actual, const std::string& what) {
@@ -109,7 +109,7 @@ std::vector<json> statsLines(const fs::path& file) {
 /// Runs `nbflip compare` on the example dam break into a scratch directory; the report is
 /// parsed when the run wrote one.
 struct CompareRun {
-  testing::TempDir dir;
+  nbflip::testing::TempDir dir;
   Outcome outcome;
   json report;
 
@@ -117,7 +117,7 @@ struct CompareRun {
     outcome = nbflip("compare " + kDamBreak.string() + " --out " + out().string() + " " + options,
                      dir.path() / "log.txt");
     if (fs::exists(out() / "report.json"))
-      report = json::parse(testing::readFile(out() / "report.json"));
+      report = json::parse(nbflip::testing::readFile(out() / "report.json"));
   }
   fs::path out() const { return dir.path() / "out"; }
 };
@@ -256,7 +256,7 @@ TEST_F(CompareReportTest, PlotsAreValidPngsShowingBothMethods) {
 }
 
 TEST_F(CompareReportTest, MarkdownHasTheHeadlineTablesAndPlots) {
-  const std::string md = testing::readFile(out() / "report.md");
+  const std::string md = nbflip::testing::readFile(out() / "report.md");
   char headline[128];
   std::snprintf(headline, sizeof headline, "**NB-FLIP used %.1f%% fewer particles than FLIP",
                 100.0 * report()["reductions"]["particles"].get<double>());
@@ -279,7 +279,7 @@ TEST(CompareScalingTest, ExponentsAreTheLeastSquaresFitOfTheListedPoints) {
   ASSERT_EQ(run.outcome.exitCode, 0) << run.outcome.output;
   const fs::path out = run.out();
   expectPlotOfBothMethods(out / "scaling.png");
-  const std::string md = testing::readFile(out / "report.md");
+  const std::string md = nbflip::testing::readFile(out / "report.md");
   for (const char* s : {"## Scaling with resolution", "![Solver seconds per frame and peak memory",
                         "(scaling.png)", "| seconds per frame ~ N^k |", "| peak memory ~ N^k |"})
     EXPECT_NE(md.find(s), std::string::npos) << s;
@@ -331,7 +331,8 @@ class CompareInputTest : public ::testing::Test {
   }
   bool anyRunStarted() const { return fs::exists(dir_ / "out" / "flip"); }
 
-  testing::TempDir scratch_{::testing::UnitTest::GetInstance()->current_test_info()->name()};
+  nbflip::testing::TempDir scratch_{
+      ::testing::UnitTest::GetInstance()->current_test_info()->name()};
   const fs::path& dir_ = scratch_.path();
 };
 
