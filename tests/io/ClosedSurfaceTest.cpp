@@ -46,7 +46,7 @@ class WallLiquid : public ::testing::Test {
  protected:
   GridGeometry g = testing::unitCube(24);
   double band = 3.0 / 24;
-  testing::ScratchDir dir;
+  testing::TempDir dir;
 };
 
 // The case: a column against the x-, y- (floor) and z+ walls. Its box reaches past the

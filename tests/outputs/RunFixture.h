@@ -43,7 +43,7 @@ struct StatsRecorder : SimulationObserver {
 };
 
 /// Scratch directories are the io tests' (removed when the test ends).
-using RunDir = ScratchDir;
+using RunDir = TempDir;
 
 inline std::vector<FrameStats> runScene(const Scene& scene, const std::filesystem::path& out,
                                         bool resume = false) {
