@@ -60,6 +60,13 @@ class CliTest : public ::testing::Test {
                                       extraOutput + R"(}
     })");
   }
+  /// `nbflip run SCENE --quiet --frames N --out DIR` plus `extra`; the exit code.
+  static int runQuietly(const fs::path& scene, int frames, const fs::path& out,
+                        const std::string& extra = "") {
+    return run("run " + scene.string() + " --quiet --frames " + std::to_string(frames) + " --out " +
+               out.string() + extra)
+        .exitCode;
+  }
   static std::vector<nlohmann::json> stats(const fs::path& dir) {
     std::vector<nlohmann::json> lines;
     std::ifstream in(dir / "stats.jsonl");
@@ -197,10 +204,8 @@ TEST_F(CliTest, RunWritesTheContractOutputs) {
 TEST_F(CliTest, ResumedRunMatchesAnUninterruptedOne) {
   const fs::path scene = smallDamBreak();
   const fs::path whole = dir_ / "whole", split = dir_ / "split";
-  ASSERT_EQ(run("run " + scene.string() + " --quiet --frames 6 --out " + whole.string()).exitCode,
-            0);
-  ASSERT_EQ(run("run " + scene.string() + " --quiet --frames 3 --out " + split.string()).exitCode,
-            0);
+  ASSERT_EQ(runQuietly(scene, 6, whole), 0);
+  ASSERT_EQ(runQuietly(scene, 3, split), 0);
   const Result resumed =
       run("run " + scene.string() + " --frames 6 --resume --out " + split.string());
   ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
@@ -224,15 +229,11 @@ TEST_F(CliTest, FramesFinishedAfterTheCheckpointStayAsTheyWereOnResume) {
   // resume but must not be rewritten: a VDB file differs on every write (its header has a UUID).
   const fs::path scene = smallDamBreak();
   const fs::path whole = dir_ / "whole", split = dir_ / "split";
-  ASSERT_EQ(run("run " + scene.string() + " --quiet --frames 6 --out " + whole.string()).exitCode,
-            0);
-  ASSERT_EQ(run("run " + scene.string() + " --quiet --frames 3 --out " + split.string()).exitCode,
-            0);
+  ASSERT_EQ(runQuietly(scene, 6, whole), 0);
+  ASSERT_EQ(runQuietly(scene, 3, split), 0);
   const fs::path saved = dir_ / "checkpoint_frame3.h5";
   fs::copy_file(split / "checkpoint.h5", saved);
-  ASSERT_EQ(run("run " + scene.string() + " --quiet --frames 5 --resume --out " + split.string())
-                .exitCode,
-            0);
+  ASSERT_EQ(runQuietly(scene, 5, split, " --resume"), 0);
   const auto bytes = [](const fs::path& p) {
     std::ifstream in(p, std::ios::binary);
     return std::string(std::istreambuf_iterator<char>(in), {});
