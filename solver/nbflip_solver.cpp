@@ -808,7 +808,6 @@ void NbflipSolver::holdSurfaceVolume() {
   // at most half a cell, so a target out of reach is left to the divergence source). Inside an
   // emitter the emitter decides the liquid: a shift there would be refilled, and counted as
   // emitted, at the next substep, so those cells keep their value.
-  rawVolume_ = liquidVolume();
   const double h = geometry_.h;
   const double t = substepEnd_;
   const CellFlags* frozen = nullptr;
@@ -826,8 +825,11 @@ void NbflipSolver::holdSurfaceVolume() {
               if (shape.signedDistance(geometry_.cellCenter(i, j, k), t) < h)
                 emitterCells_(i, j, k) = 1;
       });
-  const float d = static_cast<float>(offsetForVolume(liquidPhi_, rawVolume_, volume_.target(),
-                                                     0.5 * h, 2e-4, frozen, volume_.surfaceArea));
+  // One pass over the grid measures the volume and keeps the bricks a half-cell shift can
+  // change; the secant's further measures read only those.
+  rawVolume_ = shiftedVolume_.measure(liquidPhi_, 0.5 * h, frozen);
+  const float d = static_cast<float>(
+      offsetForVolume(shiftedVolume_, volume_.target(), 0.5 * h, 2e-4, volume_.surfaceArea));
   if (d == 0.0f) return;
   // Values at the redistancing clamp (more than the band from the surface, which d < h/2 cannot
   // reach) keep it, so that the active set still finds its air and deep tiles there.

@@ -15,6 +15,7 @@
 #include "solver/grid/ActiveTiles.h"
 #include "solver/grid/MacGrid.h"
 #include "solver/levelset/LevelSet.h"
+#include "solver/levelset/LiquidVolume.h"
 #include "solver/obstacles/ObstacleSet.h"
 #include "solver/particles/ParticleBins.h"
 #include "solver/particles/Particles.h"
@@ -162,7 +163,8 @@ class NbflipSolver {
   double rawVolume_ = 0.0;
   double emitterLiquidBefore_ = 0.0;
   double substepEnd_ = 0.0;
-  CellFlags emitterCells_;  ///< cells the surface hold leaves to the emitters
+  CellFlags emitterCells_;       ///< cells the surface hold leaves to the emitters
+  ShiftedVolume shiftedVolume_;  ///< the surface hold's measure, its buffers kept
 
   // State carried between substeps.
   Particles particles_;

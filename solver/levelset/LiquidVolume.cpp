@@ -44,50 +44,77 @@ double cornerFraction(const double v[4], int i) {
   return f;
 }
 
-/// Sums over the bricks [lo, hi] (inclusive brick indices, brick a spanning the centres of cells
-/// a - 1 and a): per z-plane partial sums added in order, so the result does not depend on the
-/// number of threads.
-double sumBricks(const CellField& phi, const Vec3i& lo, const Vec3i& hi, double offset,
-                 const CellFlags* frozen) {
-  if (phi.location() != Location::CellCenter)
-    throw std::invalid_argument("enclosedVolume: phi must be cell-centred");
+/// Kuhn's six tetrahedra: from corner 0 to corner 7 along the three axes in each order. Corner c
+/// has offset (c & 1, c >> 1 & 1, c >> 2 & 1).
+constexpr int kTets[6][4] = {{0, 1, 3, 7}, {0, 1, 5, 7}, {0, 2, 3, 7},
+                             {0, 2, 6, 7}, {0, 4, 5, 7}, {0, 4, 6, 7}};
+
+/// Fraction (0..1) of a brick where the piecewise linear function with these corner values is
+/// negative.
+double brickNegativeFraction(const double v[8]) {
+  const auto [mn, mx] = std::minmax_element(v, v + 8);
+  if (*mx < 0.0) return 1.0;
+  if (*mn >= 0.0) return 0.0;
+  double fraction = 0.0;
+  for (const auto& t : kTets) {
+    const double tv[4] = {v[t[0]], v[t[1]], v[t[2]], v[t[3]]};
+    fraction += tetrahedronNegativeFraction(tv);
+  }
+  return fraction / 6.0;
+}
+
+/// Brick b along one axis spans the centres of cells b - 1 and b (clamped to the grid, so the
+/// first and last bricks are half bricks reaching the domain's faces).
+struct BrickAxis {
+  int n;
+  double h;
+  int lowCell(int b) const { return std::max(b - 1, 0); }
+  int highCell(int b) const { return std::min(b, n - 1); }
+  double width(int b) const { return b == 0 || b == n ? 0.5 * h : h; }
+};
+
+/// Calls f(bx, by, corner values as float, brick volume) for every brick of z-plane bz with
+/// bx in [lo.x, hi.x], by in [lo.y, hi.y].
+template <typename F>
+void forEachBrickOfPlane(const CellField& phi, int bz, const Vec3i& lo, const Vec3i& hi, F&& f) {
   const Vec3i n = phi.dims();
   const double h = phi.geometry().h;
+  const BrickAxis ax{n.x(), h}, ay{n.y(), h}, az{n.z(), h};
+  const int z0 = az.lowCell(bz), z1 = az.highCell(bz);
+  for (int by = lo.y(); by <= hi.y(); ++by) {
+    const int y0 = ay.lowCell(by), y1 = ay.highCell(by);
+    for (int bx = lo.x(); bx <= hi.x(); ++bx) {
+      const int x0 = ax.lowCell(bx), x1 = ax.highCell(bx);
+      float v[8];
+      int cell[8][3];
+      for (int c = 0; c < 8; ++c) {
+        cell[c][0] = c & 1 ? x1 : x0;
+        cell[c][1] = c & 2 ? y1 : y0;
+        cell[c][2] = c & 4 ? z1 : z0;
+        v[c] = phi(cell[c][0], cell[c][1], cell[c][2]);
+      }
+      f(v, cell, ax.width(bx) * ay.width(by) * az.width(bz));
+    }
+  }
+}
+
+/// Sums over the bricks [lo, hi] (inclusive brick indices): per z-plane partial sums added in
+/// order, so the result does not depend on the number of threads.
+double sumBricks(const CellField& phi, const Vec3i& lo, const Vec3i& hi) {
+  if (phi.location() != Location::CellCenter)
+    throw std::invalid_argument("enclosedVolume: phi must be cell-centred");
   if ((hi.array() < lo.array()).any()) return 0.0;
-  // Kuhn's six tetrahedra: from corner 0 to corner 7 along the three axes in each order. Corner c
-  // has offset (c & 1, c >> 1 & 1, c >> 2 & 1).
-  static constexpr int kTets[6][4] = {{0, 1, 3, 7}, {0, 1, 5, 7}, {0, 2, 3, 7},
-                                      {0, 2, 6, 7}, {0, 4, 5, 7}, {0, 4, 6, 7}};
   std::vector<double> planes(static_cast<std::size_t>(hi.z() - lo.z() + 1), 0.0);
-  const auto width = [&](int a, int axis) { return a == 0 || a == n[axis] ? 0.5 * h : h; };
   tbb::parallel_for(tbb::blocked_range<int>(lo.z(), hi.z() + 1), [&](const auto& r) {
     for (int bz = r.begin(); bz < r.end(); ++bz) {
       double plane = 0.0;
-      const int z0 = std::max(bz - 1, 0), z1 = std::min(bz, n.z() - 1);
-      for (int by = lo.y(); by <= hi.y(); ++by) {
-        const int y0 = std::max(by - 1, 0), y1 = std::min(by, n.y() - 1);
-        for (int bx = lo.x(); bx <= hi.x(); ++bx) {
-          const int x0 = std::max(bx - 1, 0), x1 = std::min(bx, n.x() - 1);
-          double v[8];
-          for (int c = 0; c < 8; ++c) {
-            const int x = c & 1 ? x1 : x0, y = c & 2 ? y1 : y0, z = c & 4 ? z1 : z0;
-            v[c] = phi(x, y, z) + (frozen && (*frozen)(x, y, z) ? 0.0 : offset);
-          }
-          const auto [mn, mx] = std::minmax_element(v, v + 8);
-          double fraction = 0.0;
-          if (*mx < 0.0) {
-            fraction = 1.0;
-          } else if (*mn < 0.0) {
-            for (const auto& t : kTets) {
-              const double tv[4] = {v[t[0]], v[t[1]], v[t[2]], v[t[3]]};
-              fraction += tetrahedronNegativeFraction(tv);
-            }
-            fraction /= 6.0;
-          }
-          if (fraction > 0.0) plane += fraction * width(bx, 0) * width(by, 1);
-        }
-      }
-      planes[static_cast<std::size_t>(bz - lo.z())] = plane * width(bz, 2);
+      forEachBrickOfPlane(phi, bz, lo, hi, [&](const float* fv, const int(*)[3], double weight) {
+        double v[8];
+        std::copy(fv, fv + 8, v);
+        const double fraction = brickNegativeFraction(v);
+        if (fraction > 0.0) plane += fraction * weight;
+      });
+      planes[static_cast<std::size_t>(bz - lo.z())] = plane;
     }
   });
   return std::accumulate(planes.begin(), planes.end(), 0.0);
@@ -121,8 +148,8 @@ double tetrahedronNegativeFraction(const double v[4]) {
   return std::min(1.0, sixVolume(A, B, C, F) + sixVolume(A, B, E, F) + sixVolume(A, D, E, F));
 }
 
-double enclosedVolume(const CellField& phi, double offset, const CellFlags* frozen) {
-  return sumBricks(phi, Vec3i::Zero(), phi.dims(), offset, frozen);
+double enclosedVolume(const CellField& phi) {
+  return sumBricks(phi, Vec3i::Zero(), phi.dims());
 }
 
 double enclosedVolumeNear(const CellField& phi, const Vec3i& lo, const Vec3i& hi) {
@@ -130,25 +157,118 @@ double enclosedVolumeNear(const CellField& phi, const Vec3i& lo, const Vec3i& hi
   const Vec3i n = phi.dims();
   if ((hi.array() < lo.array()).any()) return 0.0;
   const Vec3i blo = lo.cwiseMax(0), bhi = (hi + Vec3i::Ones()).cwiseMin(n);
-  return sumBricks(phi, blo, bhi, 0.0, nullptr);
+  return sumBricks(phi, blo, bhi);
 }
 
 }  // namespace nbflip
 
 namespace nbflip {
 
-double offsetForVolume(const CellField& phi, double volume, double target, double maxOffset,
-                       double tolerance, const CellFlags* frozen, double& area) {
-  // Secant iterations on V(d) = enclosedVolume(phi, d), which falls monotonically in d at the
-  // rate of the surface area: the first step with the caller's area (the last call's, which
-  // changes little from one substep to the next; a probe of a hundredth of a cell without one).
+double ShiftedVolume::measure(const CellField& phi, double reach, const CellFlags* frozen) {
+  if (phi.location() != Location::CellCenter)
+    throw std::invalid_argument("ShiftedVolume: phi must be cell-centred");
+  reach_ = std::max(reach, 0.0);
+  const Vec3i n = phi.dims();
   const double h = phi.geometry().h;
-  double d0 = 0.0, v0 = volume;
+  const BrickAxis ax{n.x(), h}, ay{n.y(), h}, az{n.z(), h};
+  const std::size_t planeCount = static_cast<std::size_t>(n.z() + 1);
+  const std::size_t nx = static_cast<std::size_t>(n.x());
+  fixedPlanes_.assign(planeCount, 0.0);
+  planes_.resize(planeCount);
+  sums_.assign(planeCount, 0.0);
+  columns_.resize(2 * nx * planeCount);
+  const float r = static_cast<float>(reach_);
+  tbb::parallel_for(tbb::blocked_range<int>(0, n.z() + 1), [&](const auto& range) {
+    for (int bz = range.begin(); bz < range.end(); ++bz) {
+      const auto z = static_cast<std::size_t>(bz);
+      std::vector<Brick>& kept = planes_[z];
+      kept.clear();
+      // Most bricks are far from the surface: screen them by the min and max over each column
+      // of four cells (x fixed) before reading any brick's corners one by one.
+      float* colMin = columns_.data() + 2 * nx * z;
+      float* colMax = colMin + nx;
+      const int z0 = az.lowCell(bz), z1 = az.highCell(bz);
+      double fixed = 0.0, surface = 0.0;
+      for (int by = 0; by <= n.y(); ++by) {
+        const int y0 = ay.lowCell(by), y1 = ay.highCell(by);
+        for (int x = 0; x < n.x(); ++x) {
+          const float a = phi(x, y0, z0), b = phi(x, y1, z0), c = phi(x, y0, z1),
+                      d = phi(x, y1, z1);
+          colMin[x] = std::min(std::min(a, b), std::min(c, d));
+          colMax[x] = std::max(std::max(a, b), std::max(c, d));
+        }
+        const double rowWeight = ay.width(by) * az.width(bz);
+        double fullWidth = 0.0;
+        for (int bx = 0; bx <= n.x(); ++bx) {
+          const int x0 = ax.lowCell(bx), x1 = ax.highCell(bx);
+          const float mx = std::max(colMax[x0], colMax[x1]);
+          if (mx < -r) {  // full under every shift (frozen corners are inside as well)
+            fullWidth += ax.width(bx);
+            continue;
+          }
+          if (std::min(colMin[x0], colMin[x1]) > r) continue;  // empty under every shift
+          Brick brick;
+          double v[8];
+          for (int k = 0; k < 8; ++k) {
+            const int cx = k & 1 ? x1 : x0, cy = k & 2 ? y1 : y0, cz = k & 4 ? z1 : z0;
+            brick.corner[k] = phi(cx, cy, cz);
+            v[k] = brick.corner[k];
+            if (frozen && (*frozen)(cx, cy, cz)) brick.frozen |= 1u << k;
+          }
+          const double weight = ax.width(bx) * rowWeight;
+          brick.weight = static_cast<float>(weight);
+          kept.push_back(brick);
+          surface += brickNegativeFraction(v) * weight;
+        }
+        fixed += fullWidth * rowWeight;
+      }
+      fixedPlanes_[z] = fixed;
+      sums_[z] = fixed + surface;
+    }
+  });
+  measured_ = std::accumulate(sums_.begin(), sums_.end(), 0.0);
+  return measured_;
+}
+
+double ShiftedVolume::at(double d) const {
+  d = std::clamp(d, -reach_, reach_);
+  std::vector<double>& sums = sums_;
+  sums.assign(planes_.size(), 0.0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, planes_.size()), [&](const auto& range) {
+    for (std::size_t z = range.begin(); z < range.end(); ++z) {
+      double sum = fixedPlanes_[z];
+      for (const Brick& b : planes_[z]) {
+        double v[8];
+        for (int c = 0; c < 8; ++c)
+          v[c] = b.corner[c] + (b.frozen >> c & 1 ? 0.0 : d);
+        sum += brickNegativeFraction(v) * b.weight;
+      }
+      sums[z] = sum;
+    }
+  });
+  return std::accumulate(sums.begin(), sums.end(), 0.0);
+}
+
+std::size_t ShiftedVolume::surfaceBricks() const {
+  std::size_t count = 0;
+  for (const auto& plane : planes_)
+    count += plane.size();
+  return count;
+}
+
+double offsetForVolume(const ShiftedVolume& volume, double target, double maxOffset,
+                       double tolerance, double& area) {
+  // Secant iterations on V(d), which falls monotonically in d at the rate of the surface area:
+  // the first step with the caller's area (the last call's, which changes little from one
+  // substep to the next; without one, a probe of a fiftieth of the reach, which is a hundredth of
+  // a cell at the solver's half-cell reach).
+  maxOffset = std::min(maxOffset, volume.reach());
+  double d0 = 0.0, v0 = volume.measured();
   if (!(target > 0.0) || std::fabs(v0 - target) <= tolerance * target) return 0.0;
   double d1 = area > 0.0 ? std::clamp((v0 - target) / area, -maxOffset, maxOffset)
-                         : (v0 > target ? 1.0 : -1.0) * 0.01 * h;
+                         : (v0 > target ? 1.0 : -1.0) * 0.02 * maxOffset;
   if (d1 == 0.0) return 0.0;
-  double v1 = enclosedVolume(phi, d1, frozen);
+  double v1 = volume.at(d1);
   for (int iter = 0; iter < 6 && std::fabs(v1 - target) > tolerance * target; ++iter) {
     if (v1 == v0) break;  // no surface to move (all liquid or all air within reach)
     area = (v0 - v1) / (d1 - d0);
@@ -156,7 +276,7 @@ double offsetForVolume(const CellField& phi, double volume, double target, doubl
     d0 = d1;
     v0 = v1;
     d1 = d2;
-    v1 = enclosedVolume(phi, d1, frozen);
+    v1 = volume.at(d1);
     if (std::fabs(d1) == maxOffset) break;
   }
   if (v1 != v0 && d1 != d0) area = (v0 - v1) / (d1 - d0);

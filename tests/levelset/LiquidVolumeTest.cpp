@@ -151,5 +151,71 @@ TEST(LiquidVolume, NearCountsExactlyTheDifferenceOfALocalChange) {
   EXPECT_EQ(enclosedVolumeNear(phi, Vec3i(3, 3, 3), Vec3i(2, 9, 9)), 0.0);
 }
 
+TEST(ShiftedVolume, EveryShiftMeasuresWhatTheShiftedFieldEncloses) {
+  // A sphere and a slab, shifted by d within the reach, with a frozen block: the surface-brick
+  // measure must equal the dense measure of the shifted field itself.
+  const GridGeometry g = cubeGrid(24, 1.0 / 24);
+  const CellField phi = sample(g, [](const Vec3d& x) {
+    return std::min((x - Vec3d(0.45, 0.55, 0.5)).norm() - 0.27, x.y() - 0.2);
+  });
+  CellFlags frozen(g, Location::CellCenter);
+  frozen.fill(0);
+  for (int k = 4; k <= 9; ++k)
+    for (int j = 2; j <= 7; ++j)
+      for (int i = 3; i <= 8; ++i)
+        frozen(i, j, k) = 1;
+  ShiftedVolume shifted;
+  const double reach = 0.5 * g.h;
+  EXPECT_NEAR(shifted.measure(phi, reach, &frozen), enclosedVolume(phi), 1e-12);
+  for (const double d : {-0.5, -0.31, -0.05, 0.0, 0.12, 0.37, 0.5}) {
+    CellField moved = phi;
+    for (std::size_t c = 0; c < moved.size(); ++c)
+      if (!frozen[c]) moved[c] = static_cast<float>(static_cast<double>(moved[c]) + d * g.h);
+    // moved holds float values (phi + d rounded), the measure adds d in double: a few ulps of
+    // h per corner, far below 1e-9 of the volume.
+    EXPECT_NEAR(shifted.at(d * g.h), enclosedVolume(moved), 1e-9) << "d = " << d << " h";
+  }
+  // Beyond the reach the shift is clamped to it.
+  EXPECT_EQ(shifted.at(3.0 * g.h), shifted.at(reach));
+}
+
+/// The exact signed distance to a sphere of radius r about the centre of the unit box.
+CellField centredSphere(const GridGeometry& g, double r) {
+  return sample(g, [&](const Vec3d& x) { return (x - Vec3d(0.5, 0.5, 0.5)).norm() - r; });
+}
+
+TEST(ShiftedVolume, KeepsTheSurfaceNotTheBox) {
+  // A droplet in a large box: the bricks kept for the shifts follow the droplet's surface
+  // (area 4 pi r^2 over h^2, times a band about two bricks deep), not the 33^3 bricks.
+  const GridGeometry g = cubeGrid(32, 1.0 / 32);
+  const double r = 0.2;
+  const CellField phi = centredSphere(g, r);
+  ShiftedVolume shifted;
+  EXPECT_NEAR(shifted.measure(phi, 0.5 * g.h), enclosedVolume(phi), 1e-12);
+  const double surfaceBricks = 4.0 * kPi * r * r / (g.h * g.h);
+  EXPECT_GT(static_cast<double>(shifted.surfaceBricks()), 1.0 * surfaceBricks);
+  EXPECT_LT(static_cast<double>(shifted.surfaceBricks()), 3.0 * surfaceBricks);
+  EXPECT_LT(shifted.surfaceBricks(), std::size_t{33 * 33 * 33 / 8});
+}
+
+TEST(ShiftedVolume, OffsetForVolumeMovesASphereToItsTarget) {
+  // A sphere measured 2% large: phi + d < 0 is the sphere of radius r - d, so the offset that
+  // brings it to the target is about d = r (1 - 0.98^(1/3)).
+  const GridGeometry g = cubeGrid(32, 1.0 / 32);
+  const double r = 0.3;
+  const CellField phi = centredSphere(g, r);
+  ShiftedVolume shifted;
+  const double volume = shifted.measure(phi, 0.5 * g.h);
+  const double target = 0.98 * volume;
+  double area = 0.0;  // no seed: the probe step
+  const double d = offsetForVolume(shifted, target, 0.5 * g.h, 1e-6, area);
+  EXPECT_NEAR(shifted.at(d), target, 1e-6 * target);
+  EXPECT_NEAR(d, r * (1.0 - std::cbrt(0.98)), 0.02 * d);
+  EXPECT_NEAR(area, 4.0 * kPi * r * r, 0.02 * 4.0 * kPi * r * r);
+  // A target out of reach stops at the bound.
+  double seeded = area;
+  EXPECT_EQ(offsetForVolume(shifted, 0.5 * volume, 0.5 * g.h, 1e-6, seeded), 0.5 * g.h);
+}
+
 }  // namespace
 }  // namespace nbflip
