@@ -3,7 +3,7 @@ BUILD ?= build
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 JOBS ?= $(shell nproc)
 
-.PHONY: all configure build test demo demo-cli bench format clean
+.PHONY: all configure build test test-asan fuzz demo demo-cli bench format clean
 
 all: build
 
@@ -18,6 +18,34 @@ build: configure
 # The unit and integration suite (what CI runs).
 test: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
+
+# The unit suite built with AddressSanitizer + UndefinedBehaviorSanitizer (g++) in build-asan:
+# any sanitizer report aborts the test that triggered it. Tests labelled no-asan are skipped
+# (tests/CMakeLists.txt says why each is).
+ASAN_BUILD ?= build-asan
+ASAN_CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release -DNBFLIP_RELEASE_OPT=-O1 \
+	-DNBFLIP_SANITIZE=address,undefined -DNBFLIP_BUILD_BENCHMARKS=OFF
+test-asan:
+	cmake -S . -B $(ASAN_BUILD) -G Ninja $(ASAN_CMAKE_FLAGS)
+	cmake --build $(ASAN_BUILD) -j $(JOBS)
+	ASAN_OPTIONS=$${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1} \
+	  UBSAN_OPTIONS=$${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1} \
+	  ctest --test-dir $(ASAN_BUILD) --output-on-failure -j $(JOBS) -LE no-asan
+	@ctest --test-dir $(ASAN_BUILD) -N -L no-asan | sed -n 's/^ *Test *#[0-9]*: /not run under ASan (label no-asan): /p'
+
+# libFuzzer targets (fuzz/) built with clang under ASan + UBSan in build-fuzz, each run for
+# FUZZ_SECONDS (FUZZ_TARGETS: a subset); prints executions, coverage and findings per target.
+# Not part of make test: the suite replays fuzz/corpus and tests/regression with the normal build.
+FUZZ_BUILD ?= build-fuzz
+FUZZ_SECONDS ?= 60
+FUZZ_TARGETS ?=
+fuzz:
+	cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
+	  -DCMAKE_BUILD_TYPE=Release -DNBFLIP_RELEASE_OPT=-O1 -DNBFLIP_SANITIZE=address,undefined \
+	  -DNBFLIP_BUILD_FUZZERS=ON -DNBFLIP_BUILD_TESTS=OFF -DNBFLIP_BUILD_BENCHMARKS=OFF \
+	  -DNBFLIP_BUILD_SERVER=OFF
+	cmake --build $(FUZZ_BUILD) -j $(JOBS) --target $(if $(FUZZ_TARGETS),$(addprefix fuzz_,$(FUZZ_TARGETS)),fuzzers)
+	scripts/fuzz.sh $(FUZZ_BUILD) $(FUZZ_SECONDS) $(FUZZ_TARGETS)
 
 # The main job end to end: nbflipd on its embedded store, the example dam break submitted by the
 # Python client (progress bar), every frame downloaded into out/dam_break, the daemon stopped.

@@ -3,6 +3,7 @@
 
 #include "server/ApiError.h"
 #include "server/ApiHandlers.h"
+#include "server/LastEventId.h"
 #include "server/Log.h"
 
 namespace nbflip::server {
@@ -44,9 +45,8 @@ bool writeEvents(const ApiContext& c, const std::string& id, std::int64_t& last,
 std::int64_t lastEventId(const HttpRequest& req) {
   const std::string text = req.hasHeader("Last-Event-ID") ? req.header("Last-Event-ID")
                                                           : req.query("last_event_id").value_or("");
-  if (text.empty()) return 0;
-  const auto n = parseInteger<std::int64_t>(text);
-  if (!n || *n < 0)
+  const auto n = parseLastEventId(text);
+  if (!n)
     throw ApiError(400, "invalid-last-event-id", "Last-Event-ID must be a non-negative integer");
   return *n;
 }

@@ -25,6 +25,8 @@ endif()
 if(TARGET nbflip_server)
   nbflip_test_if_present(server LIBS nbflip_server)
 endif()
+# The fuzz targets' entry points over their regression inputs and seeds (fuzz/, make fuzz).
+add_subdirectory(regression)
 if(TARGET nbflipd)
   add_subdirectory(contract)
 endif()
