@@ -27,8 +27,10 @@ int Daemon::start() {
     std::error_code ec;
     std::filesystem::remove_all(jobsDir / id, ec);
   }
-  workers_ = std::make_unique<WorkerPool>(
-      *store_, metrics_, WorkerOptions{jobsDir, config_.workers, config_.effectiveThreadsPerJob()});
+  WorkerOptions workerOptions{
+      jobsDir, config_.workers, config_.effectiveThreadsPerJob(), config_.jobExecutable,
+      JobLimitSettings{config_.jobMemoryScale, config_.jobMemoryMb << 20, config_.jobWallSeconds}};
+  workers_ = std::make_unique<WorkerPool>(*store_, metrics_, std::move(workerOptions));
   context_ = std::make_unique<ApiContext>(
       ApiContext{config_, *store_, *workers_, metrics_, jobsDir, stopping_});
 

@@ -98,6 +98,12 @@ struct DaemonCli {
     number("--max-event-streams", config.maxEventStreams,
            "open /events streams (default: http-threads - 32)", 1, false);
     number("--keep-alive-seconds", config.keepAliveSeconds, "SSE keep-alive comment interval", 1);
+    number("--job-memory-scale", config.jobMemoryScale,
+           "multiplies each job's estimated memory limit", 0.1);
+    number("--job-memory-mb", config.jobMemoryMb,
+           "memory limit per job process in MB (default: estimated from the scene)", 1, false);
+    number("--job-wall-seconds", config.jobWallSeconds,
+           "wall time after which a job's process is killed (default: no limit)", 1, false);
   }
 };
 

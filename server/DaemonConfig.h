@@ -25,6 +25,13 @@ struct DaemonConfig {
   int maxQueued = 10'000;     ///< queued jobs before POST answers 429
   int maxEventStreams = 0;    ///< 0 = httpThreads - 32, so plain requests always find a thread
   int keepAliveSeconds = 15;  ///< SSE comment interval
+  /// Job processes (docs/ARCHITECTURE.md section 7): their memory limit is the scene's estimate
+  /// (server/JobLimits.h) times jobMemoryScale, or jobMemoryMb outright when set.
+  double jobMemoryScale = 1.0;
+  std::size_t jobMemoryMb = 0;  ///< 0 = from the estimate
+  double jobWallSeconds = 0.0;  ///< a job's process is killed after this long; 0 = no limit
+  /// Not a flag: the binary that runs jobs (`run-job`). In-process test daemons set nbflipd's.
+  std::filesystem::path jobExecutable = "/proc/self/exe";
 
   int effectiveThreadsPerJob() const;
   int effectiveMaxEventStreams() const;

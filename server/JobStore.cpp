@@ -503,6 +503,33 @@ void JobStore::requeueFront(const std::string& id) {
   write([&] { requeueFrontLocked(id); });
 }
 
+bool JobStore::retryAfterCrash(const std::string& id, const std::string& reason) {
+  return write([&] {
+    Statement bump(db_,
+                   "UPDATE jobs SET interruptions = interruptions + 1 WHERE id = ? "
+                   "RETURNING interruptions, COALESCE(error, '')");
+    bump.bind(1, id);
+    if (!bump.step()) return false;
+    const std::int64_t interruptions = bump.integer(0);
+    const bool again = bump.text(1) == reason;
+    bump.run();
+    if (!again && interruptions < kMaxInterruptions) {
+      Statement(db_, "UPDATE jobs SET error = ? WHERE id = ?").bind(1, reason).bind(2, id).run();
+      requeueFrontLocked(id);
+      return true;
+    }
+    const std::string error = reason + (again ? " (twice in a row; not retried again)"
+                                              : " (interrupted " + std::to_string(interruptions) +
+                                                    " times; not retried again)");
+    Statement u(db_,
+                "UPDATE jobs SET status = 'failed', finished_at = ?, eta = NULL, error = ? "
+                "WHERE id = ?");
+    u.bind(1, nowSeconds()).bind(2, error).bind(3, id).run();
+    appendEventLocked(id, "status", statusEvent(JobStatus::Failed, error), std::nullopt);
+    return false;
+  });
+}
+
 std::optional<JobStatus> JobStore::requestCancel(const std::string& id) {
   return write([&]() -> std::optional<JobStatus> {
     Statement u(db_,

@@ -119,6 +119,11 @@ class JobStore {
   void finish(const std::string& id, JobStatus status, const std::string& error);
   /// running -> queued at the front (daemon shutdown: it resumes first on the next start).
   void requeueFront(const std::string& id);
+  /// After the job's process crashed: running -> queued at the front with `reason` kept as its
+  /// error, counted as an interruption; or running -> failed with `reason` when its previous
+  /// attempt crashed the same way or it was interrupted kMaxInterruptions times. True when
+  /// requeued.
+  bool retryAfterCrash(const std::string& id, const std::string& reason);
 
   /// Records that a cancel was asked for; returns the job's status, or nullopt if unknown.
   std::optional<JobStatus> requestCancel(const std::string& id);

@@ -1,15 +1,18 @@
 #include "server/WorkerPool.h"
 
+#include <sys/wait.h>
+
 #include <chrono>
 #include <deque>
 #include <numeric>
+#include <sstream>
 
 #include "server/JobJson.h"
+#include "server/JobProcess.h"
 #include "server/Log.h"
-#include "solver/errors/Errors.h"
 #include "solver/io/RunLayout.h"
-#include "solver/obstacles/Shape.h"
 #include "solver/scene/SceneJson.h"
+#include "solver/sim/FrameStats.h"
 #include "solver/sim/Simulation.h"
 
 namespace nbflip::server {
@@ -18,18 +21,13 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-/// Turns the runner's callbacks into store rows and events. Progress between frames is throttled
-/// (a substep can take microseconds at small resolutions; the event log must not grow with them).
+/// Turns the job process's reports (the runner's callbacks, relayed) into store rows and events.
+/// Progress between frames is throttled (a substep can take microseconds at small resolutions; the
+/// event log must not grow with them).
 class JobObserver : public SimulationObserver {
  public:
-  JobObserver(JobStore& store, Metrics& metrics, const JobRecord& job,
-              const std::atomic<bool>& cancel, const std::atomic<bool>& suspend)
-      : store_(store),
-        metrics_(metrics),
-        id_(job.id),
-        progress_(job.progress),
-        cancel_(cancel),
-        suspend_(suspend) {}
+  JobObserver(JobStore& store, Metrics& metrics, const JobRecord& job)
+      : store_(store), metrics_(metrics), id_(job.id), progress_(job.progress) {}
 
   void onStart(int /*firstFrame*/, int frameCount) override { progress_.frames = frameCount; }
 
@@ -76,16 +74,11 @@ class JobObserver : public SimulationObserver {
     lastProgress_ = Clock::now();
   }
 
-  bool cancelRequested() override { return cancel_.load(); }
-  bool suspendRequested() override { return suspend_.load(); }
-
  private:
   JobStore& store_;
   Metrics& metrics_;
   std::string id_;
   JobProgress progress_;
-  const std::atomic<bool>& cancel_;
-  const std::atomic<bool>& suspend_;
   Clock::time_point lastProgress_ = Clock::now();
   std::deque<double> recentWallSeconds_;
 };
@@ -197,61 +190,189 @@ void WorkerPool::loop() {
   }
 }
 
+/// How a job's process ended, as the store records it.
+struct WorkerPool::Ending {
+  JobStatus status = JobStatus::Failed;
+  bool suspended = false;        ///< checkpointed for a restart: back to the queue front
+  std::string error;             ///< for a failure (may name server paths: stripped before storing)
+  std::string crashReason;       ///< set when the process died: retried once, unless it repeats
+  std::uint64_t peakBytes = 0;   ///< the process's peak address space (0 = not reported)
+  std::uint64_t limitBytes = 0;  ///< its RLIMIT_AS
+};
+
+namespace {
+
+/// The report lines of one job process, fed to the JobObserver the in-process runner used.
+struct ReportReader {
+  ReportReader(JobObserver& o, int frame) : observer(o), lastFrame(frame) {}
+  JobObserver& observer;
+  int lastFrame;  ///< the last frame reported done (the job's own before this attempt)
+  bool outOfMemory = false;
+  std::optional<std::string> outcome;  ///< the "end" line's
+  std::optional<std::string> error;    ///< the "error" line's
+  std::uint64_t peakBytes = 0;         ///< the process's VmPeak, from the "end" line
+
+  /// False for a line that is not a report (the worker then stops the process).
+  bool read(const std::string& line) {
+    const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+    if (!j.is_object()) return false;
+    try {
+      const std::string type = j.at("type").get<std::string>();
+      if (type == "start") {
+        observer.onStart(j.at("first_frame").get<int>(), j.at("frames").get<int>());
+      } else if (type == "substep") {
+        observer.onSubstep(j.at("frame").get<int>(), j.at("sim_time").get<double>());
+      } else if (type == "frame") {
+        const FrameStats stats = j.at("stats").get<FrameStats>();
+        lastFrame = stats.frame;
+        observer.onFrame(stats, j.at("frames").get<int>());
+      } else if (type == "oom") {
+        outOfMemory = true;
+      } else if (type == "end") {
+        outcome = j.at("outcome").get<std::string>();
+        peakBytes = j.value("peak_address_space_bytes", std::uint64_t{0});
+      } else if (type == "error") {
+        error = j.at("message").get<std::string>();
+      }
+      return true;
+    } catch (const nlohmann::json::exception&) {
+      return false;
+    }
+  }
+};
+
+std::uint64_t meshBytes(const RunLayout& run) {
+  std::uint64_t bytes = 0;
+  std::error_code ec;
+  for (std::filesystem::directory_iterator it(run.meshesDir(), ec), end; !ec && it != end;
+       it.increment(ec)) {
+    const auto size = it->file_size(ec);
+    if (!ec) bytes += size;
+  }
+  return bytes;
+}
+
+}  // namespace
+
+WorkerPool::Ending WorkerPool::runProcess(const JobRecord& job, Control& control) {
+  const RunLayout run(options_.jobsDir / job.id);
+  SceneParseResult parsed = parseSceneText(job.sceneJson);
+  if (!parsed.ok()) {
+    throw std::runtime_error("stored scene no longer validates: " + parsed.errors[0].pointer + " " +
+                             parsed.errors[0].reason);
+  }
+  const JobLimits limits =
+      jobLimits(*parsed.scene, meshBytes(run), options_.threadsPerJob, options_.limits);
+  JobSpec spec;
+  spec.id = job.id;
+  spec.dir = run.dir();
+  spec.sceneJson = job.sceneJson;
+  spec.meshesJson = job.meshesJson;
+  spec.resume = std::filesystem::exists(run.checkpointFile());
+  spec.threads = limits.threads;
+
+  JobProcess child(options_.executable, spec, limits);
+  logLine("info", "job started",
+          {{"job", job.id},
+           {"resume", spec.resume},
+           {"attempt", job.attempts},
+           {"pid", child.pid()},
+           {"memory_limit_bytes", limits.addressSpaceBytes}});
+  JobObserver observer(store_, metrics_, job);
+  ReportReader reports(observer, job.progress.frame);
+  const auto started = Clock::now();
+  bool cancelSent = false, suspendSent = false, overTime = false, unreadable = false;
+  while (!child.reportClosed()) {
+    // A child that no longer reads commands is exiting: its report closes soon.
+    if (!cancelSent && control.cancel) {
+      child.send(kCancelCommand);
+      cancelSent = true;
+    }
+    if (!suspendSent && suspend_) {
+      child.send(kSuspendCommand);
+      suspendSent = true;
+    }
+    if (!overTime && limits.wallSeconds > 0 &&
+        std::chrono::duration<double>(Clock::now() - started).count() > limits.wallSeconds) {
+      overTime = true;
+      child.kill();
+    }
+    // A short wait: cancel and suspend are noticed here, not by a wake-up of the poll.
+    const std::optional<std::string> line = child.readLine(std::chrono::milliseconds(50));
+    if (line && !reports.read(*line) && !unreadable) {
+      unreadable = true;
+      child.kill();
+    }
+  }
+  // The report closes when the process exits; one that lingers after closing it is killed.
+  const int status = child.wait(std::chrono::seconds(10));
+
+  Ending end;
+  end.peakBytes = reports.peakBytes;
+  end.limitBytes = limits.addressSpaceBytes;
+  const std::string atFrame = " at frame " + std::to_string(std::max(0, reports.lastFrame + 1));
+  const bool exitedWith0 = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+  if (exitedWith0 && reports.outcome == "completed") {
+    end.status = JobStatus::Succeeded;
+  } else if (exitedWith0 && reports.outcome == "suspended") {
+    end.suspended = true;
+  } else if ((exitedWith0 && reports.outcome == "cancelled") || control.cancel) {
+    // A cancelled job is cancelled however its process ended.
+    end.status = JobStatus::Cancelled;
+  } else if (WIFEXITED(status) && WEXITSTATUS(status) == 1 && reports.error) {
+    end.error = *reports.error;
+  } else if (overTime) {
+    std::ostringstream limit;
+    limit << limits.wallSeconds;
+    end.error = "the job ran longer than this server's limit of " + limit.str() + " s" + atFrame;
+  } else if (reports.outOfMemory ||
+             (WIFEXITED(status) && WEXITSTATUS(status) == kExitOutOfMemory)) {
+    // Deterministic: the same limit runs out at the same place again, so no retry.
+    end.error = "the solver ran out of memory (limit " + formatBytes(limits.addressSpaceBytes) +
+                ")" + atFrame;
+  } else if (unreadable) {
+    end.error = "the job process sent a report that is not one" + atFrame;
+  } else {
+    end.crashReason = "the solver crashed: " + describeWaitStatus(status) + atFrame;
+  }
+  return end;
+}
+
 void WorkerPool::run(const JobRecord& job, Control& control) {
   const RunLayout run(options_.jobsDir / job.id);
   const auto started = Clock::now();
-  JobStatus outcome = JobStatus::Failed;
-  std::string error;
-  bool suspended = false;
+  Ending end;
   try {
-    SceneParseResult parsed = parseSceneText(job.sceneJson);
-    if (!parsed.ok()) {
-      throw std::runtime_error("stored scene no longer validates: " + parsed.errors[0].pointer +
-                               " " + parsed.errors[0].reason);
-    }
-    const nlohmann::json meshes = nlohmann::json::parse(job.meshesJson);
-    RunOptions options;
-    options.outDir = run.dir();
-    options.threads = options_.threadsPerJob;
-    options.resume = std::filesystem::exists(run.checkpointFile());
-    options.meshLocator = [run, meshes](const std::string& name) -> std::filesystem::path {
-      const auto it = meshes.find(name);
-      if (it == meshes.end() || !it->is_string())
-        throw Failure("mesh '" + name + "' was not uploaded with the job");
-      return run.meshesDir() / it->get<std::string>();
-    };
-    logLine("info", "job started",
-            {{"job", job.id}, {"resume", options.resume}, {"attempt", job.attempts}});
-    JobObserver observer(store_, metrics_, job, control.cancel, suspend_);
-    const RunSummary summary = runSimulation(*parsed.scene, options, &observer);
-    switch (summary.outcome) {
-      case RunSummary::Outcome::Completed:
-        outcome = JobStatus::Succeeded;
-        break;
-      case RunSummary::Outcome::Cancelled:
-        outcome = JobStatus::Cancelled;
-        break;
-      case RunSummary::Outcome::Suspended:
-        suspended = true;
-        break;
-    }
+    end = runProcess(job, control);
   } catch (const std::exception& e) {
-    error = e.what();
+    end.error = e.what();
   }
   // The log keeps the whole message for the operator; clients see paths inside the job folder
   // relative to it, and nothing of where the server keeps its data.
-  const std::string shownError = withoutServerPaths(error, run.dir(), options_.jobsDir);
+  const std::string shownError = withoutServerPaths(end.error, run.dir(), options_.jobsDir);
   const double seconds = std::chrono::duration<double>(Clock::now() - started).count();
   try {
-    if (suspended) {
+    if (end.suspended) {
       store_.requeueFront(job.id);
       logLine("info", "job suspended for restart", {{"job", job.id}, {"seconds", seconds}});
       return;
     }
-    store_.finish(job.id, outcome, shownError);
-    logLine(
-        outcome == JobStatus::Failed ? "warn" : "info", "job finished",
-        {{"job", job.id}, {"status", toString(outcome)}, {"seconds", seconds}, {"error", error}});
+    if (!end.crashReason.empty()) {
+      const bool retried = store_.retryAfterCrash(job.id, end.crashReason);
+      logLine(retried ? "warn" : "error",
+              retried ? "job process crashed; the job is retried" : "job process crashed again",
+              {{"job", job.id}, {"reason", end.crashReason}, {"seconds", seconds}});
+      if (retried) cv_.notify_all();
+      return;
+    }
+    store_.finish(job.id, end.status, shownError);
+    logLine(end.status == JobStatus::Failed ? "warn" : "info", "job finished",
+            {{"job", job.id},
+             {"status", toString(end.status)},
+             {"seconds", seconds},
+             {"peak_address_space_bytes", end.peakBytes},
+             {"memory_limit_bytes", end.limitBytes},
+             {"error", end.error}});
   } catch (const std::exception& e) {
     // The store is unwritable (disk full): the row stays 'running' and recover() requeues it.
     logLine("error", "cannot record the job's end", {{"job", job.id}, {"error", e.what()}});

@@ -1,7 +1,8 @@
 #pragma once
 // The job queue's consumers: N worker threads take the oldest queued job from the store and run
-// it through runSimulation (which gives each job its own task arena of threadsPerJob threads).
-// Cancellation and shutdown reach the solver only through SimulationObserver.
+// each in its own job process (server/JobProcess.h: nbflipd re-executed as `run-job`, with a
+// memory limit and threadsPerJob solver threads). A worker relays cancel and shutdown to its
+// process, records what it reports, and turns a crash into that job's failure alone.
 #include <atomic>
 #include <condition_variable>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "server/JobLimits.h"
 #include "server/JobStore.h"
 #include "server/Metrics.h"
 
@@ -21,6 +23,10 @@ struct WorkerOptions {
   std::filesystem::path jobsDir;  ///< DATA/jobs: one run dir per job id
   int workers = 1;
   int threadsPerJob = 1;
+  /// The nbflipd binary the job processes run. /proc/self/exe is the daemon's own build, even
+  /// after an upgrade replaced the file; tests running a daemon in-process name nbflipd here.
+  std::filesystem::path executable = "/proc/self/exe";
+  JobLimitSettings limits;
 };
 
 class WorkerPool {
@@ -47,7 +53,9 @@ class WorkerPool {
   };
 
   void loop();
+  struct Ending;
   void run(const JobRecord& job, Control& control);
+  Ending runProcess(const JobRecord& job, Control& control);
   void removeJob(const std::string& id);
 
   JobStore& store_;

@@ -1,5 +1,6 @@
-// nbflipd: the REST daemon (docs/ARCHITECTURE.md section 5). SIGTERM/SIGINT stop it gracefully: running jobs
-// checkpoint and resume on the next start.
+// nbflipd: the REST daemon (docs/ARCHITECTURE.md section 5). SIGTERM/SIGINT stop it gracefully:
+// running jobs checkpoint and resume on the next start. `nbflipd run-job` is a worker's job
+// process.
 #include <pthread.h>
 #include <signal.h>
 
@@ -9,10 +10,13 @@
 #include <vector>
 
 #include "server/Daemon.h"
+#include "server/JobRunner.h"
 #include "server/Log.h"
 
 int main(int argc, char** argv) {
   using namespace nbflip::server;
+  // A worker's job process (server/JobRunner.h); not an option for people, so not in --help.
+  if (argc == 2 && std::string(argv[1]) == "run-job") return runJobProcess();
   // Block the stop signals before any thread exists, so every thread inherits the mask and the
   // signals arrive only at sigwait below (no async-signal-safety puzzles).
   sigset_t stopSignals;

@@ -44,6 +44,9 @@ void restartMidJob(int stopSignal) {
     id = api.submit(tinyScene(kFrames));
     ASSERT_FALSE(id.empty());
     ASSERT_GE(api.waitForFrames(id, 4), 4);
+    // The job runs in a process of its own, which the stop reaches (SIGTERM: through its
+    // control channel, to checkpoint; SIGKILL: the kernel's parent-death signal).
+    ASSERT_FALSE(childProcesses(daemon.pid()).empty());
     daemon.signal(stopSignal);
     const int exit = daemon.wait();
     if (stopSignal == SIGTERM) {

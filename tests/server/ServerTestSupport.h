@@ -13,6 +13,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <random>
@@ -188,6 +189,8 @@ inline DaemonConfig testConfig(const std::filesystem::path& dataDir) {
   c.threadsPerJob = 1;
   c.httpThreads = 48;
   c.keepAliveSeconds = 1;
+  // Jobs run in nbflipd processes; /proc/self/exe would be this test binary.
+  c.jobExecutable = std::string(NBFLIP_BINARY_DIR) + "/server/nbflipd";
   return c;
 }
 
@@ -203,12 +206,21 @@ class ChildDaemon {
  public:
   /// Starts nbflipd on `listen`; waits for its "listening" line unless waitUntilListening is
   /// false (a daemon expected to fail at startup: see exitWithin).
+  /// `workers` and `extraArgs` (more flags) shape the daemon.
   ChildDaemon(const std::filesystem::path& dataDir, const std::filesystem::path& logFile,
-              const std::string& listen = "127.0.0.1:0", bool waitUntilListening = true) {
+              const std::string& listen = "127.0.0.1:0", bool waitUntilListening = true,
+              int workers = 1, const std::vector<std::string>& extraArgs = {}) {
     const std::string exe = std::string(NBFLIP_BINARY_DIR) + "/server/nbflipd";
-    std::vector<std::string> args = {exe,          "--listen",          listen,
-                                     "--data-dir", dataDir.string(),    "--workers",
-                                     "1",          "--threads-per-job", "1"};
+    std::vector<std::string> args = {exe,
+                                     "--listen",
+                                     listen,
+                                     "--data-dir",
+                                     dataDir.string(),
+                                     "--workers",
+                                     std::to_string(workers),
+                                     "--threads-per-job",
+                                     "1"};
+    args.insert(args.end(), extraArgs.begin(), extraArgs.end());
     std::vector<char*> argv;
     for (auto& a : args)
       argv.push_back(a.data());
@@ -241,6 +253,7 @@ class ChildDaemon {
     }
   }
   int port() const { return port_; }
+  pid_t pid() const { return pid_; }
   void signal(int sig) { ::kill(pid_, sig); }
   /// Waits for the process; returns its exit status (or 128 + signal).
   int wait() {
@@ -271,5 +284,43 @@ class ChildDaemon {
   pid_t pid_ = -1;
   int port_ = 0;
 };
+
+/// The processes `pid` started that still run (its job processes).
+inline std::vector<pid_t> childProcesses(pid_t pid) {
+  std::vector<pid_t> children;
+  std::error_code ec;
+  const std::filesystem::path tasks = "/proc/" + std::to_string(pid) + "/task";
+  for (std::filesystem::directory_iterator it(tasks, ec), end; !ec && it != end; it.increment(ec)) {
+    std::ifstream in(it->path() / "children");
+    pid_t child = 0;
+    while (in >> child)
+      children.push_back(child);
+  }
+  return children;
+}
+
+/// True while `pid` exists and is not a zombie.
+inline bool processAlive(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string stat;
+  if (!std::getline(in, stat)) return false;
+  const auto paren = stat.rfind(')');
+  return paren != std::string::npos && paren + 2 < stat.size() && stat[paren + 2] != 'Z';
+}
+
+/// The resident set of `pid` in bytes (VmRSS), 0 when unknown.
+inline std::size_t residentBytes(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string key;
+  while (in >> key) {
+    if (key == "VmRSS:") {
+      std::size_t kb = 0;
+      in >> kb;
+      return kb * 1024;
+    }
+    in.ignore(std::numeric_limits<std::streamsize>::max(), '\n');
+  }
+  return 0;
+}
 
 }  // namespace nbflip::server::test
