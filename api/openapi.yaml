@@ -102,6 +102,15 @@ paths:
             application/problem+json:
               schema: {$ref: "#/components/schemas/Problem"}
         "503": {$ref: "#/components/responses/Problem"}
+        "507":
+          description: >-
+            The disk holding the job store is full (type urn:nbflip:problem:insufficient-storage);
+            nothing was stored. The same request succeeds once space is freed.
+          headers:
+            Retry-After: {schema: {type: integer}}
+          content:
+            application/problem+json:
+              schema: {$ref: "#/components/schemas/Problem"}
     get:
       operationId: listJobs
       summary: List jobs, newest first

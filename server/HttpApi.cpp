@@ -124,6 +124,15 @@ void dispatch(const ApiContext& ctx, const Route& route, const httplib::Request&
     // Input the client can fix that a handler did not name a field for.
     res = HttpResponse();
     res.sendProblem(ApiError(422, "invalid-input", e.what()));
+  } catch (const StoreFullError& e) {
+    // Nothing was stored; the same request works once the operator frees space.
+    logLine("error", "request refused: the job store's disk is full",
+            {{"method", req.method()}, {"path", req.path()}});
+    res = HttpResponse();
+    res.sendProblem(
+        ApiError(507, "insufficient-storage",
+                 "the server's disk is full, so nothing was stored; retry once space is freed")
+            .withHeader("Retry-After", "60"));
   } catch (const std::exception& e) {
     logLine("error", "request failed",
             {{"method", req.method()}, {"path", req.path()}, {"error", e.what()}});

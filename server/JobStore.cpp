@@ -1,5 +1,7 @@
 #include "server/JobStore.h"
 
+#include <cerrno>
+
 #include <sqlite3.h>
 
 #include <limits>
@@ -78,6 +80,8 @@ class Statement {
     const int rc = sqlite3_step(stmt_);
     if (rc == SQLITE_ROW) return true;
     if (rc == SQLITE_DONE) return false;
+    if (rc == SQLITE_FULL || ((rc & 0xff) == SQLITE_IOERR && sqlite3_system_errno(db_) == ENOSPC))
+      throw StoreFullError("job store: the disk holding the job store is full");
     throw std::runtime_error(std::string("job store: ") + sqlite3_errmsg(db_));
   }
   void run() {

@@ -11,6 +11,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -18,6 +19,14 @@
 struct sqlite3;
 
 namespace nbflip::server {
+
+/// A write the store cannot make because the disk holding it is full (SQLite's SQLITE_FULL, or
+/// an I/O error with errno ENOSPC). Nothing was changed, and the same write works again once
+/// space is freed: callers answer 507 or wait instead of failing for good.
+class StoreFullError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
 
 enum class JobStatus { Queued, Running, Succeeded, Failed, Cancelled };
 const char* toString(JobStatus s);

@@ -186,11 +186,23 @@ void handleCreateJob(const ApiContext& ctx, const HttpRequest& req, HttpResponse
 
   // Files first, row second: a job the store knows about always has its inputs on disk.
   const RunLayout run(ctx.jobsDir / job.id);
-  std::filesystem::create_directories(run.meshesDir());
-  for (const auto& [name, file] : storedNames)
-    writeFileAtomically(run.meshesDir() / file, sub.parts[name].second);
-
-  const CreateResult created = ctx.store.create(job, ctx.config.maxQueued);
+  CreateResult created;
+  try {
+    std::filesystem::create_directories(run.meshesDir());
+    for (const auto& [name, file] : storedNames)
+      writeFileAtomically(run.meshesDir() / file, sub.parts[name].second);
+    created = ctx.store.create(job, ctx.config.maxQueued);
+  } catch (...) {
+    std::error_code ec;
+    std::filesystem::remove_all(run.dir(), ec);
+    // A mesh that did not fit is the same full disk as a row that did not (a 507, not a 500).
+    std::uintmax_t need = 1u << 20;
+    for (const auto& [name, file] : storedNames)
+      need += sub.parts[name].second.size();
+    const auto space = std::filesystem::space(ctx.jobsDir, ec);
+    if (!ec && space.available < need) throw StoreFullError("the disk holding the jobs is full");
+    throw;
+  }
   if (created.outcome != CreateResult::Outcome::Created) {
     std::error_code ec;
     std::filesystem::remove_all(run.dir(), ec);

@@ -21,6 +21,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+/// The longest pause between two attempts to write to a full store.
+constexpr std::chrono::seconds kStoreFullMaxWait(30);
+
 /// Turns the job process's reports (the runner's callbacks, relayed) into store rows and events.
 /// Progress between frames is throttled (a substep can take microseconds at small resolutions; the
 /// event log must not grow with them).
@@ -156,6 +159,7 @@ void WorkerPool::suspendAndStop() {
 }
 
 void WorkerPool::loop() {
+  std::chrono::seconds storeFullWait(0);  ///< 0 while the store writes
   for (;;) {
     std::optional<JobRecord> job;
     std::shared_ptr<Control> control;
@@ -166,11 +170,20 @@ void WorkerPool::loop() {
       // finds its control (see HttpApi's cancel sequence).
       try {
         job = store_.claimNext();
+        if (storeFullWait.count() > 0) logLine("info", "the job store can write again");
+        storeFullWait = std::chrono::seconds(0);
+      } catch (const StoreFullError&) {
+        // Retried with a growing pause, logged once: a full disk must not spin the worker or
+        // flood the log. A new submission (wake) means space is back and retries at once.
+        if (storeFullWait.count() == 0)
+          logLine("error", "the job store's disk is full; no job starts until space is freed");
+        storeFullWait =
+            std::min(std::max(storeFullWait * 2, std::chrono::seconds(1)), kStoreFullMaxWait);
       } catch (const std::exception& e) {
         logLine("error", "cannot claim a job", {{"error", e.what()}});
       }
       if (!job) {
-        cv_.wait_for(lock, std::chrono::seconds(1));
+        cv_.wait_for(lock, std::max(storeFullWait, std::chrono::seconds(1)));
         continue;
       }
       control = std::make_shared<Control>();
@@ -344,6 +357,11 @@ void WorkerPool::run(const JobRecord& job, Control& control) {
   Ending end;
   try {
     end = runProcess(job, control);
+  } catch (const StoreFullError& e) {
+    // Progress could not be recorded: not the job's fault. It goes back to the queue (its
+    // process is gone) and resumes from its checkpoint once the disk has space.
+    logLine("error", "job stopped: the job store's disk is full", {{"job", job.id}});
+    end.suspended = true;
   } catch (const std::exception& e) {
     end.error = e.what();
   }
@@ -351,7 +369,7 @@ void WorkerPool::run(const JobRecord& job, Control& control) {
   // relative to it, and nothing of where the server keeps its data.
   const std::string shownError = withoutServerPaths(end.error, run.dir(), options_.jobsDir);
   const double seconds = std::chrono::duration<double>(Clock::now() - started).count();
-  try {
+  const auto record = [&] {
     if (end.suspended) {
       store_.requeueFront(job.id);
       logLine("info", "job suspended for restart", {{"job", job.id}, {"seconds", seconds}});
@@ -373,9 +391,22 @@ void WorkerPool::run(const JobRecord& job, Control& control) {
              {"peak_address_space_bytes", end.peakBytes},
              {"memory_limit_bytes", end.limitBytes},
              {"error", end.error}});
-  } catch (const std::exception& e) {
-    // The store is unwritable (disk full): the row stays 'running' and recover() requeues it.
-    logLine("error", "cannot record the job's end", {{"job", job.id}, {"error", e.what()}});
+  };
+  // A full disk is waited out (the row would otherwise stay 'running' until a restart); any
+  // other store error is logged, and recover() requeues the row on the next start.
+  for (auto wait = std::chrono::seconds(1);; wait = std::min(wait * 2, kStoreFullMaxWait)) {
+    try {
+      record();
+      return;
+    } catch (const StoreFullError&) {
+      logLine("error", "cannot record the job's end: the job store's disk is full",
+              {{"job", job.id}, {"retry_seconds", wait.count()}});
+    } catch (const std::exception& e) {
+      logLine("error", "cannot record the job's end", {{"job", job.id}, {"error", e.what()}});
+      return;
+    }
+    std::unique_lock lock(mutex_);
+    if (cv_.wait_for(lock, wait, [this] { return stopping_; })) return;
   }
 }
 
