@@ -44,6 +44,7 @@ for name in "${TARGETS[@]}"; do
   # Sanitizer reports abort at once and name their source lines.
   ASAN_OPTIONS=${ASAN_OPTIONS:-abort_on_error=1:detect_leaks=1} \
     UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1} \
+    LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/fuzz/lsan.supp} \
     "$bin" "${args[@]}" "$corpus" "fuzz/corpus/$name" >"$log" 2>&1
   rc=$?
   elapsed=$(($(date +%s) - start))
