@@ -38,6 +38,10 @@ for name in "${TARGETS[@]}"; do
   args=(-max_total_time="$SECONDS_EACH" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024
     -print_final_stats=1 -artifact_prefix="$artifacts")
   [ -n "$dict" ] && args+=(-dict="$dict")
+  # FUZZ_FLAGS: more libFuzzer flags, e.g. "-fork=1 -ignore_timeouts=1 -ignore_crashes=1" to go
+  # on past known findings (fork mode still runs one fuzzing process at a time).
+  read -r -a extra <<<"${FUZZ_FLAGS:-}"
+  args+=("${extra[@]}")
   echo "fuzz: $name for ${SECONDS_EACH}s (log $log)"
   before=$(find "$artifacts" -type f | wc -l)
   start=$(date +%s)
@@ -50,6 +54,8 @@ for name in "${TARGETS[@]}"; do
   elapsed=$(($(date +%s) - start))
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   last=$(grep -E '^#[0-9]+' "$log" | tail -1)
+  # Fork mode prints no final stats; its status lines start with the total executions.
+  [ -z "$execs" ] && execs=$(sed -n 's/^#\([0-9]*\).*/\1/p' <<<"$last")
   cov=$(sed -n 's/.* cov: \([0-9]*\).*/\1/p' <<<"$last")
   ft=$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<<"$last")
   units=$(find "$corpus" -type f | wc -l)
