@@ -44,6 +44,30 @@ void collect(const aiScene& scene, const aiNode& node, const aiMatrix4x4& parent
     collect(scene, *node.mChildren[c], m, out, faces);
 }
 
+/// assimp 5.2's triangulation reads every face's vertices unchecked and aborts the process
+/// (ai_assert) when a mesh's primitive-type flags disagree with its faces, as a damaged PLY leaves
+/// them (found by fuzz_mesh_reader; tests/regression/mesh_reader/). So: refuse indices past the
+/// vertices, and set the flags from the faces themselves, before it runs.
+void checkFacesBeforeTriangulating(const aiScene& scene, const std::string& name) {
+  for (unsigned m = 0; m < scene.mNumMeshes; ++m) {
+    aiMesh& mesh = *scene.mMeshes[m];  // the importer's own scene: fixing flags is allowed
+    unsigned types = 0;
+    for (unsigned f = 0; f < mesh.mNumFaces; ++f) {
+      const aiFace& face = mesh.mFaces[f];
+      for (unsigned i = 0; i < face.mNumIndices; ++i)
+        if (face.mIndices[i] >= mesh.mNumVertices)
+          fail(name, "a face refers to vertex " + std::to_string(face.mIndices[i]) +
+                         " which does not exist");
+      types |= face.mNumIndices == 1   ? aiPrimitiveType_POINT
+               : face.mNumIndices == 2 ? aiPrimitiveType_LINE
+               : face.mNumIndices == 3 ? aiPrimitiveType_TRIANGLE
+               : face.mNumIndices > 3  ? aiPrimitiveType_POLYGON
+                                       : 0u;
+    }
+    mesh.mPrimitiveTypes = types;
+  }
+}
+
 bool isDegenerate(const TriangleMesh& mesh, const std::array<int, 3>& t) {
   if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return true;
   const Vec3d& a = mesh.vertices[t[0]];
@@ -149,9 +173,13 @@ TriangleMesh loadTriangleMesh(const std::filesystem::path& file, std::size_t max
   Assimp::Importer importer;
   // No post-processing beyond triangulation: welding and degeneracy are ours to judge, and
   // assimp's own cleanup would silently hide the faults we must report.
-  const aiScene* scene = importer.ReadFile(file.string(), aiProcess_Triangulate);
+  const aiScene* scene = importer.ReadFile(file.string(), 0);
   if (scene == nullptr || scene->mRootNode == nullptr)
     fail(name, std::string("cannot be read (") + importer.GetErrorString() + ")");
+  checkFacesBeforeTriangulating(*scene, name);
+  scene = importer.ApplyPostProcessing(aiProcess_Triangulate);
+  if (scene == nullptr || scene->mRootNode == nullptr)
+    fail(name, std::string("cannot be triangulated (") + importer.GetErrorString() + ")");
   TriangleMesh mesh;
   std::size_t faces = 0;
   collect(*scene, *scene->mRootNode, aiMatrix4x4(), mesh, faces);
