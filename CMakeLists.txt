@@ -55,6 +55,7 @@ add_subdirectory(solver)
 add_subdirectory(cli)
 if(NBFLIP_BUILD_SERVER AND EXISTS "${CMAKE_SOURCE_DIR}/server/CMakeLists.txt")
   add_subdirectory(server)
+  add_subdirectory(web)  # the dashboard nbflipd serves
 endif()
 
 if(NBFLIP_BUILD_TESTS)

@@ -6,7 +6,8 @@ info:
     The nbflip liquid simulation daemon: submit scene jobs, follow their progress, download the
     result volumes. Every error is an RFC 9457 `application/problem+json` document. When the
     daemon runs with a token (`--token-file` or `NBFLIP_TOKEN`), every route but `/healthz`
-    needs `Authorization: Bearer <token>`.
+    and the dashboard's files (`/`, `/ui/...`, which hold no secret) needs
+    `Authorization: Bearer <token>`.
 servers:
   - url: http://127.0.0.1:8080
 security:
@@ -305,6 +306,75 @@ paths:
         "401": {$ref: "#/components/responses/Problem"}
         "404": {$ref: "#/components/responses/Problem"}
         "416": {$ref: "#/components/responses/Problem"}
+  /v1/jobs/{id}/scene:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    get:
+      operationId: getJobScene
+      summary: The scene the job runs, normalised (every default filled in)
+      responses:
+        "200":
+          description: The scene
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Scene"}
+        "401": {$ref: "#/components/responses/Problem"}
+        "404": {$ref: "#/components/responses/Problem"}
+  /:
+    get:
+      operationId: getDashboard
+      summary: The browser dashboard (web/), public; the page asks for the token it needs
+      description: |
+        Served with a Content-Security-Policy that allows only the daemon's own scripts, styles
+        and connections (no inline script), `X-Content-Type-Options: nosniff`,
+        `X-Frame-Options: DENY` and `Referrer-Policy: no-referrer`; so are the files under /ui/.
+      security: []
+      responses:
+        "200":
+          description: The dashboard's page
+          content:
+            text/html; charset=utf-8:
+              schema: {type: string}
+        "404": {$ref: "#/components/responses/Problem"}
+  /ui/{path}:
+    parameters:
+      - name: path
+        in: path
+        required: true
+        description: |
+          A file of the installed web folder (`share/nbflip/web`, or `--web-dir`), or
+          `builtin/NAME.obj`, a mesh shipped for `builtin:NAME` obstacles. Only these types are
+          served; a path that leaves the folder is not found.
+        schema: {type: string}
+        example: app.css
+    get:
+      operationId: getDashboardFile
+      summary: A file of the dashboard (script, style, example scene, shipped mesh)
+      security: []
+      parameters:
+        - name: If-None-Match
+          in: header
+          schema: {type: string}
+      responses:
+        "200":
+          description: The file, by its extension
+          headers:
+            ETag: {schema: {type: string}}
+          content:
+            text/html; charset=utf-8:
+              schema: {type: string}
+            text/css; charset=utf-8:
+              schema: {type: string}
+            text/javascript; charset=utf-8:
+              schema: {type: string}
+            application/json:
+              schema: {type: object}
+            image/svg+xml:
+              schema: {type: string}
+            model/obj:
+              schema: {type: string}
+        "304": {description: Not modified (If-None-Match)}
+        "404": {$ref: "#/components/responses/Problem"}
 components:
   securitySchemes:
     bearer:

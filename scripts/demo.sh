@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # The daemon end to end: start nbflipd on a fresh data dir under ./var/ on an ephemeral loopback
-# port, submit the example dam break with the Python client (progress bar on stderr), download
-# every frame into out/dam_break, stop the daemon with SIGTERM. Builds nothing.
+# port, print the dashboard's URL, submit the example dam break with the Python client (progress
+# bar on stderr), download every frame into out/dam_break, stop the daemon with SIGTERM. Builds
+# nothing.
 #   scripts/demo.sh BUILD_DIR [extra nbflip_client.py options, e.g. --resolution 32 --frames 30]
 set -euo pipefail
 
 if [ $# -lt 1 ] || [ "$1" = "-h" ] || [ "$1" = "--help" ]; then
-  sed -n '2,5p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,6p' "$0" | sed 's/^# \{0,1\}//'
   exit 2
 fi
 build="$1"
@@ -38,6 +39,7 @@ for _ in $(seq 1 200); do
 done
 [ -n "$port" ] || { echo "demo.sh: nbflipd did not start (see $log)" >&2; exit 1; }
 echo "demo: nbflipd on 127.0.0.1:$port, data in $data, log in $log" >&2
+echo "demo: dashboard at http://127.0.0.1:$port/ (open it to watch the job; it closes with the demo)" >&2
 
 status=0
 python3 "$root/client_examples/nbflip_client.py" "$root/client_examples/scenes/dam_break.json" \

@@ -14,6 +14,9 @@ PACKAGES=(
   # kind of machine (2 cores, load 3-6): paraview 3 min 40 s, python3-paraview 22 s, blender 1 min
   # 9 s after paraview (most libraries shared) -- about 5 minutes of CI's 90.
   paraview python3-paraview blender
+  # The dashboard (web/): three.js for its 3D view, vendored into the install at build time; the
+  # browser tests (tests/browser) drive Debian's Chromium headless through puppeteer-core (npm).
+  libjs-three chromium
 )
 
 missing=()

@@ -1,9 +1,11 @@
 #pragma once
 // The handlers of the route table (HttpApi.cpp), one file per job:
 //   JobSubmission.cpp  POST /v1/jobs: media types, multipart, mesh references, idempotency
-//   JobResources.cpp   the job resource and its lists: get, list, cancel, delete, stats, frames
+//   JobResources.cpp   the job resource and its lists: get, list, cancel, delete, stats, frames,
+//                      scene
 //   Downloads.cpp      a frame's files: ETag, Range, streaming from disk
 //   EventStream.cpp    Server-Sent Events from the stored event log
+//   Dashboard.cpp      the browser dashboard's files (Dashboard.h)
 // A handler reads an HttpRequest, fills an HttpResponse and reports every error by throwing
 // ApiError; HttpApi's dispatch turns exceptions into problem responses.
 #include <charconv>
@@ -23,6 +25,7 @@ void handleCancelJob(const ApiContext& ctx, const HttpRequest& req, HttpResponse
 void handleDeleteJob(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res);
 void handleStats(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res);
 void handleFrames(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res);
+void handleScene(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res);
 
 void handleDownload(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res);
 

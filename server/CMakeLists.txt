@@ -7,6 +7,9 @@ list(REMOVE_ITEM server_sources "${CMAKE_CURRENT_SOURCE_DIR}/main.cpp")
 add_library(nbflip_server STATIC ${server_sources})
 target_include_directories(nbflip_server PUBLIC "${CMAKE_SOURCE_DIR}")
 target_compile_options(nbflip_server PRIVATE ${NBFLIP_WARNINGS})
+# The dashboard's files (web/CMakeLists.txt) sit in share/nbflip/web, found from the executable.
+target_compile_definitions(nbflip_server PRIVATE
+                           NBFLIP_WEB_DIR_FROM_BIN="${NBFLIP_DATA_DIR_FROM_BIN}/web")
 target_link_libraries(nbflip_server PUBLIC nbflip_solver PkgConfig::HTTPLIB SQLite::SQLite3
                       OpenSSL::Crypto nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
 

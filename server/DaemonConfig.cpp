@@ -82,6 +82,8 @@ struct DaemonCli {
         ->check(CLI::Validator(
             [](std::string& v) { return v.empty() ? std::string("must not be empty") : ""; },
             "DIR"));
+    app.add_option("--web-dir", config.webDir,
+                   "the dashboard's files (default: NBFLIP_WEB_DIR, else share/nbflip/web)");
     number("--workers", config.workers, "jobs run at the same time", 1);
     number("--threads-per-job", config.threadsPerJob,
            "solver threads per job (default: cores / workers)", 1, false);

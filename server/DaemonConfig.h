@@ -13,6 +13,8 @@ struct DaemonConfig {
   std::string host = "127.0.0.1";  ///< loopback unless told otherwise: no token is the default
   int port = 8080;                 ///< 0 = an ephemeral port (logged at startup)
   std::filesystem::path dataDir = "nbflipd-data";
+  /// The dashboard's files; empty = found beside the binary (server/Dashboard.h).
+  std::filesystem::path webDir;
   int workers = 1;        ///< jobs run concurrently (FIFO queue)
   int threadsPerJob = 0;  ///< solver threads per job; 0 = cores / workers
   int httpThreads = 256;  ///< each open event stream holds one of these

@@ -5,6 +5,7 @@
 
 #include "server/ApiError.h"
 #include "server/ApiHandlers.h"
+#include "server/Dashboard.h"
 #include "server/HttpMessage.h"
 #include "server/JobJson.h"
 #include "server/Log.h"
@@ -55,6 +56,9 @@ const Route kRoutes[] = {
     {"get", "/v1/jobs/{id}/frames", R"(/v1/jobs/([^/]+)/frames)", handleFrames},
     {"get", "/v1/jobs/{id}/frames/{n}/{file}", R"(/v1/jobs/([^/]+)/frames/([^/]+)/([^/]+))",
      handleDownload},
+    {"get", "/v1/jobs/{id}/scene", R"(/v1/jobs/([^/]+)/scene)", handleScene},
+    {"get", "/", R"(/)", handleDashboardIndex},
+    {"get", "/ui/{path}", R"(/ui/(.+))", handleDashboardFile},
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -178,6 +182,7 @@ httplib::Server::HandlerResponse screen(const ApiContext& ctx, const httplib::Re
     refusal = ApiError(411, "length-required",
                        "send the body with a Content-Length (chunked uploads are not accepted)");
   } else if (!ctx.config.token.empty() && request.path() != "/healthz" &&
+             !isDashboardPath(request.path()) &&
              !tokenMatches(request.header("Authorization"), ctx.config.token)) {
     refusal = ApiError(401, "unauthorized", "this server needs 'Authorization: Bearer <token>'");
     refusal->withHeader("WWW-Authenticate", "Bearer");

@@ -1,4 +1,5 @@
-// The job resource and its lists: GET/DELETE /v1/jobs/{id}, GET /v1/jobs, cancel, stats, frames.
+// The job resource and its lists: GET/DELETE /v1/jobs/{id}, GET /v1/jobs, cancel, stats, frames,
+// scene.
 #include <filesystem>
 
 #include "server/ApiError.h"
@@ -103,6 +104,12 @@ void handleFrames(const ApiContext& ctx, const HttpRequest& req, HttpResponse& r
     frames.push_back({{"frame", frame}, {"time", data.value("time", 0.0)}, {"files", files}});
   }
   res.sendJson(200, {{"frames", frames}, {"count", frames.size()}});
+}
+
+void handleScene(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res) {
+  // The normalised scene the job runs (every default filled in), as the store keeps it.
+  const JobRecord job = requireJob(ctx, requireJobId(req));
+  res.sendJson(200, json::parse(job.sceneJson, nullptr, false));
 }
 
 }  // namespace nbflip::server

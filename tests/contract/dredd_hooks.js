@@ -51,6 +51,16 @@ const FILE_OF_TYPE = {
   "image/png": "preview.png",
 };
 
+// The dashboard's files answer with the type of their extension: one transaction per type.
+const UI_FILE_OF_TYPE = {
+  "text/html; charset=utf-8": "index.html",
+  "text/css; charset=utf-8": "app.css",
+  "text/javascript; charset=utf-8": "js/app.js",
+  "application/json": "examples/index.json",
+  "image/svg+xml": "favicon.svg",
+  "model/obj": "builtin/bunny.obj",
+};
+
 async function submit(body) {
   const res = await request("POST", "/v1/jobs", body);
   if (res.status !== 201) throw new Error(`submit ${body.name}: ${res.status} ${res.body}`);
@@ -113,6 +123,11 @@ hooks.beforeEach((transaction) => {
     if (file.endsWith(".ply")) id = jobs.ply;
     transaction.request.uri = transaction.request.uri.replace(/[^/]+$/, file);
     transaction.fullPath = transaction.fullPath.replace(/[^/]+$/, file);
+  }
+  if (path === "/ui/{path}" && UI_FILE_OF_TYPE[expectedType]) {
+    const file = UI_FILE_OF_TYPE[expectedType];
+    transaction.request.uri = transaction.request.uri.replace(/\/ui\/.*$/, `/ui/${file}`);
+    transaction.fullPath = transaction.fullPath.replace(/\/ui\/.*$/, `/ui/${file}`);
   }
   if (method === "DELETE") id = status === 202 ? jobs.running : jobs.doomed;
   if (path.endsWith("/cancel")) id = jobs.queued;

@@ -1,6 +1,7 @@
 # The installed tree works on its own (docs/ARCHITECTURE.md section 9): `cmake --install` into a
 # fresh prefix, then the installed nbflip finds builtin:bunny beside itself with no
-# NBFLIP_DATA_DIR, and the installed nbflipd prints its usage.
+# NBFLIP_DATA_DIR, the dashboard's files are installed beside it, and the installed nbflipd
+# prints its usage.
 #   cmake -DBUILD=BUILD_DIR -DPREFIX=SCRATCH_DIR -P InstallTest.cmake
 file(REMOVE_RECURSE "${PREFIX}")
 execute_process(COMMAND "${CMAKE_COMMAND}" --install "${BUILD}" --prefix "${PREFIX}"
@@ -8,7 +9,9 @@ execute_process(COMMAND "${CMAKE_COMMAND}" --install "${BUILD}" --prefix "${PREF
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "cmake --install failed (${rc}):\n${out}")
 endif()
-foreach(f bin/nbflip bin/nbflipd share/nbflip/bunny.obj)
+foreach(f bin/nbflip bin/nbflipd share/nbflip/bunny.obj share/nbflip/web/index.html
+          share/nbflip/web/js/app.js share/nbflip/web/vendor/three/build/three.module.js
+          share/nbflip/web/examples/index.json)
   if(NOT EXISTS "${PREFIX}/${f}")
     message(FATAL_ERROR "${f} is not installed")
   endif()
