@@ -29,6 +29,7 @@ endif()
 add_subdirectory(regression)
 if(TARGET nbflipd)
   add_subdirectory(contract)
+  add_subdirectory(browser)
 endif()
 if(TARGET nbflip AND TARGET nbflipd)
   add_test(NAME Install.InstalledBinariesFindTheShippedData
