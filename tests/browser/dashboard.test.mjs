@@ -119,11 +119,20 @@ before(async () => {
 });
 
 after(async () => {
-  if (browser) await browser.close();
+  // The daemons first: a browser that fails to close must not leave them running.
   for (const d of daemons) {
-    d.proc.kill("SIGTERM");
-    await new Promise((r) => (d.proc.exitCode !== null ? r() : d.proc.on("exit", r)));
+    if (d.proc.exitCode === null && d.proc.signalCode === null) {
+      d.proc.kill("SIGTERM");
+      await new Promise((r) => d.proc.on("exit", r));
+    }
     fs.rmSync(d.dir, {recursive: true, force: true});
+  }
+  if (browser) await browser.close();
+});
+// However the run ends (an uncaught error, a hung hook), no daemon outlives it.
+process.on("exit", () => {
+  for (const d of daemons) {
+    if (d.proc.exitCode === null) d.proc.kill("SIGKILL");
   }
 });
 
