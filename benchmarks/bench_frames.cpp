@@ -16,14 +16,14 @@
 
 #include "benchmarks/BenchMain.h"
 #include "benchmarks/BenchScenes.h"
-#include "solver/nbflip_solver.h"
+#include "solver/LiquidSolver.h"
 
 namespace nbflip {
 namespace {
 
 void frames(benchmark::State& state, const std::string& sceneName, Method method) {
   const int resolution = static_cast<int>(state.range(0));
-  NbflipSolver solver(bench::exampleScene(sceneName, method, resolution), bench::builtinShapes());
+  LiquidSolver solver(bench::exampleScene(sceneName, method, resolution), bench::builtinShapes());
   solver.initialize();
   const double frameDt = 1.0 / solver.scene().time.fps;
   int frame = 1;

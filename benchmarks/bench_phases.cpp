@@ -2,7 +2,7 @@
 // The state is basin_dam (client_examples/scenes) built for a method at a resolution, initialised
 // and stepped kWarmupSubsteps substeps (untimed, built once per (method, resolution)); each
 // component function then runs on copies of that state through its public API. Resampling is a
-// private phase of NbflipSolver, so BM_SolverSubstep times whole substeps and reports every
+// private phase of LiquidSolver, so BM_SolverSubstep times whole substeps and reports every
 // phase's seconds per substep from the solver's own PhaseTimer: the per-phase cost in context.
 //
 // Names: BM_<phase>[/<variant>]/<method>/<cells along the longest side>.
@@ -25,7 +25,7 @@
 #include "benchmarks/BenchScenes.h"
 #include "solver/levelset/Advection.h"
 #include "solver/levelset/LevelSet.h"
-#include "solver/nbflip_solver.h"
+#include "solver/LiquidSolver.h"
 #include "solver/obstacles/MeshSdf.h"
 #include "solver/obstacles/MeshSdfFile.h"
 #include "solver/transfer/GridToParticle.h"
@@ -43,12 +43,12 @@ constexpr double kMinSeconds = 0.5;
 /// The basin_dam solver for (method, resolution) after kWarmupSubsteps CFL substeps. One slot:
 /// registerAll() groups the benchmarks by state, so each state is built once and at most one
 /// large state (about 0.3 GB at 128^3) is alive besides the copies the benchmarks make.
-const NbflipSolver& warmSolver(Method method, int resolution) {
-  static std::unique_ptr<NbflipSolver> solver;
+const LiquidSolver& warmSolver(Method method, int resolution) {
+  static std::unique_ptr<LiquidSolver> solver;
   static std::pair<Method, int> key;
   if (!solver || key != std::make_pair(method, resolution)) {
     solver.reset();
-    auto s = std::make_unique<NbflipSolver>(bench::exampleScene("basin_dam", method, resolution),
+    auto s = std::make_unique<LiquidSolver>(bench::exampleScene("basin_dam", method, resolution),
                                             bench::builtinShapes());
     s->initialize();
     const double frameDt = 1.0 / s->scene().time.fps;
@@ -61,18 +61,18 @@ const NbflipSolver& warmSolver(Method method, int resolution) {
 }
 
 /// The substep length advanceTo would start with from this state.
-double substepLength(const NbflipSolver& s) {
+double substepLength(const LiquidSolver& s) {
   return std::min(s.cflTimeStep(), 1.0 / s.scene().time.fps);
 }
 
-// The next two restate private choices of NbflipSolver (nbflip_solver.cpp) so the components run
+// The next two restate private choices of LiquidSolver (LiquidSolver.cpp) so the components run
 // with the arguments the step gives them.
 /// Sphere radius of the particle level set: 0.5 sqrt(3) 1.01 h.
-double particleRadius(const NbflipSolver& s) {
+double particleRadius(const LiquidSolver& s) {
   return 0.5 * std::sqrt(3.0) * 1.01 * s.geometry().h;
 }
 /// Redistancing and extrapolation band: ceil(R + cfl) + 2 cells.
-int bandCells(const NbflipSolver& s) {
+int bandCells(const LiquidSolver& s) {
   const SolverSettings& st = s.scene().solver;
   return static_cast<int>(std::ceil(st.narrowBand.width + st.cfl)) + 2;
 }
@@ -91,7 +91,7 @@ void setItems(benchmark::State& state, const char* what, std::size_t items) {
 // Component benchmarks on copies of the state
 
 void sortParticles(benchmark::State& state, Method method) {
-  const NbflipSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
+  const LiquidSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
   Particles p;
   for (auto _ : state) {
     // Each sort starts from the order a substep leaves: sorted at its P2G, then G2P (and, for
@@ -107,7 +107,7 @@ void sortParticles(benchmark::State& state, Method method) {
 
 void particleToGrid(benchmark::State& state, Method method) {
   // APIC particles carry their affine matrices, so the apic state times the APIC splat.
-  const NbflipSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
+  const LiquidSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
   Particles p = s.particles();
   const ParticleBins bins = sortParticlesByCell(p, s.geometry());
   MacGrid velocity(s.geometry());
@@ -124,7 +124,7 @@ void particleToGrid(benchmark::State& state, Method method) {
 void gridToParticle(benchmark::State& state, Method method) {
   // G2P reads positions and overwrites velocities (and affine matrices), so repeating it on the
   // same particles costs the same every time; no copy per iteration is needed.
-  const NbflipSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
+  const LiquidSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
   Particles p = s.particles();
   const MacGrid& newVelocity = s.velocity();
   const MacGrid oldVelocity = s.velocity();  // the values do not change the work
@@ -138,14 +138,14 @@ void gridToParticle(benchmark::State& state, Method method) {
   setItems(state, "particles", p.size());
 }
 
-/// NB-FLIP's advection region: cfl + 2 cells around the liquid (NbflipSolver::advectGrid).
-AdvectionRegion advectionRegion(const NbflipSolver& s) {
+/// NB-FLIP's advection region: cfl + 2 cells around the liquid (LiquidSolver::advectGrid).
+AdvectionRegion advectionRegion(const LiquidSolver& s) {
   return AdvectionRegion{s.liquidPhi(),
                          static_cast<float>((s.scene().solver.cfl + 2.0) * s.geometry().h)};
 }
 
 void advectVelocityBench(benchmark::State& state, Method method, bool band) {
-  const NbflipSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
+  const LiquidSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
   const AdvectionRegion region = advectionRegion(s);
   const double dt = substepLength(s);
   MacGrid dst(s.geometry());
@@ -157,7 +157,7 @@ void advectVelocityBench(benchmark::State& state, Method method, bool band) {
 }
 
 void advectLevelSetBench(benchmark::State& state, Method method, bool band) {
-  const NbflipSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
+  const LiquidSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
   const AdvectionRegion region = advectionRegion(s);
   const double dt = substepLength(s);
   CellField dst = makeCellField(s.geometry());
@@ -169,7 +169,7 @@ void advectLevelSetBench(benchmark::State& state, Method method, bool band) {
 }
 
 void particleLevelSetBench(benchmark::State& state, Method method) {
-  const NbflipSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
+  const LiquidSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
   const float farValue = static_cast<float>(bandCells(s) * s.geometry().h);
   CellField phi = makeCellField(s.geometry());
   for (auto _ : state) {
@@ -183,7 +183,7 @@ void redistanceBench(benchmark::State& state, Method method) {
   // The input is the level set combination before its redistancing: the union of particle
   // spheres, and for NB-FLIP its minimum with the grid level set shifted by one cell (paper
   // section 4; the current phi stands in for the advected phi^0).
-  const NbflipSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
+  const LiquidSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
   const float h = static_cast<float>(s.geometry().h);
   CellField combined = makeCellField(s.geometry());
   particleLevelSet(s.particles(), particleRadius(s), static_cast<float>(bandCells(s) * h),
@@ -206,8 +206,8 @@ void redistanceBench(benchmark::State& state, Method method) {
 
 void extrapolateBench(benchmark::State& state, Method method) {
   // From the liquid's faces (interpolated phi < 0) outward over the redistancing band, as
-  // NbflipSolver::extrapolateVelocity does after the projection.
-  const NbflipSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
+  // LiquidSolver::extrapolateVelocity does after the projection.
+  const LiquidSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
   FaceMask liquidFaces(s.geometry());
   std::size_t known = 0;
   for (int a = 0; a < 3; ++a) {
@@ -236,7 +236,7 @@ void extrapolateBench(benchmark::State& state, Method method) {
 // Whole substeps, every phase from the PhaseTimer
 
 void solverSubstep(benchmark::State& state, Method method) {
-  NbflipSolver solver = warmSolver(method, static_cast<int>(state.range(0)));
+  LiquidSolver solver = warmSolver(method, static_cast<int>(state.range(0)));
   solver.timer().reset();
   PressureResult pressure;
   for (auto _ : state)
@@ -306,7 +306,7 @@ void meshSdfFile(benchmark::State& state) {
 }
 
 void meshSdfInScene(benchmark::State& state) {
-  // The obstacle of dam_break_bunny as NbflipSolver's constructor builds it at this resolution
+  // The obstacle of dam_break_bunny as LiquidSolver's constructor builds it at this resolution
   // (file loading included): voxels of h/2 and a band of R + cfl + 4 cells.
   const Scene scene =
       bench::exampleScene("dam_break_bunny", Method::NbFlip, static_cast<int>(state.range(0)));

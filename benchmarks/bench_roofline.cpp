@@ -29,7 +29,7 @@
 
 #include "benchmarks/BenchMain.h"
 #include "benchmarks/BenchScenes.h"
-#include "solver/nbflip_solver.h"
+#include "solver/LiquidSolver.h"
 
 namespace nbflip {
 namespace {
@@ -78,7 +78,7 @@ void triad(benchmark::State& state) {
 /// written once (float grids, Vec3f particles). C cells, F faces of the three components, N
 /// particles, L liquid cells, I PCG iterations. It is a floor for these passes, not for the
 /// method: a fused or active-set phase would need less.
-std::map<std::string, double> phaseBytes(const NbflipSolver& s, double iterations,
+std::map<std::string, double> phaseBytes(const LiquidSolver& s, double iterations,
                                          double liquidCells) {
   const double C = static_cast<double>(s.geometry().cellCount());
   const double F =
@@ -116,11 +116,11 @@ std::map<std::string, double> phaseBytes(const NbflipSolver& s, double iteration
   };
 }
 
-const NbflipSolver& warmSolver(int resolution) {
-  static std::unique_ptr<NbflipSolver> solver;
+const LiquidSolver& warmSolver(int resolution) {
+  static std::unique_ptr<LiquidSolver> solver;
   static int key = 0;
   if (!solver || key != resolution) {
-    solver = std::make_unique<NbflipSolver>(
+    solver = std::make_unique<LiquidSolver>(
         bench::exampleScene("basin_dam", Method::NbFlip, resolution), bench::builtinShapes());
     solver->initialize();
     for (int n = 0; n < kWarmupSubsteps; ++n)
@@ -134,7 +134,7 @@ void roofline(benchmark::State& state) {
   const int resolution = static_cast<int>(state.range(0));
   const int threads = static_cast<int>(state.range(1));
   const double triadBytesPerSecond = triadBandwidth(threads);
-  NbflipSolver solver = warmSolver(resolution);
+  LiquidSolver solver = warmSolver(resolution);
   tbb::task_arena arena(threads);
   solver.timer().reset();
   double iterations = 0.0, liquidCells = 0.0;
@@ -183,7 +183,7 @@ void cornerDropSubstep(benchmark::State& state) {
   // put while the box's cells grow with its volume; the per-phase times show which phases still
   // sweep the box.
   const int cells = static_cast<int>(state.range(0));
-  NbflipSolver solver(cornerDrop(cells), bench::builtinShapes());
+  LiquidSolver solver(cornerDrop(cells), bench::builtinShapes());
   solver.initialize();
   const double dt = 1.0 / 240.0;
   for (int n = 0; n < kWarmupSubsteps; ++n)

@@ -13,7 +13,7 @@
 #include <CLI/CLI.hpp>
 
 #include "benchmarks/BenchScenes.h"
-#include "solver/nbflip_solver.h"
+#include "solver/LiquidSolver.h"
 
 using namespace nbflip;
 
@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
     scene.solver.method = *method;
     scene.domain.resolution = resolution;
     arena.execute([&] {
-      NbflipSolver solver(scene, bench::builtinShapes());
+      LiquidSolver solver(scene, bench::builtinShapes());
       solver.initialize();
       const double dtFrame = 1.0 / scene.time.fps;
       int frame = 0;

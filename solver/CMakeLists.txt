@@ -14,10 +14,10 @@ nbflip_component(pressure DEPS nbflip_grid nbflip_scene TBB::tbb)  # Scene.h: Pr
 nbflip_component(io DEPS nbflip_grid nbflip_particles nbflip_scene OpenVDB::openvdb TBB::tbb
                  hdf5::hdf5_cpp hdf5::hdf5 PNG::PNG nlohmann_json::nlohmann_json)
 
-# nbflip_solver: the step as named phases (nbflip_solver.cpp) and the frame loop that runs it,
+# nbflip_solver: the step as named phases (LiquidSolver.cpp) and the frame loop that runs it,
 # writes outputs and checkpoints (sim/), on top of every component.
 file(GLOB sim_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp")
-add_library(nbflip_solver STATIC nbflip_solver.cpp ${sim_sources})
+add_library(nbflip_solver STATIC LiquidSolver.cpp ${sim_sources})
 target_include_directories(nbflip_solver PUBLIC "${CMAKE_SOURCE_DIR}")
 target_compile_options(nbflip_solver PRIVATE ${NBFLIP_WARNINGS})
 target_link_libraries(nbflip_solver PUBLIC nbflip_errors nbflip_grid nbflip_scene nbflip_obstacles

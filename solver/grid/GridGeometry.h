@@ -7,6 +7,11 @@
 
 namespace nbflip {
 
+/// The distance a level set holds where no surface is near (no obstacle; no liquid yet): farther
+/// than any domain the scene's bounds allow, and small enough that a few of them added stay finite
+/// in float. Level sets clamped to their band use the band's width instead (levelset/).
+inline constexpr float kFarDistance = 1e6f;
+
 struct GridGeometry {
   Vec3i cells = Vec3i(1, 1, 1);
   double h = 1.0;

@@ -52,7 +52,7 @@ struct MacGrid : MacField<float> {
            h;
   }
   /// Largest |component| over all faces, air and solid included (a bound for tests; the CFL
-  /// step reads only faces near liquid: NbflipSolver::cflTimeStep).
+  /// step reads only faces near liquid: LiquidSolver::cflTimeStep).
   double maxAbsComponent() const;
 };
 

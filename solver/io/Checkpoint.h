@@ -1,7 +1,7 @@
 #pragma once
 // Everything a run needs to continue exactly where it stopped (docs/ARCHITECTURE.md section 4,
 // DIR/checkpoint.h5): the clock, the particles and the grids. No random stream needs saving:
-// seeding hashes the scene's seed with cell and sample indices (hashJitter in nbflip_solver.cpp),
+// seeding hashes the scene's seed with cell and sample indices (hashJitter in LiquidSolver.cpp),
 // so a resumed run seeds what an unbroken one would.
 #include <cstdint>
 #include <filesystem>
@@ -16,11 +16,9 @@
 namespace nbflip {
 
 struct CheckpointData {
-  int frame = 0;                     ///< last frame whose files are on disk
-  double time = 0.0;                 ///< simulated seconds at that frame
-  std::uint64_t substepCount = 0;    ///< substeps taken since the start of the run
-  std::string rngState;              ///< serialised random engine (any bytes)
-  std::vector<double> emitterCarry;  ///< per emitter: fractional particles not yet emitted
+  int frame = 0;                   ///< last frame whose files are on disk
+  double time = 0.0;               ///< simulated seconds at that frame
+  std::uint64_t substepCount = 0;  ///< substeps taken since the start of the run
   /// The solver's volume account: initial, emitted, outflow (m^3), error integral (s), surface
   /// area (m^2); empty in checkpoints written before it existed.
   std::vector<double> volumeAccount;

@@ -335,9 +335,9 @@ CheckpointData readCheckpointLayout(const H5::H5File& h5) {
   data.frame = readScalarAttribute<int>(h5, "frame");
   data.time = readScalarAttribute<double>(h5, "time");
   data.substepCount = readScalarAttribute<std::uint64_t>(h5, "substep_count");
-  data.rngState = readBytes(h5, "rng_state");
+  // Checkpoints written before December 2026 also hold "rng_state" and "emitter_carry", which
+  // nothing ever filled (seeding is hashed, emitters fill their shape): they are not read.
   data.sceneJson = readBytes(h5, "scene_json");
-  data.emitterCarry = readVector<double>(h5, "emitter_carry");
   if (h5.nameExists("volume_account"))
     data.volumeAccount = readVector<double>(h5, "volume_account");
 
@@ -457,10 +457,7 @@ void writeCheckpointH5(const std::filesystem::path& file, const CheckpointData& 
     writeScalarAttribute(h5, "frame", data.frame);
     writeScalarAttribute(h5, "time", data.time);
     writeScalarAttribute(h5, "substep_count", data.substepCount);
-    writeBytes(h5, "rng_state", data.rngState);
     writeBytes(h5, "scene_json", data.sceneJson);
-    writeDataset<double, 1>(h5, "emitter_carry", {data.emitterCarry.size()},
-                            data.emitterCarry.data());
     writeDataset<double, 1>(h5, "volume_account", {data.volumeAccount.size()},
                             data.volumeAccount.data());
 

@@ -10,7 +10,7 @@
 #include <string>
 
 #include "solver/grid/MacStencil.h"
-#include "solver/levelset/GridLoops.h"
+#include "solver/grid/ParallelLoops.h"
 
 namespace nbflip {
 namespace {

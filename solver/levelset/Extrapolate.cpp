@@ -10,7 +10,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
-#include "solver/levelset/GridLoops.h"
+#include "solver/grid/ParallelLoops.h"
 #include "solver/levelset/LevelSet.h"
 #include "solver/levelset/LevelSetWorkspace.h"
 

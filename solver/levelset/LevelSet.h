@@ -15,7 +15,7 @@ namespace nbflip {
 /// through phi = min(phi^0 + h, phi^p) followed by redistancing, and the union is exact, cheap and
 /// parameter-free); cells with no particle near get `farValue`.
 /// `radius` is the sphere radius in metres. The solver uses 0.5 sqrt(3) 1.01 h = 0.875 h
-/// (NbflipSolver::particleRadius, as mantaflow's unionParticleLevelset): jittered particles leave
+/// (LiquidSolver::particleRadius, as mantaflow's unionParticleLevelset): jittered particles leave
 /// gaps up to a sub-cell diagonal, which a smaller radius opens into air bubbles. Values are exact (to float round-off) at cells
 /// whose nearest particle is within radius + 2h of the cell centre; other cells get farValue.
 /// Throws on a cell field that is not cell-centred, a radius <= 0 or a non-finite particle.

@@ -13,7 +13,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
-#include "solver/levelset/GridLoops.h"
+#include "solver/grid/ParallelLoops.h"
 #include "solver/levelset/LevelSet.h"
 #include "solver/levelset/MaskDilation.h"
 

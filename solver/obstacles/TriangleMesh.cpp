@@ -58,11 +58,12 @@ void checkFacesBeforeTriangulating(const aiScene& scene, const std::string& name
         if (face.mIndices[i] >= mesh.mNumVertices)
           fail(name, "a face refers to vertex " + std::to_string(face.mIndices[i]) +
                          " which does not exist");
-      types |= face.mNumIndices == 1   ? aiPrimitiveType_POINT
-               : face.mNumIndices == 2 ? aiPrimitiveType_LINE
-               : face.mNumIndices == 3 ? aiPrimitiveType_TRIANGLE
-               : face.mNumIndices > 3  ? aiPrimitiveType_POLYGON
-                                       : 0u;
+      const unsigned n = face.mNumIndices;
+      types |= n == 0   ? 0u
+               : n == 1 ? unsigned{aiPrimitiveType_POINT}
+               : n == 2 ? unsigned{aiPrimitiveType_LINE}
+               : n == 3 ? unsigned{aiPrimitiveType_TRIANGLE}
+                        : unsigned{aiPrimitiveType_POLYGON};
     }
     mesh.mPrimitiveTypes = types;
   }

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "solver/grid/ParallelLoops.h"
 #include "solver/pressure/PcgWorkspace.h"
 #include "solver/pressure/PoissonSystem.h"
 #include "solver/pressure/PressureStencil.h"
@@ -266,7 +267,8 @@ void computeFaceOpenFractions(const NodeField& solidPhi, const std::array<Bounda
     const int b = (a + 1) % 3;
     const int c = (a + 2) % 3;
     Field3<float>& f = faceOpen[a];
-    forEachIndexInParallel(f.dims(), [&](const Vec3i& face) {
+    forEachSample(f.dims(), [&](int i, int j, int k) {
+      const Vec3i face(i, j, k);
       const bool atLow = face[a] == 0 && boundary[2 * a] == Boundary::Wall;
       const bool atHigh = face[a] == g.cells[a] && boundary[2 * a + 1] == Boundary::Wall;
       if (atLow || atHigh) return;

@@ -6,24 +6,9 @@
 #include <algorithm>
 #include <cstddef>
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include "solver/pressure/PressureSolver.h"
 
 namespace nbflip {
-
-/// Calls f(Vec3i(i, j, k)) for every sample of a `dims` box, z-slabs in parallel; f must write
-/// only to sample (i, j, k), so the result does not depend on the thread count.
-template <class F>
-void forEachIndexInParallel(const Vec3i& dims, const F& f) {
-  tbb::parallel_for(tbb::blocked_range<int>(0, dims.z()), [&](const tbb::blocked_range<int>& r) {
-    for (int k = r.begin(); k < r.end(); ++k)
-      for (int j = 0; j < dims.y(); ++j)
-        for (int i = 0; i < dims.x(); ++i)
-          f(Vec3i(i, j, k));
-  });
-}
 
 /// What the assembly (PoissonSystem.cpp) and the gradient update (PressureSolver.cpp) share of
 /// the face-level operator: the input checks and the ghost-fluid interface fraction. Both treat

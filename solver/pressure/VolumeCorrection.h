@@ -6,7 +6,7 @@
 // It is one of the two halves of solver.volume_correction. The level set rebuilt from particles
 // each substep gains volume where they spread into spray and loses it in sheets thinner than the
 // grid; the solver moves that surface by one distance so its volume is the target
-// (NbflipSolver::holdSurfaceVolume), and feeds the error it found before moving it to this
+// (LiquidSolver::holdSurfaceVolume), and feeds the error it found before moving it to this
 // controller, which moves the liquid itself back (the particles and NB-FLIP's grid level set), so
 // that the shift stays small. Alone, with a one-substep lag, the controller let the 32-cell dam
 // break reach 4.7% (gain 10) or 2.7% (gain 40) at a frame; with the shift every frame is within

@@ -14,7 +14,7 @@
 #include "solver/io/Checkpoint.h"
 #include "solver/io/FrameWriter.h"
 #include "solver/io/RunLayout.h"
-#include "solver/nbflip_solver.h"
+#include "solver/LiquidSolver.h"
 #include "solver/scene/SceneJson.h"
 
 namespace nbflip {
@@ -30,7 +30,7 @@ nlohmann::json resumeIdentity(const Scene& scene) {
   return j;
 }
 
-CheckpointData makeCheckpoint(const NbflipSolver& solver, int frame) {
+CheckpointData makeCheckpoint(const LiquidSolver& solver, int frame) {
   SolverSnapshot s = solver.snapshot();
   CheckpointData cp;
   cp.frame = frame;
@@ -236,7 +236,7 @@ class FrameLoop {
   const RunOptions& options_;
   SimulationObserver* observer_;
   RunLayout run_;
-  NbflipSolver solver_;
+  LiquidSolver solver_;
   std::map<int, FrameStats> finished_;  ///< frames a resumed run recomputes but keeps as they were
   BackgroundCheckpoint checkpoint_;     ///< last, so it is joined before the solver goes
 };

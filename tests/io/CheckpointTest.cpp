@@ -8,7 +8,6 @@
 #include <fstream>
 #include <limits>
 #include <random>
-#include <sstream>
 
 #include "IoTestUtil.h"
 
@@ -24,10 +23,6 @@ CheckpointData randomCheckpoint(bool withAffine) {
   d.frame = 17;
   d.time = 17.0 / 30.0;
   d.substepCount = 123456789012345ull;
-  std::stringstream state;
-  state << rng;
-  d.rngState = state.str() + std::string("\0\x01\xff", 3);  // arbitrary bytes survive
-  d.emitterCarry = {0.1, 1.0 / 3.0, std::nextafter(1.0, 2.0)};
   d.geometry.cells = Vec3i(6, 5, 4);
   d.geometry.h = 0.1 / 3.0;
   d.geometry.origin = Vec3d(-0.5, 0.0, 1.0 / 7.0);
@@ -53,7 +48,8 @@ CheckpointData randomCheckpoint(bool withAffine) {
   }
   d.particles.nextId = 1000;  // ids handed out before, to particles that left
   d.particles.numberNew();
-  d.sceneJson = R"({"name":"round trip","domain":{"resolution":6}})";
+  // Any bytes survive, NUL and 0xff included.
+  d.sceneJson = R"({"name":"round trip","domain":{"resolution":6}})" + std::string("\0\x01\xff", 3);
   return d;
 }
 
@@ -66,8 +62,6 @@ void expectIdentical(const CheckpointData& a, const CheckpointData& b) {
   EXPECT_EQ(a.frame, b.frame);
   EXPECT_EQ(std::memcmp(&a.time, &b.time, sizeof(double)), 0);
   EXPECT_EQ(a.substepCount, b.substepCount);
-  EXPECT_EQ(a.rngState, b.rngState);
-  EXPECT_TRUE(sameBits(a.emitterCarry, b.emitterCarry));
   EXPECT_EQ(a.geometry.cells, b.geometry.cells);
   EXPECT_EQ(std::memcmp(&a.geometry.h, &b.geometry.h, sizeof(double)), 0);
   EXPECT_EQ(a.geometry.origin, b.geometry.origin);
@@ -116,9 +110,7 @@ TEST(Checkpoint, EmptyParticlesAndStrings) {
   testing::TempDir dir;
   CheckpointData d = randomCheckpoint(false);
   d.particles.clear();
-  d.rngState.clear();
   d.sceneJson.clear();
-  d.emitterCarry.clear();
   writeCheckpoint(dir / "c.h5", d);
   expectIdentical(d, readCheckpoint(dir / "c.h5"));
 }

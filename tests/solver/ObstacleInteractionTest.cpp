@@ -1,7 +1,7 @@
 // Liquid against obstacles: thin solids hold liquid, moving solids drag it, nothing ends inside.
 #include <gtest/gtest.h>
 
-#include "solver/nbflip_solver.h"
+#include "solver/LiquidSolver.h"
 #include "tests/solver/SolverTestScenes.h"
 
 namespace nbflip {
@@ -21,7 +21,7 @@ TEST(ObstacleInteraction, APlateThinnerThanACellHoldsAPool) {
     s.obstacles.push_back(plate);
     s.fluids.push_back(
         {box(Vec3d(0, plateTop, 0), Vec3d(0.5, plateTop + 0.2, 0.25)), Vec3d::Zero()});
-    NbflipSolver solver(s, {});
+    LiquidSolver solver(s, {});
     solver.initialize();
     const std::size_t n0 = solver.particles().size();
     ASSERT_GT(n0, 0u);
@@ -46,7 +46,7 @@ TEST(ObstacleInteraction, ASphereMovingThroughStillLiquidDragsIt) {
   s.fluids.push_back({box(Vec3d(0, 0, 0), Vec3d(1, 0.4, 0.5)), Vec3d::Zero()});
   s.obstacles.push_back(testing::movingObstacle(sphere(Vec3d::Zero(), 0.08), Vec3d(0.25, 0.2, 0.25),
                                                 Vec3d(0.5, 0, 0)));
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   for (int step = 1; step <= 12; ++step) {
     solver.advanceTo(step / 60.0);

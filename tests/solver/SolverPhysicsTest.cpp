@@ -7,7 +7,7 @@
 
 #include <tbb/global_control.h>
 
-#include "solver/nbflip_solver.h"
+#include "solver/LiquidSolver.h"
 #include "tests/solver/SolverTestScenes.h"
 
 namespace nbflip {
@@ -31,7 +31,7 @@ TEST_P(StillWater, StaysStillWithHydrostaticPressure) {
   Scene s = testing::tank(Vec3d(0.5, 0.5, 0.25), 16, GetParam());
   const double depth = 0.25;
   s.fluids.push_back({box(Vec3d(0, 0, 0), Vec3d(0.5, depth, 0.25)), Vec3d::Zero()});
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   const double v0 = solver.liquidVolume();
   solver.advanceTo(1.0);
@@ -65,7 +65,7 @@ INSTANTIATE_TEST_SUITE_P(Methods, StillWater,
 
 TEST(Solver, SubstepsLandExactlyOnFrameTimes) {
   Scene s = testing::damBreak(16, Method::NbFlip);
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   for (int frame = 1; frame <= 6; ++frame) {
     const double t = frame / s.time.fps;
@@ -84,7 +84,7 @@ TEST(Solver, DamBreakVolumeDriftIsBoundedAndStateStaysFinite) {
   // (measured 3.5% NB-FLIP, 3.6% FLIP at this resolution; it shrinks as h does).
   for (Method m : {Method::NbFlip, Method::Flip}) {
     Scene s = testing::damBreak(32, m);
-    NbflipSolver solver(s, {});
+    LiquidSolver solver(s, {});
     solver.initialize();
     const double v0 = solver.liquidVolume();
     EXPECT_NEAR(v0, 0.25 * 0.5 * 0.25, 0.02 * 0.25 * 0.5 * 0.25);
@@ -109,7 +109,7 @@ TEST(Solver, DamBreakVolumeDriftIsBoundedAndStateStaysFinite) {
 TEST(Solver, NarrowBandKeepsFarFewerParticlesAllWithinTheBand) {
   Scene nb = testing::basinDam(24, Method::NbFlip);
   Scene flip = testing::basinDam(24, Method::Flip);
-  NbflipSolver a(nb, {}), b(flip, {});
+  LiquidSolver a(nb, {}), b(flip, {});
   a.initialize();
   b.initialize();
   for (int frame = 1; frame <= 6; ++frame) {
@@ -128,7 +128,7 @@ TEST(Solver, NoParticleEndsAStepInsideASolid) {
   ObstacleSettings o;
   o.shape = sphere(Vec3d(0.55, 0.1, 0.125), 0.12);
   s.obstacles.push_back(o);
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   EXPECT_EQ(solver.particlesInsideSolids(), 0u);
   for (int step = 0; step < 20; ++step) {
@@ -146,7 +146,7 @@ TEST(Solver, AMovingBoxPushesTheLiquid) {
   s.obstacles.push_back(
       testing::movingObstacle(box(Vec3d(-0.05, -0.3, -0.3), Vec3d(0.05, 0.3, 0.3)),
                               Vec3d(0.3, 0.25, 0.125), Vec3d(0.5, 0, 0)));
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   solver.advanceTo(0.1);
   // Front face at x = 0.35 + 0.05 = 0.40 at t = 0.1; sample half a cell ahead of it.
@@ -162,7 +162,7 @@ TEST(Solver, EmitterAddsLiquidAtItsFlowRate) {
   s.gravity = Vec3d::Zero();
   s.emitters.push_back(
       testing::boxEmitter(Vec3d(0.2, 0.35, 0.2), Vec3d(0.3, 0.45, 0.3), Vec3d(0, -1, 0)));
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   solver.advanceTo(0.1);
   const double v1 = solver.liquidVolume();
@@ -183,7 +183,7 @@ TEST(Solver, TheActiveSetGivesTheDenseSolversSimulation) {
         ObstacleSettings o;
         o.shape = sphere(Vec3d(0.55, 0.1, 0.125), 0.1);
         s.obstacles.push_back(o);
-        NbflipSolver solver(s, {});
+        LiquidSolver solver(s, {});
         solver.setActiveSet(active);
         solver.initialize();
         int substeps = 0;
@@ -207,7 +207,7 @@ TEST(Solver, OneAndTwoThreadsGiveTheSameSimulation) {
   auto run = [](int threads) {
     tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
     Scene s = testing::damBreak(20, Method::NbFlip);
-    NbflipSolver solver(s, {});
+    LiquidSolver solver(s, {});
     solver.initialize();
     for (int frame = 1; frame <= 5; ++frame)
       solver.advanceTo(frame / 30.0);

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <vector>
 
-#include "solver/nbflip_solver.h"
+#include "solver/LiquidSolver.h"
 #include "tests/solver/SolverTestScenes.h"
 
 namespace nbflip {
@@ -31,7 +31,7 @@ DamBreakRun runDamBreak(Method m, bool correction) {
   Scene s = testing::damBreak(32, m);
   s.time.duration = 2.0;
   s.solver.volumeCorrection = correction;
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   DamBreakRun r;
   for (int frame = 1; frame <= 60; ++frame) {
@@ -65,7 +65,7 @@ TEST(VolumeCorrection, OffChangesNothingButTheAccount) {
   // solve, whatever the volume error.
   Scene s = testing::damBreak(16, Method::NbFlip);
   s.solver.volumeCorrection = false;
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   solver.advanceTo(0.5);
   EXPECT_EQ(solver.lastDivergenceSource(), 0.0);
@@ -79,7 +79,7 @@ TEST(VolumeCorrection, StillTankStaysStillWithTheCorrectionOn) {
   Scene s = testing::tank(Vec3d(0.5, 0.5, 0.25), 16, Method::NbFlip);
   ASSERT_TRUE(s.solver.volumeCorrection);
   s.fluids.push_back({box(Vec3d(0, 0, 0), Vec3d(0.5, 0.25, 0.25)), Vec3d::Zero()});
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   double maxSource = 0.0;
   for (int frame = 1; frame <= 30; ++frame) {
@@ -103,7 +103,7 @@ double emitterRun(bool correction, double* maxError, double* rate) {
   s.solver.volumeCorrection = correction;
   s.emitters.push_back(
       testing::boxEmitter(Vec3d(0.05, 0.45, 0.05), Vec3d(0.15, 0.55, 0.15), Vec3d(0, -1, 0)));
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   EXPECT_EQ(solver.volumeAccount().initial, 0.0);
   double emittedAt02 = 0.0;
@@ -146,7 +146,7 @@ TEST(VolumeCorrection, OutflowThroughAnOpenFaceIsTheFluxThroughIt) {
                        Boundary::Wall, Boundary::Wall, Boundary::Wall};
   s.solver.volumeCorrection = false;  // the account alone
   s.fluids.push_back({box(Vec3d(0.2, 0, 0), Vec3d(0.4, 0.25, 0.25)), Vec3d(1, 0, 0)});
-  NbflipSolver solver(s, {});
+  LiquidSolver solver(s, {});
   solver.initialize();
   solver.advanceTo(1.0 / 60.0);
   EXPECT_EQ(solver.volumeAccount().outflow, 0.0);  // the front is 2.5 cells from the side
@@ -164,7 +164,7 @@ TEST(VolumeCorrection, LiquidPouringOutOfAnOpenSideFollowsTheTarget) {
   for (Method m : {Method::Flip, Method::NbFlip}) {
     Scene s = testing::damBreak(32, m);
     s.domain.boundary[1] = Boundary::Open;
-    NbflipSolver solver(s, {});
+    LiquidSolver solver(s, {});
     solver.initialize();
     const double v0 = solver.liquidVolume();
     double maxError = 0.0;

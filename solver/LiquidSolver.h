@@ -1,9 +1,9 @@
 #pragma once
-// The liquid solver: one substep is a list of named, timed phases (NbflipSolver::substep), for the
+// The liquid solver: one substep is a list of named, timed phases (LiquidSolver::substep), for the
 // four methods PIC, FLIP, APIC and Narrow Band FLIP (Ferstl, Ando, Wojtan, Westermann, Thuerey,
 // "Narrow Band FLIP for Liquid Simulations", CGF 35(2) 2016).
 //
-// Reading order for a newcomer: substep() below, then each phase's function in nbflip_solver.cpp,
+// Reading order for a newcomer: substep() below, then each phase's function in LiquidSolver.cpp,
 // which calls into the concept folders: transfer/ (P2G, G2P), levelset/ (advection, particle level
 // set, redistancing, extrapolation), pressure/ (Poisson + PCG), obstacles/ (SDFs and motion).
 #include <cstdint>
@@ -51,9 +51,9 @@ struct SolverSnapshot {
   VolumeAccount volume;
 };
 
-class NbflipSolver {
+class LiquidSolver {
  public:
-  NbflipSolver(const Scene& scene, const ShapeBuildOptions& shapeOptions);
+  LiquidSolver(const Scene& scene, const ShapeBuildOptions& shapeOptions);
 
   /// Seeds the liquid of the scene's `fluids` at t = 0.
   void initialize();
@@ -107,7 +107,7 @@ class NbflipSolver {
 
  private:
   bool narrowBand() const { return scene_.solver.method == Method::NbFlip; }
-  int redistanceBandCells() const;
+  int levelSetReachCells() const;
 
   // The phases of a substep, in order.
   void updateObstacles(double t);
@@ -185,9 +185,9 @@ class NbflipSolver {
   MacGrid particleVelocity_;  ///< u^p
   FaceWeights particleWeight_;
   FaceMask particleMask_;
-  CellField phiScratch_;   ///< scratch for the level-set smoothing
-  CellField pressurePhi_;  ///< phi extended into solid cells for the Poisson system
-  MacGrid savedVelocity_;  ///< u* before forces and pressure (FLIP delta reference)
+  CellField phiScratch_;          ///< scratch for the level-set smoothing
+  CellField pressurePhi_;         ///< phi extended into solid cells for the Poisson system
+  MacGrid intermediateVelocity_;  ///< u* before forces and pressure (FLIP delta reference)
   FaceMask validFaces_;
   PressureWorkspace pressureWorkspace_;   ///< the Poisson system and PCG memory, reused
   LevelSetWorkspace levelSetWorkspace_;   ///< redistancing and extrapolation memory, reused

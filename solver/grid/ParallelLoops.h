@@ -1,7 +1,9 @@
 #pragma once
-// Parallel loops over the samples of a dense grid and order-preserving gathers of sample indices,
-// shared by the level-set tools. Rows (fixed j, k) are the unit of work so that the inner loop
-// runs along x, the fastest storage axis.
+// The one home of the solver's parallel loops: over the samples of a dense grid (by rows or by
+// z-slabs), over particles, and order-preserving gathers of sample indices. Every loop here hands
+// each sample or particle to exactly one call, so a body that writes only its own sample gives the
+// same result on any number of threads. The inner loop always runs along x, the fastest storage
+// axis.
 #include <algorithm>
 #include <cstddef>
 #include <vector>
@@ -12,6 +14,27 @@
 #include "solver/grid/Vec.h"
 
 namespace nbflip {
+
+/// Calls f(i, j, k) for every sample of a grid of `dims` samples, z-slabs in parallel.
+template <class F>
+void forEachSample(const Vec3i& dims, const F& f) {
+  tbb::parallel_for(tbb::blocked_range<int>(0, dims.z()), [&](const tbb::blocked_range<int>& r) {
+    for (int k = r.begin(); k < r.end(); ++k)
+      for (int j = 0; j < dims.y(); ++j)
+        for (int i = 0; i < dims.x(); ++i)
+          f(i, j, k);
+  });
+}
+
+/// Calls f(p) for p in [0, n) in parallel, in chunks of `grain` (particles: a few thousand, so
+/// that a chunk's work outweighs the scheduling; flat grid arrays: 8192).
+template <class F>
+void forEachIndex(std::size_t n, const F& f, std::size_t grain = 2048) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain), [&](const auto& r) {
+    for (std::size_t p = r.begin(); p < r.end(); ++p)
+      f(p);
+  });
+}
 
 /// Calls body(j, k) for every row of a grid of `dims` samples, rows in parallel.
 template <class Body>

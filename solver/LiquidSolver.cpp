@@ -1,4 +1,4 @@
-#include "solver/nbflip_solver.h"
+#include "solver/LiquidSolver.h"
 
 #include <algorithm>
 #include <cmath>
@@ -10,6 +10,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
+#include "solver/grid/ParallelLoops.h"
 #include "solver/levelset/Advection.h"
 #include "solver/levelset/LevelSet.h"
 #include "solver/levelset/LiquidVolume.h"
@@ -19,28 +20,6 @@
 namespace nbflip {
 
 namespace {
-
-constexpr float kFarAway = 1e6f;
-
-/// Calls f(i, j, k) for every sample of a field in parallel (z-slabs).
-template <class T, class F>
-void forEachSample(const Field3<T>& field, F&& f) {
-  const Vec3i d = field.dims();
-  tbb::parallel_for(tbb::blocked_range<int>(0, d.z()), [&](const tbb::blocked_range<int>& r) {
-    for (int k = r.begin(); k < r.end(); ++k)
-      for (int j = 0; j < d.y(); ++j)
-        for (int i = 0; i < d.x(); ++i)
-          f(i, j, k);
-  });
-}
-
-template <class F>
-void forEachParticle(std::size_t n, F&& f) {
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048), [&](const auto& r) {
-    for (std::size_t p = r.begin(); p < r.end(); ++p)
-      f(p);
-  });
-}
 
 /// The shapes of scene items (obstacles, fluids, emitters), each with its motion.
 template <class Item, class MotionOf>
@@ -54,7 +33,7 @@ std::vector<PlacedShape> placeShapes(const std::vector<Item>& items, const Motio
 
 double minDistance(const std::vector<PlacedShape>& shapes, const Vec3d& x, double t,
                    std::size_t* which = nullptr) {
-  double best = kFarAway;
+  double best = kFarDistance;
   for (std::size_t n = 0; n < shapes.size(); ++n) {
     const double d = shapes[n].signedDistance(x, t);
     if (d < best) {
@@ -86,7 +65,7 @@ void smoothSurface(CellField& phi, CellField& scratch) {
   for (int axis = 0; axis < 3; ++axis) {
     const CellField& in = *src;
     CellField& out = *dst;
-    forEachSample(out, [&](int i, int j, int k) {
+    forEachSample(out.dims(), [&](int i, int j, int k) {
       Vec3i lo(i, j, k), hi(i, j, k);
       lo[axis] = std::max(0, lo[axis] - 1);
       hi[axis] = std::min(n[axis] - 1, hi[axis] + 1);
@@ -101,7 +80,7 @@ void smoothSurface(CellField& phi, CellField& scratch) {
 
 }  // namespace
 
-NbflipSolver::NbflipSolver(const Scene& scene, const ShapeBuildOptions& shapeOptions)
+LiquidSolver::LiquidSolver(const Scene& scene, const ShapeBuildOptions& shapeOptions)
     : scene_(scene), geometry_(scene.domain.geometry()) {
   ShapeBuildOptions opt = shapeOptions;
   opt.cellSize = geometry_.h;
@@ -117,10 +96,10 @@ NbflipSolver::NbflipSolver(const Scene& scene, const ShapeBuildOptions& shapeOpt
 
   const GridGeometry& g = geometry_;
   velocity_ = MacGrid(g);
-  liquidPhi_ = makeCellField(g, kFarAway);
+  liquidPhi_ = makeCellField(g, kFarDistance);
   pressure_ = makeCellField(g);
-  solidPhiNodes_ = makeNodeField(g, kFarAway);
-  solidPhiCells_ = makeCellField(g, kFarAway);
+  solidPhiNodes_ = makeNodeField(g, kFarDistance);
+  solidPhiCells_ = makeCellField(g, kFarDistance);
   solidVelocity_ = MacGrid(g);
   faceOpen_ = FaceWeights(g, 1.0f);
   gridAdvected_ = MacGrid(g);
@@ -130,12 +109,12 @@ NbflipSolver::NbflipSolver(const Scene& scene, const ShapeBuildOptions& shapeOpt
   particleMask_ = FaceMask(g);
   phiScratch_ = makeCellField(g);
   pressurePhi_ = makeCellField(g);
-  savedVelocity_ = MacGrid(g);
+  intermediateVelocity_ = MacGrid(g);
   validFaces_ = FaceMask(g);
   particles_.withAffine = scene.solver.method == Method::Apic;
 }
 
-int NbflipSolver::redistanceBandCells() const {
+int LiquidSolver::levelSetReachCells() const {
   // What reads phi away from the surface: the particle band (R, plus a cell so that "deeper than
   // R" is still told apart after phi^0 + h), and grid advection's region, cfl + 2 cells into the
   // air (plus a cell so that its test sees a distance, not the clamp). Farther out only the sign
@@ -147,7 +126,7 @@ int NbflipSolver::redistanceBandCells() const {
 // ---------------------------------------------------------------------------------------------
 // Initial state
 
-void NbflipSolver::initialize() {
+void LiquidSolver::initialize() {
   const GridGeometry& g = geometry_;
   const double h = g.h;
   time_ = 0.0;
@@ -155,17 +134,17 @@ void NbflipSolver::initialize() {
   updateObstacles(0.0);
 
   // Liquid level set: union of the fluid shapes minus the solids.
-  forEachSample(liquidPhi_, [&](int i, int j, int k) {
+  forEachSample(liquidPhi_.dims(), [&](int i, int j, int k) {
     const Vec3d x = liquidPhi_.position(i, j, k);
     const double fluid = minDistance(fluidShapes_, x, 0.0);
     liquidPhi_(i, j, k) = static_cast<float>(std::max(fluid, -double(solidPhiCells_(i, j, k))));
   });
-  redistance(liquidPhi_, redistanceBandCells(), levelSetWorkspace_);
+  redistance(liquidPhi_, levelSetReachCells(), levelSetWorkspace_);
 
   // Grid velocity: the velocity of the fluid shape each face lies in.
   for (int a = 0; a < 3; ++a) {
     auto& f = velocity_[a];
-    forEachSample(f, [&](int i, int j, int k) {
+    forEachSample(f.dims(), [&](int i, int j, int k) {
       std::size_t which = 0;
       const double d = minDistance(fluidShapes_, f.position(i, j, k), 0.0, &which);
       f(i, j, k) = d < h ? static_cast<float>(scene_.fluids[which].velocity[a]) : 0.0f;
@@ -213,11 +192,11 @@ void NbflipSolver::initialize() {
 
   FaceMask valid(g);
   for (int a = 0; a < 3; ++a) {
-    forEachSample(valid[a], [&](int i, int j, int k) {
+    forEachSample(valid[a].dims(), [&](int i, int j, int k) {
       valid[a](i, j, k) = cellFieldAtFace(liquidPhi_, a, i, j, k) < h ? 1 : 0;
     });
   }
-  extrapolate(velocity_, valid, redistanceBandCells(), levelSetWorkspace_);
+  extrapolate(velocity_, valid, levelSetReachCells(), levelSetWorkspace_);
   pressure_.fill(0.0f);
   volume_ = VolumeAccount{};
   volume_.initial = liquidVolume();
@@ -225,19 +204,19 @@ void NbflipSolver::initialize() {
   updateActiveTiles();
 }
 
-void NbflipSolver::updateActiveTiles() {
+void LiquidSolver::updateActiveTiles() {
   // Air from the widest region anything reads (advectGrid's phi region, cfl + 2 cells; the CFL
   // measure reads phi < h), deep at the redistancing clamp as the erosion leaves it.
   const double h = geometry_.h;
   const float deep =
-      -static_cast<float>(redistanceBandCells() * h) + static_cast<float>(surfaceErosion());
+      -static_cast<float>(levelSetReachCells() * h) + static_cast<float>(surfaceErosion());
   tiles_.build(liquidPhi_, static_cast<float>((scene_.solver.cfl + 2.0) * h), deep);
 }
 
 // ---------------------------------------------------------------------------------------------
 // Time stepping
 
-double NbflipSolver::cflTimeStep() const {
+double LiquidSolver::cflTimeStep() const {
   // Particles and the grid fields move through the grid velocity u^n (advectParticles and
   // advectGrid trace through velocity_), never with the particles' own velocities, so the CFL
   // speed is the grid's where something moves: every cell with phi < h (it holds every particle,
@@ -304,7 +283,7 @@ double NbflipSolver::cflTimeStep() const {
   return scene_.solver.cfl * h / std::max(umax, 1e-9);
 }
 
-FrameAdvance NbflipSolver::advanceTo(double frameEnd, const std::function<bool()>& shouldStop) {
+FrameAdvance LiquidSolver::advanceTo(double frameEnd, const std::function<bool()>& shouldStop) {
   FrameAdvance out;
   const double frameDt = 1.0 / scene_.time.fps;
   const double minDt = frameDt / scene_.solver.maxSubsteps;
@@ -332,7 +311,7 @@ FrameAdvance NbflipSolver::advanceTo(double frameEnd, const std::function<bool()
   return out;
 }
 
-SubstepResult NbflipSolver::substep(double dt) {
+SubstepResult LiquidSolver::substep(double dt) {
   const double t1 = time_ + dt;
   substepEnd_ = t1;
   SubstepResult result;
@@ -418,13 +397,13 @@ SubstepResult NbflipSolver::substep(double dt) {
 // ---------------------------------------------------------------------------------------------
 // Phases
 
-void NbflipSolver::updateObstacles(double t) {
+void LiquidSolver::updateObstacles(double t) {
   const bool moving = obstacles_.anyMoving();
   if (!moving && staticSolidsSampled_) return;
   obstacles_.sampleNodes(solidPhiNodes_, t);
   closeThinSolids(t);
   // Cell-centre solid phi as the mean of the 8 corners: consistent with the face fractions.
-  forEachSample(solidPhiCells_, [&](int i, int j, int k) {
+  forEachSample(solidPhiCells_.dims(), [&](int i, int j, int k) {
     float s = 0.0f;
     for (int c = 0; c < 8; ++c)
       s += solidPhiNodes_(i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2));
@@ -435,7 +414,7 @@ void NbflipSolver::updateObstacles(double t) {
   staticSolidsSampled_ = true;
 }
 
-void NbflipSolver::closeThinSolids(double t) {
+void LiquidSolver::closeThinSolids(double t) {
   // A solid thinner than a cell can pass between two node layers: every node sample is positive,
   // every face stays open and the liquid falls through it. An SDF changes by at most the distance
   // travelled, so along a grid edge whose end values sum to less than h the solid may dip below
@@ -447,7 +426,7 @@ void NbflipSolver::closeThinSolids(double t) {
   constexpr int kSamples = 8;  // finds solids at least h/8 thick
   NodeField& closed = closedSolidPhi_;
   closed = solidPhiNodes_;  // copy-assignment reuses the storage of the last substep
-  forEachSample(solidPhiNodes_, [&](int i, int j, int k) {
+  forEachSample(solidPhiNodes_.dims(), [&](int i, int j, int k) {
     const float p = solidPhiNodes_(i, j, k);
     if (p <= 0.0f || p >= h) return;
     const Vec3d x0 = solidPhiNodes_.position(i, j, k);
@@ -472,10 +451,10 @@ void NbflipSolver::closeThinSolids(double t) {
   std::swap(solidPhiNodes_, closed);
 }
 
-void NbflipSolver::advectParticles(double dt) {
+void LiquidSolver::advectParticles(double dt) {
   // Only the solid push reads the positions before the step (copy-assignment reuses capacity).
   if (!obstacles_.empty()) previousPositions_ = particles_.position;
-  forEachParticle(particles_.size(), [&](std::size_t p) {
+  forEachIndex(particles_.size(), [&](std::size_t p) {
     // A forward trace is a backtrace with negative time.
     const Vec3d x = particles_.position[p].cast<double>();
     particles_.position[p] = backtrace(velocity_, x, -dt).cast<float>();
@@ -486,7 +465,7 @@ void NbflipSolver::advectParticles(double dt) {
   keepParticlesInDomain();
 }
 
-void NbflipSolver::advectGrid(double dt) {
+void LiquidSolver::advectGrid(double dt) {
   // phi^0 is read wherever the liquid can be after this substep: within cfl cells of the current
   // liquid, plus the interpolation stencil. u^0 is read only deeper than the combination band
   // (combineVelocities), so where phi < (cfl + 1 - r) h now, plus one cell of margin. Outside
@@ -502,7 +481,7 @@ void NbflipSolver::advectGrid(double dt) {
 }
 
 template <class F>
-void NbflipSolver::forEachActiveEmitter(double t, F&& f) const {
+void LiquidSolver::forEachActiveEmitter(double t, F&& f) const {
   for (std::size_t e = 0; e < scene_.emitters.size(); ++e) {
     const EmitterSettings& em = scene_.emitters[e];
     if (t < em.start || t > em.end) continue;
@@ -512,7 +491,7 @@ void NbflipSolver::forEachActiveEmitter(double t, F&& f) const {
   }
 }
 
-void NbflipSolver::emitLiquid(double t) {
+void LiquidSolver::emitLiquid(double t) {
   const GridGeometry& g = geometry_;
   const double h = g.h;
   const int ppc = scene_.solver.particlesPerCell;
@@ -575,12 +554,12 @@ void NbflipSolver::emitLiquid(double t) {
   });
 }
 
-void NbflipSolver::transferParticlesToGrid() {
+void LiquidSolver::transferParticlesToGrid() {
   sortParticlesByCell(particles_, geometry_, bins_);
   particlesToGrid(particles_, bins_, particleVelocity_, particleWeight_, particleMask_);
 }
 
-void NbflipSolver::updateLevelSet() {
+void LiquidSolver::updateLevelSet() {
   if (narrowBand()) {
     // phi = min(phi^0 + h, phi^p): the advected surface may shrink by at most one cell per step,
     // the particles decide the surface in the band (Ferstl et al. 2016, section 4).
@@ -590,7 +569,7 @@ void NbflipSolver::updateLevelSet() {
   }
 }
 
-void NbflipSolver::combineWithParticlePhi(const CellField* gridPhi, float gridShift) {
+void LiquidSolver::combineWithParticlePhi(const CellField* gridPhi, float gridShift) {
   // The union of spheres of radius 0.875 h closes every gap between jittered particles but puts
   // the surface that far beyond the outermost particles, while the liquid they sample ends about
   // 0.64 particle spacings beyond them (measured on a flat, still pool; the
@@ -599,30 +578,29 @@ void NbflipSolver::combineWithParticlePhi(const CellField* gridPhi, float gridSh
   // no hole can reopen), then erode by delta = radius - 0.64 spacing.
   const float delta = static_cast<float>(surfaceErosion());
   // The particles are still sorted as P2G left them (bins_).
-  const float far = static_cast<float>(redistanceBandCells() * geometry_.h);
+  const float far = static_cast<float>(levelSetReachCells() * geometry_.h);
   if (gridPhi)
     particleLevelSetMin(particles_, bins_, particleRadius(), far, *gridPhi, gridShift - delta,
                         liquidPhi_);
   else
     particleLevelSet(particles_, bins_, particleRadius(), far, liquidPhi_);
   smoothSurface(liquidPhi_, phiScratch_);
-  redistance(liquidPhi_, redistanceBandCells(), levelSetWorkspace_);
+  redistance(liquidPhi_, levelSetReachCells(), levelSetWorkspace_);
   // Erode, and no liquid inside solids: phi >= -solid_phi.
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
-                    [&](const auto& r) {
-                      for (std::size_t c = r.begin(); c < r.end(); ++c)
-                        liquidPhi_[c] = std::max(liquidPhi_[c] + delta, -solidPhiCells_[c]);
-                    });
+  forEachIndex(
+      liquidPhi_.size(),
+      [&](std::size_t c) { liquidPhi_[c] = std::max(liquidPhi_[c] + delta, -solidPhiCells_[c]); },
+      8192);
 }
 
-double NbflipSolver::particleRadius() const {
+double LiquidSolver::particleRadius() const {
   // 0.5 sqrt(3) 1.01 h, as in the reference NB-FLIP implementation (mantaflow's
   // unionParticleLevelset with radiusFactor 1): jittered particles leave gaps up to a sub-cell
   // diagonal, and a smaller radius opens spurious air bubbles inside the liquid.
   return 0.5 * std::sqrt(3.0) * 1.01 * geometry_.h;
 }
 
-double NbflipSolver::particleBandDepth() const {
+double LiquidSolver::particleBandDepth() const {
   // The paper's band -R <= phi <= 0 is measured on the particles' level set, the union of spheres
   // (as the reference implementation does: its phi is that union joined with phi^0 + h, never
   // eroded). Our phi is that union closed and eroded by delta, the liquid's own surface, which
@@ -632,21 +610,21 @@ double NbflipSolver::particleBandDepth() const {
   return std::max(bandWidth() - surfaceErosion(), combinationWidth());
 }
 
-double NbflipSolver::surfaceErosion() const {
+double LiquidSolver::surfaceErosion() const {
   const double spacing = geometry_.h / std::cbrt(double(scene_.solver.particlesPerCell));
   return std::max(0.0, particleRadius() - 0.64 * spacing);
 }
 
-void NbflipSolver::combineVelocities() {
+void LiquidSolver::combineVelocities() {
   const double r = combinationWidth();
   const bool nb = narrowBand();
   for (int a = 0; a < 3; ++a) {
-    auto& out = savedVelocity_[a];
+    auto& out = intermediateVelocity_[a];
     auto& valid = validFaces_[a];
     const auto& up = particleVelocity_[a];
     const auto& mask = particleMask_[a];
     const auto& u0 = gridAdvected_[a];
-    forEachSample(out, [&](int i, int j, int k) {
+    forEachSample(out.dims(), [&](int i, int j, int k) {
       const std::size_t f = out.index(i, j, k);
       if (nb) {
         // The sharp switch of NB-FLIP (paper Eq. 5): particle velocity in the combination band,
@@ -669,22 +647,20 @@ void NbflipSolver::combineVelocities() {
     });
   }
   // Faces next to the liquid without particle data get their neighbours' velocity.
-  extrapolate(savedVelocity_, validFaces_, 2, levelSetWorkspace_);
+  extrapolate(intermediateVelocity_, validFaces_, 2, levelSetWorkspace_);
 }
 
-void NbflipSolver::applyForces(double dt) {
+void LiquidSolver::applyForces(double dt) {
   for (int a = 0; a < 3; ++a) {
     const float dv = static_cast<float>(scene_.gravity[a] * dt);
-    auto& src = savedVelocity_[a].array().values();
+    auto& src = intermediateVelocity_[a].array().values();
     auto& dst = velocity_[a].array().values();
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, src.size(), 8192), [&](const auto& r) {
-      for (std::size_t f = r.begin(); f < r.end(); ++f)
-        dst[f] = src[f] + dv;
-    });
+    forEachIndex(
+        src.size(), [&](std::size_t f) { dst[f] = src[f] + dv; }, 8192);
   }
 }
 
-PressureResult NbflipSolver::solvePressure(double dt) {
+PressureResult LiquidSolver::solvePressure(double dt) {
   buildPressurePhi();
   PressureInput in{pressurePhi_,           faceOpen_, solidVelocity_,
                    scene_.domain.boundary, dt,        scene_.solver.density,
@@ -700,28 +676,30 @@ PressureResult NbflipSolver::solvePressure(double dt) {
   return projectPressure(velocity_, in, pressure_, validFaces_, pressureWorkspace_);
 }
 
-void NbflipSolver::extrapolateVelocity() {
-  extrapolate(velocity_, validFaces_, redistanceBandCells(), levelSetWorkspace_);
+void LiquidSolver::extrapolateVelocity() {
+  extrapolate(velocity_, validFaces_, levelSetReachCells(), levelSetWorkspace_);
   // Faces farther from the liquid than the extrapolation reaches are never read by particles or
   // the band; zero them so they cannot accumulate gravity step after step.
   for (int a = 0; a < 3; ++a) {
     auto& u = velocity_[a].array().values();
     const auto& valid = validFaces_[a].array().values();
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, u.size(), 8192), [&](const auto& r) {
-      for (std::size_t f = r.begin(); f < r.end(); ++f)
-        if (!valid[f]) u[f] = 0.0f;
-    });
+    forEachIndex(
+        u.size(),
+        [&](std::size_t f) {
+          if (!valid[f]) u[f] = 0.0f;
+        },
+        8192);
   }
 }
 
-void NbflipSolver::transferGridToParticles() {
+void LiquidSolver::transferGridToParticles() {
   switch (scene_.solver.method) {
     case Method::Pic:
-      gridToParticlesFlip(velocity_, savedVelocity_, 0.0, particles_);
+      gridToParticlesFlip(velocity_, intermediateVelocity_, 0.0, particles_);
       break;
     case Method::Flip:
     case Method::NbFlip:
-      gridToParticlesFlip(velocity_, savedVelocity_, scene_.solver.flipRatio, particles_);
+      gridToParticlesFlip(velocity_, intermediateVelocity_, scene_.solver.flipRatio, particles_);
       break;
     case Method::Apic:
       gridToParticlesApic(velocity_, particles_);
@@ -729,7 +707,7 @@ void NbflipSolver::transferGridToParticles() {
   }
 }
 
-void NbflipSolver::resampleParticles(double t) {
+void LiquidSolver::resampleParticles(double t) {
   // Ferstl et al. 2016, section 4.2: delete particles deeper than R; in the resampling band
   // -R <= phi <= -h keep between particles_per_cell and twice that per cell, new particles taking
   // the grid velocity. Nothing is added or removed in [-h, 0] so the surface is not disturbed.
@@ -743,14 +721,14 @@ void NbflipSolver::resampleParticles(double t) {
 
   std::vector<unsigned char>& keep = scratch_.keep;
   keep.assign(n, 1);
-  forEachParticle(n, [&](std::size_t p) {
+  forEachIndex(n, [&](std::size_t p) {
     if (liquidPhi_.interpolate(particles_.position[p].cast<double>()) < -band) keep[p] = 0;
   });
 
   const std::size_t cellCount = g.cellCount();
   std::vector<int>& toAdd = scratch_.toAdd;
   toAdd.assign(cellCount, 0);
-  forEachSample(liquidPhi_, [&](int i, int j, int k) {
+  forEachSample(liquidPhi_.dims(), [&](int i, int j, int k) {
     const std::size_t c = liquidPhi_.index(i, j, k);
     const double phi = liquidPhi_[c];
     if (phi < -band || phi > -h) return;
@@ -778,7 +756,7 @@ void NbflipSolver::resampleParticles(double t) {
   newPos.resize(added);
   newVel.resize(added);
   newKeep.assign(added, 0);
-  forEachSample(liquidPhi_, [&](int i, int j, int k) {
+  forEachSample(liquidPhi_.dims(), [&](int i, int j, int k) {
     const std::size_t c = liquidPhi_.index(i, j, k);
     for (int s = 0; s < toAdd[c]; ++s) {
       const std::size_t slot = offset[c] + s;
@@ -801,7 +779,7 @@ void NbflipSolver::resampleParticles(double t) {
 // ---------------------------------------------------------------------------------------------
 // The volume account
 
-void NbflipSolver::holdSurfaceVolume() {
+void LiquidSolver::holdSurfaceVolume() {
   // The level set rebuilt from particles gains volume where they spread (spray, thin sheets) and
   // loses it where a sheet is thinner than the grid can hold: move the surface by the one
   // distance d that makes the measured volume the target (a global level-set volume correction;
@@ -834,18 +812,18 @@ void NbflipSolver::holdSurfaceVolume() {
   // Values at the redistancing clamp (more than the band from the surface, which d < h/2 cannot
   // reach) keep it, so that the active set still finds its air and deep tiles there.
   const float erosion = static_cast<float>(surfaceErosion());
-  const float clamp = static_cast<float>(0.999 * redistanceBandCells() * h);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, liquidPhi_.size(), 8192),
-                    [&](const auto& r) {
-                      for (std::size_t c = r.begin(); c < r.end(); ++c) {
-                        if (frozen && emitterCells_[c]) continue;
-                        if (std::fabs(liquidPhi_[c] - erosion) >= clamp) continue;
-                        liquidPhi_[c] = std::max(liquidPhi_[c] + d, -solidPhiCells_[c]);
-                      }
-                    });
+  const float clamp = static_cast<float>(0.999 * levelSetReachCells() * h);
+  forEachIndex(
+      liquidPhi_.size(),
+      [&](std::size_t c) {
+        if (frozen && emitterCells_[c]) return;
+        if (std::fabs(liquidPhi_[c] - erosion) >= clamp) return;
+        liquidPhi_[c] = std::max(liquidPhi_[c] + d, -solidPhiCells_[c]);
+      },
+      8192);
 }
 
-void NbflipSolver::accountOutflow(double dt) {
+void LiquidSolver::accountOutflow(double dt) {
   // Liquid crossing an open side leaves the domain (keepParticlesInDomain drops its particles):
   // the volume flux u.n dt through each boundary face, times the wet part of the face. The wet
   // part is the fraction of 4 x 4 points on the face where phi, read as liquidVolume() reads it
@@ -886,7 +864,7 @@ void NbflipSolver::accountOutflow(double dt) {
     }
 }
 
-double NbflipSolver::liquidInEmitters(double t, double dt, const CellField& phi, bool advect,
+double LiquidSolver::liquidInEmitters(double t, double dt, const CellField& phi, bool advect,
                                       CellField& scratch) const {
   // The volume of {phi < 0} inside each active emitter's shape: the measure of max(phi, shape
   // distance) over the bricks the emitter touches (enclosedVolumeNear reads one cell around them,
@@ -913,14 +891,14 @@ double NbflipSolver::liquidInEmitters(double t, double dt, const CellField& phi,
 // ---------------------------------------------------------------------------------------------
 // Helpers
 
-void NbflipSolver::pushParticlesOutOfSolids(double t) {
+void LiquidSolver::pushParticlesOutOfSolids(double t) {
   if (obstacles_.empty()) return;
   const double h = geometry_.h;
   const double margin = 0.05 * h;
   const Vec3d lo = geometry_.origin, hi = geometry_.maxCorner();
   std::vector<unsigned char>& keep = scratch_.keep;
   keep.assign(particles_.size(), 1);
-  forEachParticle(particles_.size(), [&](std::size_t p) {
+  forEachIndex(particles_.size(), [&](std::size_t p) {
     Vec3d x = particles_.position[p].cast<double>();
     // The node samples screen out particles far from every solid; near one, use the exact SDF.
     if (solidPhiNodes_.interpolate(x) > 2.0 * h) return;
@@ -957,7 +935,7 @@ void NbflipSolver::pushParticlesOutOfSolids(double t) {
   if (std::find(keep.begin(), keep.end(), 0) != keep.end()) particles_.compact(keep);
 }
 
-void NbflipSolver::keepParticlesInDomain() {
+void LiquidSolver::keepParticlesInDomain() {
   const GridGeometry& g = geometry_;
   const auto& b = scene_.domain.boundary;
   const double margin = 1e-3 * g.h;
@@ -965,7 +943,7 @@ void NbflipSolver::keepParticlesInDomain() {
   std::vector<unsigned char>& keep = scratch_.keep;
   keep.assign(particles_.size(), 1);
   bool anyLost = false;
-  forEachParticle(particles_.size(), [&](std::size_t p) {
+  forEachIndex(particles_.size(), [&](std::size_t p) {
     Vec3f& x = particles_.position[p];
     for (int a = 0; a < 3; ++a) {
       if (x[a] < lo[a] + margin) {
@@ -986,12 +964,12 @@ void NbflipSolver::keepParticlesInDomain() {
   if (anyLost) particles_.compact(keep);
 }
 
-void NbflipSolver::buildPressurePhi() {
+void LiquidSolver::buildPressurePhi() {
   // A cell whose centre is inside a solid has no particles, so phi calls it air; left that way
   // the Poisson system would put p = 0 against every obstacle. Extend the liquid into such cells
   // from their liquid neighbours (Batty et al. 2007 do the same with their liquid phi).
   const Vec3i n = geometry_.cells;
-  forEachSample(pressurePhi_, [&](int i, int j, int k) {
+  forEachSample(pressurePhi_.dims(), [&](int i, int j, int k) {
     float phi = liquidPhi_(i, j, k);
     if (solidPhiCells_(i, j, k) < 0.0f && phi >= 0.0f) {
       const int off[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
@@ -1007,7 +985,7 @@ void NbflipSolver::buildPressurePhi() {
   });
 }
 
-void NbflipSolver::checkFinite() const {
+void LiquidSolver::checkFinite() const {
   const bool bad = tbb::parallel_reduce(
       tbb::blocked_range<std::size_t>(0, particles_.size(), 8192), false,
       [&](const auto& r, bool acc) {
@@ -1024,11 +1002,11 @@ void NbflipSolver::checkFinite() const {
 // ---------------------------------------------------------------------------------------------
 // Measurements and state
 
-double NbflipSolver::liquidVolume() const {
+double LiquidSolver::liquidVolume() const {
   return enclosedVolume(liquidPhi_);
 }
 
-double NbflipSolver::kineticEnergy() const {
+double LiquidSolver::kineticEnergy() const {
   const double h = geometry_.h;
   const Vec3i n = geometry_.cells;
   const double sum = tbb::parallel_reduce(
@@ -1050,7 +1028,7 @@ double NbflipSolver::kineticEnergy() const {
   return 0.5 * scene_.solver.density * sum * h * h * h;
 }
 
-std::size_t NbflipSolver::particlesInsideSolids() const {
+std::size_t LiquidSolver::particlesInsideSolids() const {
   if (obstacles_.empty()) return 0;
   return tbb::parallel_reduce(
       tbb::blocked_range<std::size_t>(0, particles_.size(), 4096), std::size_t{0},
@@ -1062,12 +1040,12 @@ std::size_t NbflipSolver::particlesInsideSolids() const {
       std::plus<std::size_t>());
 }
 
-SolverSnapshot NbflipSolver::snapshot() const {
+SolverSnapshot LiquidSolver::snapshot() const {
   return SolverSnapshot{time_,      substepCount_, particles_, velocity_,
                         liquidPhi_, pressure_,     volume_};
 }
 
-void NbflipSolver::restore(SolverSnapshot s) {
+void LiquidSolver::restore(SolverSnapshot s) {
   time_ = s.time;
   substepCount_ = s.substepCount;
   particles_ = std::move(s.particles);
