@@ -5,10 +5,12 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <mutex>
 #include <stdexcept>
 
 #include "solver/io/OutputFrame.h"
+#include "solver/scene/SceneJson.h"
 
 namespace nbflip {
 namespace {
@@ -268,6 +270,20 @@ std::vector<hsize_t> datasetShape(const H5::DataSet& ds) {
   return dims;
 }
 
+/// Throws unless dataset `name` has the shape readField gives a float field at `location` of a
+/// grid of `cells` (nothing is allocated or read).
+void requireFieldShape(const H5::Group& parent, const std::string& name, Location location,
+                       const Vec3i& cells) {
+  const Vec3i d = storageDims(location, cells);
+  const std::vector<hsize_t> expected = {static_cast<hsize_t>(d.z()), static_cast<hsize_t>(d.y()),
+                                         static_cast<hsize_t>(d.x())};
+  const std::vector<hsize_t> dims = datasetShape(openDataset<float>(parent, name));
+  if (dims != expected) {
+    throw std::runtime_error("dataset '" + name + "' has shape " + shapeText(dims) + ", expected " +
+                             shapeText(expected));
+  }
+}
+
 /// Reads dataset `name` into `out`, which must already have exactly `expected` elements laid out
 /// in `expected` shape (slowest axis first).
 template <class T>
@@ -348,15 +364,30 @@ CheckpointData readCheckpointLayout(const H5::H5File& h5) {
   data.geometry.cells = Vec3i(cells[0], cells[1], cells[2]);
   data.geometry.h = readScalarAttribute<double>(grid, "cell_size");
   data.geometry.origin = Vec3d(origin[0], origin[1], origin[2]);
-  if ((data.geometry.cells.array() < 1).any() || !(data.geometry.h > 0.0)) {
-    throw std::runtime_error("grid has no cells or a non-positive cell size");
+  if ((data.geometry.cells.array() < 1).any() || !(data.geometry.h > 0.0) ||
+      !std::isfinite(data.geometry.h) || !data.geometry.origin.allFinite()) {
+    throw std::runtime_error("grid has no cells, a non-positive cell size or a non-finite origin");
   }
+  // The sizes below come from the file and decide what is allocated: a damaged 40 KB file must
+  // not cost gigabytes (or overflow). Every checkpoint was written by a run of a scene within the
+  // hard scene limits, and its datasets must have the grid's shapes before anything is allocated.
+  const SceneLimits limits;
+  const double cellCount = data.geometry.cells.cast<double>().prod();
+  if ((data.geometry.cells.array() > limits.maxResolution).any() || cellCount > limits.maxCells) {
+    throw std::runtime_error("grid of " +
+                             shapeText({hsize_t(cells[0]), hsize_t(cells[1]), hsize_t(cells[2])}) +
+                             " cells is beyond the scene limits");
+  }
+  const char* names[3] = {"u", "v", "w"};
+  requireFieldShape(grid, "liquid_phi", Location::CellCenter, data.geometry.cells);
+  requireFieldShape(grid, "pressure", Location::CellCenter, data.geometry.cells);
+  for (int a = 0; a < 3; ++a)
+    requireFieldShape(grid, names[a], faceLocation(a), data.geometry.cells);
   data.liquidPhi = makeCellField(data.geometry);
   data.pressure = makeCellField(data.geometry);
   data.velocity = MacGrid(data.geometry);
   readField(grid, "liquid_phi", data.liquidPhi);
   readField(grid, "pressure", data.pressure);
-  const char* names[3] = {"u", "v", "w"};
   for (int a = 0; a < 3; ++a)
     readField(grid, names[a], data.velocity[a]);
 
@@ -368,6 +399,11 @@ CheckpointData readCheckpointLayout(const H5::H5File& h5) {
                              ", expected (N, 3)");
   }
   const hsize_t n = shape[0];
+  // Seeding puts at most 64 per cell (particles_per_cell); twice that leaves room for emitters.
+  if (static_cast<double>(n) > 128.0 * cellCount) {
+    throw std::runtime_error("dataset 'position' holds " + std::to_string(n) +
+                             " particles, more than 128 per cell of the grid");
+  }
   Particles& p = data.particles;
   p.position.resize(n);
   p.velocity.resize(n);

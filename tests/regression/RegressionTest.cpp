@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,11 @@ struct Input {
   std::string kind;  ///< "regression" or "corpus"
   std::filesystem::path file;
 };
+
+// gtest names a failed case by its parameter: the file, not the struct's bytes.
+void PrintTo(const Input& input, std::ostream* os) {
+  *os << input.file;
+}
 
 std::vector<Input> inputs() {
   const std::filesystem::path root = NBFLIP_SOURCE_DIR;
