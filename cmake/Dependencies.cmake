@@ -11,6 +11,9 @@ find_package(PNG REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
+# nbflipd's HTTP transport (server/HttpServer.cpp); header-only parts of Boost 1.74.
+find_package(Boost 1.74 REQUIRED)
+# The tests' and the tools' HTTP client.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 # The compare report's plots; drawn by the pngcairo device of plplot-driver-cairo at run time.
 pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)

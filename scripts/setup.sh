@@ -5,7 +5,7 @@ set -euo pipefail
 
 PACKAGES=(
   g++ make cmake ninja-build pkg-config
-  libeigen3-dev libopenvdb-dev libboost-iostreams-dev libtbb-dev
+  libeigen3-dev libopenvdb-dev libboost-iostreams-dev libboost-dev libtbb-dev
   libcpp-httplib-dev nlohmann-json3-dev libhdf5-dev libsqlite3-dev libpng-dev libassimp-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev libplplot-dev plplot-driver-cairo
   python3 python3-h5py python3-openvdb python3-numpy libopenvdb-tools hdf5-tools curl

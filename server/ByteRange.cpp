@@ -3,17 +3,11 @@
 #include <charconv>
 #include <optional>
 
+#include "server/HeaderText.h"
+
 namespace nbflip::server {
 
 namespace {
-
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t'))
-    s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t'))
-    s.remove_suffix(1);
-  return s;
-}
 
 std::optional<std::uint64_t> parseDigits(std::string_view s) {
   if (s.empty() || s.size() > 19) return std::nullopt;
@@ -33,16 +27,16 @@ ByteRange refuse(const char* reason) {
 }  // namespace
 
 ByteRange parseByteRange(std::string_view header, std::uint64_t size) {
-  header = trim(header);
+  header = trimOws(header);
   if (header.empty()) return {};
   constexpr std::string_view unit = "bytes=";
   if (header.substr(0, unit.size()) != unit) return refuse("only the 'bytes' range unit is served");
-  const std::string_view spec = trim(header.substr(unit.size()));
+  const std::string_view spec = trimOws(header.substr(unit.size()));
   if (spec.find(',') != std::string_view::npos) return refuse("only a single range is served");
   const auto dash = spec.find('-');
   if (dash == std::string_view::npos) return refuse("a range needs the form first-last");
-  const std::string_view a = trim(spec.substr(0, dash));
-  const std::string_view b = trim(spec.substr(dash + 1));
+  const std::string_view a = trimOws(spec.substr(0, dash));
+  const std::string_view b = trimOws(spec.substr(dash + 1));
   if (size == 0) return refuse("the file is empty");
 
   ByteRange r;

@@ -10,7 +10,7 @@ target_compile_options(nbflip_server PRIVATE ${NBFLIP_WARNINGS})
 # The dashboard's files (web/CMakeLists.txt) sit in share/nbflip/web, found from the executable.
 target_compile_definitions(nbflip_server PRIVATE
                            NBFLIP_WEB_DIR_FROM_BIN="${NBFLIP_DATA_DIR_FROM_BIN}/web")
-target_link_libraries(nbflip_server PUBLIC nbflip_solver PkgConfig::HTTPLIB SQLite::SQLite3
+target_link_libraries(nbflip_server PUBLIC nbflip_solver Boost::headers SQLite::SQLite3
                       OpenSSL::Crypto nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
 
 add_executable(nbflipd main.cpp)

@@ -3,17 +3,13 @@
 // and the tests start and stop exactly the same thing.
 #include <atomic>
 #include <memory>
-#include <thread>
 
 #include "server/DaemonConfig.h"
 #include "server/HttpApi.h"
+#include "server/HttpServer.h"
 #include "server/JobStore.h"
 #include "server/Metrics.h"
 #include "server/WorkerPool.h"
-
-namespace httplib {
-class Server;
-}
 
 namespace nbflip::server {
 
@@ -25,7 +21,8 @@ class Daemon {
   Daemon& operator=(const Daemon&) = delete;
 
   /// Opens the store (completing what the last run left: requeues running jobs), binds, serves
-  /// /healthz at once, then starts the workers. Returns the bound port. Throws on failure.
+  /// /healthz at once, then starts the workers. Returns the bound port. Throws on failure,
+  /// including an address beyond loopback without a token unless allowUnauthenticated is set.
   int start();
   /// Graceful stop: refuses new jobs, suspends running ones (checkpoint, back to the queue),
   /// ends event streams, stops HTTP. Idempotent.
@@ -41,8 +38,7 @@ class Daemon {
   std::unique_ptr<JobStore> store_;
   std::unique_ptr<WorkerPool> workers_;
   std::unique_ptr<ApiContext> context_;
-  std::unique_ptr<httplib::Server> http_;
-  std::thread httpThread_;
+  std::unique_ptr<HttpServer> http_;
   int port_ = 0;
   bool stopped_ = false;
 };

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <chrono>
 #include <fstream>
 #include <sstream>
 #include <thread>
@@ -16,9 +17,22 @@ int DaemonConfig::effectiveThreadsPerJob() const {
   return std::max(1, cores / std::max(1, workers));
 }
 
-int DaemonConfig::effectiveMaxEventStreams() const {
-  if (maxEventStreams > 0) return maxEventStreams;
-  return std::max(1, httpThreads - 32);
+HttpLimits DaemonConfig::httpLimits() const {
+  const auto ms = [](double seconds) {
+    return std::chrono::milliseconds(static_cast<std::int64_t>(seconds * 1000.0));
+  };
+  HttpLimits l;
+  l.maxRequestLineBytes = maxRequestLineBytes;
+  l.maxHeaderBytes = maxHeaderBytes;
+  l.maxHeaderCount = maxHeaderCount;
+  l.maxBodyBytes = maxBodyBytes;
+  l.headerTimeout = ms(headerTimeoutSeconds);
+  l.bodyTimeout = ms(bodyTimeoutSeconds);
+  l.idleTimeout = ms(idleTimeoutSeconds);
+  l.writeTimeout = ms(writeTimeoutSeconds);
+  l.maxConnectionsPerClient = maxConnectionsPerClient;
+  l.handlerThreads = httpThreads;
+  return l;
 }
 
 namespace {
@@ -88,17 +102,18 @@ struct DaemonCli {
     number("--threads-per-job", config.threadsPerJob,
            "solver threads per job (default: cores / workers)", 1, false);
     number("--http-threads", config.httpThreads,
-           "HTTP worker threads; each open event stream holds one", 8);
+           "threads running request handlers (event streams and slow clients hold none)", 2);
     app.add_option("--token-file", tokenFile,
                    "require 'Authorization: Bearer <token>' (or set NBFLIP_TOKEN)");
+    app.add_flag("--allow-unauthenticated", config.allowUnauthenticated,
+                 "listen beyond loopback without a token (anyone who reaches it may use it)");
     number("--max-body-bytes", config.maxBodyBytes, "largest request body", 1);
     number("--max-mesh-triangles", config.maxMeshTriangles, "largest uploaded mesh", 1);
     number("--max-cells", config.maxCells, "grid cells per job", 64);
     number("--max-resolution", config.maxResolution, "largest domain resolution", 4);
     number("--max-frames", config.maxFrames, "frames per job", 1);
     number("--max-queued", config.maxQueued, "queued jobs before POST answers 429", 1);
-    number("--max-event-streams", config.maxEventStreams,
-           "open /events streams (default: http-threads - 32)", 1, false);
+    number("--max-event-streams", config.maxEventStreams, "open /events streams", 1);
     number("--keep-alive-seconds", config.keepAliveSeconds, "SSE keep-alive comment interval", 1);
     number("--job-memory-scale", config.jobMemoryScale,
            "multiplies each job's estimated memory limit", 0.1);
@@ -106,6 +121,21 @@ struct DaemonCli {
            "memory limit per job process in MB (default: estimated from the scene)", 1, false);
     number("--job-wall-seconds", config.jobWallSeconds,
            "wall time after which a job's process is killed (default: no limit)", 1, false);
+    number("--max-request-line-bytes", config.maxRequestLineBytes,
+           "longest request line (414 beyond)", 64);
+    number("--max-header-bytes", config.maxHeaderBytes,
+           "request line + header lines, in bytes (431 beyond)", 256);
+    number("--max-header-count", config.maxHeaderCount, "header lines per request (431 beyond)", 1);
+    number("--header-timeout-seconds", config.headerTimeoutSeconds,
+           "a request head must arrive whole within this (408)", 0.1);
+    number("--body-timeout-seconds", config.bodyTimeoutSeconds,
+           "a request body must arrive whole within this after the head (408)", 0.1);
+    number("--idle-timeout-seconds", config.idleTimeoutSeconds,
+           "idle keep-alive connections close after this", 0.1);
+    number("--write-timeout-seconds", config.writeTimeoutSeconds,
+           "a client that takes longer to accept one write is disconnected", 0.1);
+    number("--max-connections-per-client", config.maxConnectionsPerClient,
+           "open connections per remote address (503 beyond)", 1);
   }
 };
 

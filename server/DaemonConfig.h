@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "server/HttpServer.h"
+
 namespace nbflip::server {
 
 struct DaemonConfig {
@@ -17,16 +19,14 @@ struct DaemonConfig {
   std::filesystem::path webDir;
   int workers = 1;        ///< jobs run concurrently (FIFO queue)
   int threadsPerJob = 0;  ///< solver threads per job; 0 = cores / workers
-  int httpThreads = 256;  ///< each open event stream holds one of these
+  int httpThreads = 16;   ///< threads running request handlers; event streams hold none
   std::string token;      ///< empty = no authentication (from --token-file or NBFLIP_TOKEN)
+  bool allowUnauthenticated = false;  ///< needed to listen beyond loopback without a token
   std::size_t maxBodyBytes = 64u << 20;
   std::size_t maxMeshTriangles = 2'000'000;
   double maxCells = 16.8e6;  ///< cells per job (256^3)
   int maxResolution = 512;
   int maxFrames = 10'000;
-  int maxQueued = 10'000;     ///< queued jobs before POST answers 429
-  int maxEventStreams = 0;    ///< 0 = httpThreads - 32, so plain requests always find a thread
-  int keepAliveSeconds = 15;  ///< SSE comment interval
   /// Job processes (docs/ARCHITECTURE.md section 7): their memory limit is the scene's estimate
   /// (server/JobLimits.h) times jobMemoryScale, or jobMemoryMb outright when set.
   double jobMemoryScale = 1.0;
@@ -34,9 +34,21 @@ struct DaemonConfig {
   double jobWallSeconds = 0.0;  ///< a job's process is killed after this long; 0 = no limit
   /// Not a flag: the binary that runs jobs (`run-job`). In-process test daemons set nbflipd's.
   std::filesystem::path jobExecutable = "/proc/self/exe";
+  int maxQueued = 10'000;      ///< queued jobs before POST answers 429
+  int maxEventStreams = 1024;  ///< open /events streams (each costs a socket, not a thread)
+  int keepAliveSeconds = 15;   ///< SSE comment interval
+  // What one client may cost the HTTP transport (HttpLimits in server/HttpServer.h).
+  std::size_t maxRequestLineBytes = 8 * 1024;  ///< 414 beyond
+  std::size_t maxHeaderBytes = 64 * 1024;      ///< request line + header lines; 431 beyond
+  std::size_t maxHeaderCount = 100;            ///< header lines; 431 beyond
+  double headerTimeoutSeconds = 10;   ///< a request head must arrive whole within this: 408
+  double bodyTimeoutSeconds = 60;     ///< and its body within this after the head: 408
+  double idleTimeoutSeconds = 5;      ///< keep-alive connections close after this idle
+  double writeTimeoutSeconds = 10;    ///< each write to a client (an SSE chunk too) or close
+  int maxConnectionsPerClient = 256;  ///< open connections per remote address; more: 503
 
   int effectiveThreadsPerJob() const;
-  int effectiveMaxEventStreams() const;
+  HttpLimits httpLimits() const;
 };
 
 struct DaemonArgs {

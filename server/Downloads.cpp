@@ -79,17 +79,14 @@ void handleDownload(const ApiContext& ctx, const HttpRequest& req, HttpResponse&
   }
   res.contentType = frameFileKind(*kind).mediaType;
   if (length == 0) return;
-  res.stream = BodyStream{length,
-                          [file, first](std::uint64_t offset, std::size_t want, BodySink& sink) {
-                            char buffer[64 * 1024];
-                            const std::size_t n = std::min(want, sizeof buffer);
-                            const ssize_t got =
-                                ::pread(file->fd, buffer, n, static_cast<off_t>(first + offset));
-                            if (got <= 0)
-                              return false;  // the file shrank under us: abort the response
-                            return sink.write(buffer, static_cast<std::size_t>(got));
-                          },
-                          nullptr};
+  res.stream = BodyStream{
+      length, [file, first](std::uint64_t offset, std::size_t want, BodySink& sink) {
+        char buffer[64 * 1024];
+        const std::size_t n = std::min(want, sizeof buffer);
+        const ssize_t got = ::pread(file->fd, buffer, n, static_cast<off_t>(first + offset));
+        if (got <= 0) return false;  // the file shrank under us: abort the response
+        return sink.write(buffer, static_cast<std::size_t>(got));
+      }};
 }
 
 }  // namespace nbflip::server

@@ -1,4 +1,5 @@
 // GET /v1/jobs/{id}/events: Server-Sent Events replayed from the stored event log, then live.
+#include <chrono>
 #include <memory>
 
 #include "server/ApiError.h"
@@ -10,32 +11,44 @@ namespace nbflip::server {
 
 namespace {
 
-/// One turn of an event stream: sends what is new since `last`, or waits for it (sending a
-/// keep-alive comment when the wait times out), or ends the stream once the job is terminal and
-/// everything was sent. Returns false when the client is gone.
-bool writeEvents(const ApiContext& c, const std::string& id, std::int64_t& last, BodySink& sink) {
-  if (c.stopping) {
-    sink.done();
+/// Where one event stream is. The transport's pump polls it (LiveStream): the stream holds no
+/// thread while it waits for its job.
+struct EventCursor {
+  const ApiContext* c;
+  std::string id;
+  std::int64_t last = 0;
+  bool check = true;  ///< look in the store: something may be new
+  std::chrono::steady_clock::time_point lastSent = std::chrono::steady_clock::now();
+};
+
+/// One turn: appends what is new since `last` to `out`, or a keep-alive comment when nothing
+/// was sent for keepAliveSeconds; false once the job is terminal (or gone) and everything was
+/// sent, or at shutdown. Cheap when nothing happened: the store's in-memory sequence numbers
+/// say whether this job has news, and only then is the database read.
+bool pollEvents(EventCursor& s, std::string& out) {
+  const ApiContext& c = *s.c;
+  if (c.stopping) return false;
+  const auto now = std::chrono::steady_clock::now();
+  const bool keepAliveDue = now - s.lastSent >= std::chrono::seconds(c.config.keepAliveSeconds);
+  if (!s.check && !keepAliveDue &&
+      !c.store.waitForEvent(s.id, s.last, std::chrono::milliseconds(0)))
     return true;
-  }
-  const auto events = c.store.eventsAfter(id, last, 256);
+  const auto events = c.store.eventsAfter(s.id, s.last, 256);
   if (!events.empty()) {
-    std::string chunk;
     for (const StoredEvent& e : events) {
-      chunk += "id: " + std::to_string(e.seq) + "\nevent: " + e.type + "\ndata: " + e.data + "\n\n";
-      last = e.seq;
+      out += "id: " + std::to_string(e.seq) + "\nevent: " + e.type + "\ndata: " + e.data + "\n\n";
+      s.last = e.seq;
     }
-    return sink.write(chunk.data(), chunk.size());
-  }
-  const auto job = c.store.get(id);
-  if (!job || isTerminal(job->status)) {
-    sink.done();
+    s.check = true;  // there may be more than one batch
+    s.lastSent = now;
     return true;
   }
-  // Only this job's events (or its deletion, or shutdown) wake the stream.
-  if (!c.store.waitForEvent(id, last, std::chrono::seconds(c.config.keepAliveSeconds))) {
-    static const std::string comment = ": keep-alive\n\n";
-    return sink.write(comment.data(), comment.size());
+  const auto job = c.store.get(s.id);
+  if (!job || isTerminal(job->status)) return false;
+  s.check = false;
+  if (keepAliveDue) {
+    out += ": keep-alive\n\n";
+    s.lastSent = now;
   }
   return true;
 }
@@ -56,8 +69,8 @@ std::int64_t lastEventId(const HttpRequest& req) {
 void handleEvents(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res) {
   const std::string id = requireJobId(req);
   requireJob(ctx, id);
-  auto last = std::make_shared<std::int64_t>(lastEventId(req));
-  if (ctx.metrics.openEventStreams.fetch_add(1) >= ctx.config.effectiveMaxEventStreams()) {
+  const std::int64_t last = lastEventId(req);
+  if (ctx.metrics.openEventStreams.fetch_add(1) >= ctx.config.maxEventStreams) {
     ctx.metrics.openEventStreams.fetch_sub(1);
     throw ApiError(503, "too-many-streams", "too many open event streams; retry later")
         .withHeader("Retry-After", "5");
@@ -66,19 +79,10 @@ void handleEvents(const ApiContext& ctx, const HttpRequest& req, HttpResponse& r
   res.setHeader("X-Accel-Buffering", "no");
   res.status = 200;
   res.contentType = "text/event-stream";
+  auto cursor = std::make_shared<EventCursor>(EventCursor{&ctx, id, last});
   const ApiContext* c = &ctx;
-  res.stream =
-      BodyStream{std::nullopt,
-                 [c, id, last](std::uint64_t /*offset*/, std::size_t /*want*/, BodySink& sink) {
-                   // Called outside dispatch's try block: an exception here would end the process.
-                   try {
-                     return writeEvents(*c, id, *last, sink);
-                   } catch (const std::exception& e) {
-                     logLine("error", "event stream failed", {{"job", id}, {"error", e.what()}});
-                     return false;
-                   }
-                 },
-                 [c] { c->metrics.openEventStreams.fetch_sub(1); }};
+  res.live = LiveStream{[cursor](std::string& out) { return pollEvents(*cursor, out); },
+                        [c] { c->metrics.openEventStreams.fetch_sub(1); }};
 }
 
 }  // namespace nbflip::server

@@ -9,10 +9,8 @@
 #include "server/HttpMessage.h"
 #include "server/JobJson.h"
 #include "server/Log.h"
+#include "server/MultipartForm.h"
 #include "solver/errors/Errors.h"
-
-// The only API file that sees the library (see HttpMessage.h).
-#include <httplib.h>
 
 namespace nbflip::server {
 
@@ -62,64 +60,39 @@ const Route kRoutes[] = {
 };
 
 // ---------------------------------------------------------------------------------------------
-// Our response -> the library's
+// Routing and dispatch: the one place exceptions become problem responses.
 
-class DataSinkAdapter : public BodySink {
- public:
-  explicit DataSinkAdapter(httplib::DataSink& sink) : sink_(sink) {}
-  bool write(const char* data, std::size_t size) override { return sink_.write(data, size); }
-  void done() override { sink_.done(); }
-
- private:
-  httplib::DataSink& sink_;
-};
-
-void toLibrary(HttpResponse&& from, httplib::Response& to) {
-  to.status = from.status;
-  for (const auto& [name, value] : from.headers)
-    to.set_header(name, value);
-  if (!from.stream) {
-    if (!from.body.empty() || !from.contentType.empty())
-      to.set_content(from.body, from.contentType);
-    return;
-  }
-  auto next = std::move(from.stream->next);
-  auto finished = std::move(from.stream->finished);
-  httplib::ContentProviderResourceReleaser release = nullptr;
-  if (finished) release = [finished](bool /*success*/) { finished(); };
-  if (from.stream->length) {
-    to.set_content_provider(
-        *from.stream->length, from.contentType,
-        [next](std::size_t offset, std::size_t want, httplib::DataSink& sink) {
-          DataSinkAdapter adapter(sink);
-          return next(offset, want, adapter);
-        },
-        release);
-  } else {
-    to.set_chunked_content_provider(
-        from.contentType,
-        [next](std::size_t offset, httplib::DataSink& sink) {
-          DataSinkAdapter adapter(sink);
-          return next(offset, 0, adapter);
-        },
-        release);
-  }
+/// The route patterns, compiled once.
+const std::vector<std::regex>& routePatterns() {
+  static const std::vector<std::regex> patterns = [] {
+    std::vector<std::regex> all;
+    for (const Route& route : kRoutes)
+      all.emplace_back(route.pattern);
+    return all;
+  }();
+  return patterns;
 }
 
-// ---------------------------------------------------------------------------------------------
-// Dispatch: the one place exceptions become problem responses.
-
-void sendLibraryProblem(httplib::Response& res, const ApiError& e) {
-  HttpResponse problem;
-  problem.sendProblem(e);
-  toLibrary(std::move(problem), res);
+std::string upper(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::toupper(c)); });
+  return s;
 }
 
-void dispatch(const ApiContext& ctx, const Route& route, const httplib::Request& libReq,
-              httplib::Response& libRes) {
-  const HttpRequest req(libReq);
+/// A multipart/form-data body becomes the request's parts before the handler sees it.
+void readParts(HttpRequest& req) {
+  if (req.mediaType() != "multipart/form-data") return;
+  const std::string boundary = multipartBoundary(req.header("Content-Type"));
+  if (boundary.empty())
+    throw ApiError(400, "malformed-multipart",
+                   "the multipart/form-data Content-Type has no valid boundary parameter");
+  req.setParts(parseMultipart(req.body(), boundary));
+}
+
+HttpResponse dispatch(const ApiContext& ctx, const Route& route, HttpRequest& req) {
   HttpResponse res;
   try {
+    readParts(req);
     route.handler(ctx, req, res);
   } catch (const ApiError& e) {
     res = HttpResponse();
@@ -144,7 +117,40 @@ void dispatch(const ApiContext& ctx, const Route& route, const httplib::Request&
     res.sendProblem(ApiError(500, "internal-error", e.what()));
   }
   ctx.metrics.countRequest(route.path, req.method(), res.status);
-  toLibrary(std::move(res), libRes);
+  return res;
+}
+
+/// The route for the request's method and path, or the 404 / 405 (with Allow) problem. HEAD is
+/// GET without the body (the transport leaves it out).
+HttpResponse route(const ApiContext& ctx, HttpRequest& req) {
+  const std::string method = req.method() == "HEAD" ? "GET" : req.method();
+  std::string allowed;
+  const auto& patterns = routePatterns();
+  for (std::size_t i = 0; i < std::size(kRoutes); ++i) {
+    std::smatch match;
+    if (!std::regex_match(req.path(), match, patterns[i])) continue;
+    if (upper(kRoutes[i].method) != method) {
+      allowed += (allowed.empty() ? "" : ", ") + upper(kRoutes[i].method);
+      continue;
+    }
+    std::vector<std::string> params;
+    for (std::size_t n = 1; n < match.size(); ++n)
+      params.push_back(match.str(n));
+    req.setPathParams(std::move(params));
+    return dispatch(ctx, kRoutes[i], req);
+  }
+  HttpResponse res;
+  if (!allowed.empty()) {
+    res.sendProblem(ApiError(405, "method-not-allowed",
+                             req.method().substr(0, 32) + " is not allowed here; use " + allowed)
+                        .withHeader("Allow", allowed));
+  } else {
+    res.sendProblem(
+        ApiError(404, "not-found",
+                 "no route for " + req.method().substr(0, 32) + " " + req.path().substr(0, 200)));
+  }
+  ctx.metrics.countRequest("unmatched", req.method(), res.status);
+  return res;
 }
 
 bool tokenMatches(const std::string& header, const std::string& token) {
@@ -156,29 +162,14 @@ bool tokenMatches(const std::string& header, const std::string& token) {
   return diff == 0;
 }
 
-/// Runs before cpp-httplib reads the body, so refusals here cost the server nothing.
-httplib::Server::HandlerResponse screen(const ApiContext& ctx, const httplib::Request& req,
-                                        httplib::Response& res) {
-  // cpp-httplib 0.11.4 slices every routed response body by the request's parsed Range header
-  // (without clamping, and rewriting the Content-Type for several ranges); ranges are answered
-  // by handleDownload alone. 0.11.4 has no hook that passes the request as mutable and no option
-  // to turn its range handling off, so the parsed ranges are cleared here, once, before any
-  // handler runs: the Request is the library's own non-const local, so this is well defined.
-  auto& mutableReq = const_cast<httplib::Request&>(req);
-  mutableReq.ranges.clear();
-  // A request with neither Content-Length nor Transfer-Encoding has no body (RFC 9112 6.3), but
-  // 0.11.4 reads a POST or DELETE body until the client closes, which a keep-alive client never
-  // does: `curl -X POST .../cancel` waited for the read timeout and got 400. Saying so here, in
-  // the same place, makes the library read the empty body.
-  if (!req.has_header("Content-Length") && !req.has_header("Transfer-Encoding"))
-    mutableReq.set_header("Content-Length", "0");
-  const HttpRequest request(req);
+/// Runs on the head, before any body byte is read, so refusals here cost the server nothing.
+std::optional<HttpResponse> screen(const ApiContext& ctx, const HttpRequest& request) {
   std::optional<ApiError> refusal;
   std::string te = request.header("Transfer-Encoding");
   std::transform(te.begin(), te.end(), te.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   if (te.find("chunked") != std::string::npos) {
-    // 0.11.4 does not apply the payload limit to chunked bodies; a length is required instead.
+    // A length up front lets the body limit refuse a body before it is read.
     refusal = ApiError(411, "length-required",
                        "send the body with a Content-Length (chunked uploads are not accepted)");
   } else if (!ctx.config.token.empty() && request.path() != "/healthz" &&
@@ -187,45 +178,12 @@ httplib::Server::HandlerResponse screen(const ApiContext& ctx, const httplib::Re
     refusal = ApiError(401, "unauthorized", "this server needs 'Authorization: Bearer <token>'");
     refusal->withHeader("WWW-Authenticate", "Bearer");
   }
-  if (!refusal) return httplib::Server::HandlerResponse::Unhandled;
+  if (!refusal) return std::nullopt;
   refusal->withHeader("Connection", "close");
-  sendLibraryProblem(res, *refusal);
-  ctx.metrics.countRequest("screened", req.method, res.status);
-  return httplib::Server::HandlerResponse::Handled;
-}
-
-/// Errors raised by the library itself (no route, body too large, bad request line, malformed
-/// Range) get a problem body like every other error.
-void describeLibraryError(const ApiContext& ctx, const httplib::Request& req,
-                          httplib::Response& res) {
-  std::string detail = statusTitle(res.status);
-  std::vector<std::pair<std::string, std::string>> headers;
-  if (res.status == 404) {
-    std::string allowed;
-    for (const Route& route : kRoutes) {
-      if (std::regex_match(req.path, std::regex(route.pattern)))
-        allowed += (allowed.empty() ? "" : ", ") + std::string(route.method);
-    }
-    if (!allowed.empty()) {
-      std::transform(allowed.begin(), allowed.end(), allowed.begin(),
-                     [](unsigned char c) { return static_cast<char>(std::toupper(c)); });
-      res.status = 405;
-      res.set_header("Allow", allowed);
-      detail = req.method + " is not allowed here; use " + allowed;
-    } else {
-      detail = "no route for " + req.method + " " + req.path.substr(0, 200);
-    }
-  } else if (res.status == 413) {
-    detail = "the body is larger than this server's limit of " +
-             std::to_string(ctx.config.maxBodyBytes) + " bytes";
-  } else if (res.status == 416) {
-    detail = "the Range header is malformed";
-  }
-  res.set_content(dumpJson(problemBody(res.status, defaultSlug(res.status), detail)),
-                  kProblemMediaType);
-  // The error handler answers Unhandled (below), and then the library adds no length itself.
-  res.set_header("Content-Length", std::to_string(res.body.size()));
-  ctx.metrics.countRequest("unmatched", req.method, res.status);
+  HttpResponse res;
+  res.sendProblem(*refusal);
+  ctx.metrics.countRequest("screened", request.method(), res.status);
+  return res;
 }
 
 }  // namespace
@@ -237,44 +195,23 @@ std::vector<RouteSpec> apiRoutes() {
   return routes;
 }
 
-void installApi(httplib::Server& server, const ApiContext& context) {
+HttpService apiService(const ApiContext& context) {
   const ApiContext* ctx = &context;
-  for (const Route& route : kRoutes) {
-    const Route* r = &route;
-    auto handler = [ctx, r](const httplib::Request& req, httplib::Response& res) {
-      dispatch(*ctx, *r, req, res);
-    };
-    const std::string m = route.method;
-    if (m == "get") server.Get(route.pattern, handler);
-    if (m == "post") server.Post(route.pattern, handler);
-    if (m == "delete") server.Delete(route.pattern, handler);
-  }
-
-  server.set_pre_routing_handler([ctx](const httplib::Request& req, httplib::Response& res) {
-    return screen(*ctx, req, res);
-  });
-  // Called for every status >= 400. Answering Unhandled keeps the library from applying the
-  // request's ranges to the body of its own errors (a malformed Range can leave some parsed, and
-  // the screen has not run for those); dispatch's own problems pass through unchanged.
-  server.set_error_handler(httplib::Server::HandlerWithResponse(
-      [ctx](const httplib::Request& req, httplib::Response& res) {
-        if (res.get_header_value("Content-Type") != kProblemMediaType)
-          describeLibraryError(*ctx, req, res);
-        return httplib::Server::HandlerResponse::Unhandled;
-      }));
-  server.set_exception_handler(
-      [](const httplib::Request&, httplib::Response& res, std::exception_ptr) {
-        res.status = 500;
-        res.set_content(dumpJson(problemBody(500, "internal-error", "unexpected failure")),
-                        kProblemMediaType);
-      });
-  server.set_logger([](const httplib::Request& req, const httplib::Response& res) {
+  HttpService service;
+  service.screen = [ctx](const HttpRequest& head) { return screen(*ctx, head); };
+  service.handle = [ctx](HttpRequest& req) { return route(*ctx, req); };
+  service.refused = [ctx](const std::string& method, int status) {
+    ctx->metrics.countRequest("refused", method.substr(0, 32), status);
+  };
+  service.answered = [](const std::string& method, const std::string& path,
+                        const std::string& remote, int status) {
     logLine("info", "http",
-            {{"method", req.method},
-             {"path", req.path.substr(0, 200)},
-             {"status", res.status},
-             {"remote", req.remote_addr}});
-  });
+            {{"method", method.substr(0, 32)},
+             {"path", path.substr(0, 200)},
+             {"status", status},
+             {"remote", remote}});
+  };
+  return service;
 }
 
 }  // namespace nbflip::server

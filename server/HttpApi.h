@@ -1,20 +1,18 @@
 #pragma once
-// The REST API of docs/ARCHITECTURE.md section 5 on cpp-httplib: the route table, and dispatch, the one place
-// where exceptions become RFC 9457 problem responses. The handlers live in the files
-// ApiHandlers.h lists, and see the project's HttpRequest/HttpResponse, not the library.
+// The REST API of docs/ARCHITECTURE.md section 5 on the transport of HttpServer.h: the route
+// table, the screen (token, chunked bodies) that runs on the head before the body is read, and
+// dispatch, the one place where exceptions become RFC 9457 problem responses. The handlers
+// live in the files ApiHandlers.h lists.
 #include <atomic>
 #include <filesystem>
 #include <string>
 #include <vector>
 
 #include "server/DaemonConfig.h"
+#include "server/HttpServer.h"
 #include "server/JobStore.h"
 #include "server/Metrics.h"
 #include "server/WorkerPool.h"
-
-namespace httplib {
-class Server;
-}
 
 namespace nbflip::server {
 
@@ -37,7 +35,7 @@ struct RouteSpec {
 /// Every route the server registers (the OpenAPI test checks this list against the document).
 std::vector<RouteSpec> apiRoutes();
 
-/// Registers the routes, the error handler and the request logger on `server`.
-void installApi(httplib::Server& server, const ApiContext& context);
+/// The API as the transport's service: screen, routing + dispatch, metrics and the request log.
+HttpService apiService(const ApiContext& context);
 
 }  // namespace nbflip::server

@@ -1,20 +1,16 @@
 #pragma once
-// The request and the response the API handlers see: the project's own types (as llama.cpp's
-// server keeps its HTTP library out of its handlers), so cpp-httplib and its 0.11.4 quirks stay
-// in HttpApi.cpp, and the handler files need not include <httplib.h> (whose <resolv.h> `_res`
-// macro breaks Eigen in every file that also includes the solver).
+// The request and the response the API handlers see: the project's own types, filled by the
+// transport (HttpServer.cpp) and read by the handlers, so no handler depends on an HTTP library.
+#include <chrono>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include <nlohmann/json_fwd.hpp>
-
-namespace httplib {
-struct Request;
-}
 
 namespace nbflip::server {
 
@@ -27,27 +23,53 @@ struct FormPart {
   const std::string& content;
 };
 
-/// A read-only view of the library's request, valid while the handler runs.
+/// A part as the multipart parser stores it (MultipartForm.h).
+struct StoredFormPart {
+  std::string name;
+  std::string filename;
+  std::string contentType;
+  std::string content;
+};
+
+/// A request: the head as received, the body once read, and what routing found in the path.
 class HttpRequest {
  public:
-  explicit HttpRequest(const httplib::Request& req) : req_(req) {}
+  /// `target` is the request-target as sent: its path is percent-decoded, its query split.
+  void setHead(std::string method, const std::string& target,
+               std::vector<std::pair<std::string, std::string>> headers, std::string remote);
+  void setBody(std::string body) { body_ = std::move(body); }
+  void setPathParams(std::vector<std::string> params) { params_ = std::move(params); }
+  /// Sorted by name here, so parts() lists them by name.
+  void setParts(std::vector<StoredFormPart> parts);
 
-  const std::string& method() const;
-  const std::string& path() const;
+  const std::string& method() const { return method_; }
+  const std::string& path() const { return path_; }
+  /// The address the connection comes from ("127.0.0.1").
+  const std::string& remoteAddress() const { return remote_; }
   /// The route pattern's n-th capture (1 = the first), "" when there is none.
   std::string pathParam(int n) const;
-  /// "" when the header is absent.
+  /// The first value of the header (names compare case-insensitively); "" when it is absent.
   std::string header(const std::string& name) const;
   bool hasHeader(const std::string& name) const;
+  /// The first value of the query parameter, percent-decoded ('+' is a space).
   std::optional<std::string> query(const std::string& name) const;
   /// The media type of the body, lower case, without parameters ("multipart/form-data").
   std::string mediaType() const;
-  const std::string& body() const;
+  const std::string& body() const { return body_; }
   /// The parts of a multipart/form-data body, sorted by name.
   std::vector<FormPart> parts() const;
 
  private:
-  const httplib::Request& req_;
+  const std::string* findHeader(const std::string& name) const;
+
+  std::string method_;
+  std::string path_;
+  std::string remote_;
+  std::vector<std::pair<std::string, std::string>> headers_;
+  std::multimap<std::string, std::string> query_;
+  std::vector<std::string> params_;
+  std::string body_;
+  std::vector<StoredFormPart> parts_;
 };
 
 /// Where a streamed body goes. write returns false once the client is gone.
@@ -55,18 +77,22 @@ class BodySink {
  public:
   virtual ~BodySink() = default;
   virtual bool write(const char* data, std::size_t size) = 0;
-  /// Ends a stream of unknown length.
-  virtual void done() = 0;
 };
 
-/// A body produced while it is sent: a file range, or an event stream.
+/// A body of known length produced while it is sent (a file range).
 struct BodyStream {
-  /// The body's length, or nullopt for a chunked stream that ends with sink.done().
-  std::optional<std::uint64_t> length;
-  /// Writes what follows `offset` (at most `want` bytes when the length is known); returns false
-  /// to abort the response.
+  std::uint64_t length = 0;
+  /// Writes what follows `offset`, at most `want` bytes; returns false to abort the response.
   std::function<bool(std::uint64_t offset, std::size_t want, BodySink& sink)> next;
-  /// After the last call, whether the client stayed or not.
+};
+
+/// A body of unknown length that grows as things happen (Server-Sent Events). It holds no
+/// thread: the transport's pump asks it, often, for what is ready.
+struct LiveStream {
+  /// Appends what is ready now to `out` without waiting (for long); returns false once the
+  /// stream has ended (after appending its last words, if any).
+  std::function<bool(std::string& out)> poll;
+  /// After the last poll, whether the client stayed or not; called exactly once.
   std::function<void()> finished;
 };
 
@@ -76,8 +102,11 @@ struct HttpResponse {
   std::string contentType;
   std::string body;
   std::optional<BodyStream> stream;  ///< instead of body
+  std::optional<LiveStream> live;    ///< instead of body (chunked, then the connection closes)
 
   void setHeader(std::string name, std::string value);
+  /// Whether a header of this name is set (case-insensitive).
+  bool hasHeader(const std::string& name) const;
   void sendJson(int status, const nlohmann::json& body);
   /// The RFC 9457 problem body of `e`, with its headers.
   void sendProblem(const ApiError& e);

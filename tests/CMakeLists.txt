@@ -23,7 +23,7 @@ if(TARGET test_cli)
   target_link_libraries(test_cli PRIVATE PNG::PNG)  # CompareTest decodes the report's plots
 endif()
 if(TARGET nbflip_server)
-  nbflip_test_if_present(server LIBS nbflip_server)
+  nbflip_test_if_present(server LIBS nbflip_server PkgConfig::HTTPLIB)
 endif()
 # The fuzz targets' entry points over their regression inputs and seeds (fuzz/, make fuzz).
 add_subdirectory(regression)

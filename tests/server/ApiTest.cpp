@@ -9,6 +9,7 @@
 #include <map>
 #include <set>
 
+#include "RawClient.h"
 #include "ServerTestSupport.h"
 
 namespace nbflip::server::test {
@@ -18,25 +19,10 @@ namespace {
 /// `timeout` up to the end of the first answer's headers (for requests httplib::Client would
 /// not send as they are).
 std::string rawExchange(int port, const std::string& request, std::chrono::seconds timeout) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  timeval tv{static_cast<time_t>(timeout.count()), 0};
-  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  const int fd = connectFrom(port, "127.0.0.1", timeout);
   std::string answer;
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0 &&
-      ::send(fd, request.data(), request.size(), MSG_NOSIGNAL) ==
-          static_cast<ssize_t>(request.size())) {
-    char buf[4096];
-    while (answer.find("\r\n\r\n") == std::string::npos) {
-      const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
-      if (n <= 0) break;
-      answer.append(buf, static_cast<std::size_t>(n));
-    }
-  }
-  ::close(fd);
+  if (fd >= 0 && sendText(fd, request)) answer = readHead(fd);
+  if (fd >= 0) ::close(fd);
   return answer;
 }
 
