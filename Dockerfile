@@ -2,9 +2,12 @@
 # stage 2 carries only what `cmake --install` installs (nbflip, nbflipd, the shipped data) and
 # their runtime libraries.
 #   podman build -t nbflip .            (or docker build; see scripts/container-test.sh)
-#   podman run -p 127.0.0.1:8080:8080 -v nbflip-data:/data nbflip
-# The daemon listens on 0.0.0.0 inside the container only; publish the port to loopback (as
-# above) or put a token in NBFLIP_TOKEN before publishing it anywhere else.
+#   podman run -e NBFLIP_TOKEN=... -p 127.0.0.1:8080:8080 -v nbflip-data:/data nbflip
+# The daemon listens on 0.0.0.0 inside the container, which is beyond loopback: it refuses to
+# start without a token (NBFLIP_TOKEN, or `--token-file FILE` after the image name) unless
+# `--allow-unauthenticated` is passed the same way, and then it logs a warning (README,
+# "Container"). Publishing the port only to the host's loopback does not make an open daemon
+# safe: every local user and every other container on the network could reach it.
 ARG BASE_IMAGE=debian:bookworm-slim
 
 FROM ${BASE_IMAGE} AS build
@@ -25,7 +28,7 @@ ENV DEBIAN_FRONTEND=noninteractive
 RUN apt-get update -qq \
  && apt-get install -y -qq --no-install-recommends \
       libopenvdb10.0 libtbb12 libhdf5-103-1 libhdf5-cpp-103-1 libsqlite3-0 libpng16-16 \
-      libcpp-httplib0.11 libssl3 libassimp5 libboost-iostreams1.74.0 curl \
+      libssl3 libassimp5 libboost-iostreams1.74.0 curl \
       libplplot17 plplot-driver-cairo \
  && rm -rf /var/lib/apt/lists/* \
  && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin nbflip \

@@ -42,11 +42,21 @@ log "building $image from $base (JOBS=$jobs, RUN_TESTS=${RUN_TESTS:-1})"
 "${podman[@]}" build --format docker --isolation chroot --build-arg BASE_IMAGE="$base" --build-arg JOBS="$jobs" \
   --build-arg RUN_TESTS="${RUN_TESTS:-1}" -t "$image" . 2>&1 | tee "$work/build.log" | tail -5
 
+# Without a token the image's default (0.0.0.0 inside the container) must refuse to start.
+log "checking that the image refuses to serve 0.0.0.0 without a token"
+if refusal=$("${podman[@]}" --runtime runc run --rm --ulimit nofile=1024:1024 "$image" 2>&1); then
+  log "FAILED: the container started without a token"
+  exit 1
+fi
+grep -q "refusing to listen on 0.0.0.0" <<<"$refusal" || { log "FAILED: $refusal"; exit 1; }
+
 port="${PORT:-18080}"
 name="nbflip-container-test-$$"
+# nbflip_client.py reads the token from NBFLIP_TOKEN too.
+export NBFLIP_TOKEN="container-test-$$-$RANDOM$RANDOM"
 log "starting $name on 127.0.0.1:$port"
 "${podman[@]}" --runtime runc run -d --rm --name "$name" --ulimit nofile=1024:1024 \
-  --ulimit nproc=1024:1024 -p "127.0.0.1:$port:8080" "$image" >/dev/null
+  --ulimit nproc=1024:1024 -e NBFLIP_TOKEN="$NBFLIP_TOKEN" -p "127.0.0.1:$port:8080" "$image" >/dev/null
 cleanup() { "${podman[@]}" --runtime runc stop -t 30 "$name" >/dev/null 2>&1 || true; }
 trap cleanup EXIT
 
