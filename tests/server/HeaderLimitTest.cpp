@@ -42,13 +42,13 @@ class HeaderLimits : public ::testing::Test {
     daemon = std::make_unique<ChildDaemon>(dir.path() / "data", dir.path() / "nbflipd.log");
     Api api(daemon->port());
     ASSERT_EQ(api.get("/healthz")->status, 200);
-    before = residentBytes(daemon->pid());
+    before = static_cast<long long>(residentBytes(daemon->pid()));
   }
   /// The daemon still answers, and its memory did not grow by anything like the flood.
   void expectBoundedAndServing() {
     Api api(daemon->port());
     EXPECT_EQ(api.get("/healthz")->status, 200);
-    const long long after = residentBytes(daemon->pid());
+    const auto after = static_cast<long long>(residentBytes(daemon->pid()));
     EXPECT_LT(after - before, 16 * kMiB)
         << "RSS " << before / kMiB << " -> " << after / kMiB << " MiB";
   }

@@ -8,7 +8,6 @@
 #include <unistd.h>
 
 #include <chrono>
-#include <fstream>
 #include <string>
 
 namespace nbflip::server::test {
@@ -88,15 +87,6 @@ inline bool closedWithin(int fd, std::chrono::milliseconds wait) {
     if (n == 0 || (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK)) return true;
   }
   return false;
-}
-
-/// Resident memory of a process in bytes (VmRSS of /proc/PID/status).
-inline long long residentBytes(int pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("VmRSS:", 0) == 0) return std::stoll(line.substr(6)) * 1024;
-  return -1;
 }
 
 }  // namespace nbflip::server::test
