@@ -164,8 +164,8 @@ def main():
         time.sleep(1)
         report["slow_clients"] = {
             "streams": opened, "dribblers": args.dribblers,
-            "healthz": timed_gets(port, "/healthz", max(20, args.requests // 4), 30),
-            "job": timed_gets(port, f"/v1/jobs/{job}", max(20, args.requests // 4), 30)}
+            "healthz": timed_gets(port, "/healthz", max(5, args.requests // 10), 30),
+            "job": timed_gets(port, f"/v1/jobs/{job}", max(5, args.requests // 10), 30)}
         stop.set()
         t.join()
         for s in sockets:
