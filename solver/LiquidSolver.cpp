@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -46,11 +47,14 @@ double minDistance(const std::vector<PlacedShape>& shapes, const Vec3d& x, doubl
 
 /// The cells a box overlaps, clamped to the grid.
 void cellsOverlapping(const GridGeometry& g, const Aabb& box, Vec3i& lo, Vec3i& hi) {
+  // Clamped in double: a shape far from a fine grid lies more cells away than an int holds.
+  const auto cell = [&g](double x, int a) {
+    return static_cast<int>(
+        std::clamp(std::floor((x - g.origin[a]) / g.h), 0.0, double(g.cells[a] - 1)));
+  };
   for (int a = 0; a < 3; ++a) {
-    lo[a] = std::clamp(static_cast<int>(std::floor((box.min[a] - g.origin[a]) / g.h)), 0,
-                       g.cells[a] - 1);
-    hi[a] = std::clamp(static_cast<int>(std::floor((box.max[a] - g.origin[a]) / g.h)), 0,
-                       g.cells[a] - 1);
+    lo[a] = cell(box.min[a], a);
+    hi[a] = cell(box.max[a], a);
   }
 }
 
@@ -80,13 +84,18 @@ void smoothSurface(CellField& phi, CellField& scratch) {
 
 }  // namespace
 
-LiquidSolver::LiquidSolver(const Scene& scene, const ShapeBuildOptions& shapeOptions)
-    : scene_(scene), geometry_(scene.domain.geometry()) {
-  ShapeBuildOptions opt = shapeOptions;
-  opt.cellSize = geometry_.h;
+ShapeBuildOptions LiquidSolver::shapeOptions(const Scene& scene, ShapeBuildOptions base) {
+  const double h = scene.domain.geometry().h;
+  base.cellSize = h;
   // A mesh SDF must be accurate wherever the solver looks: the narrow band plus what a substep
   // can move (cfl cells) plus the redistancing band.
-  opt.bandWidth = (scene.solver.narrowBand.width + scene.solver.cfl + 4.0) * geometry_.h;
+  base.bandWidth = (scene.solver.narrowBand.width + scene.solver.cfl + 4.0) * h;
+  return base;
+}
+
+LiquidSolver::LiquidSolver(const Scene& scene, const ShapeBuildOptions& shapeOptions)
+    : scene_(scene), geometry_(scene.domain.geometry()) {
+  const ShapeBuildOptions opt = LiquidSolver::shapeOptions(scene, shapeOptions);
 
   const auto motionOf = [](const auto& item) { return item.motion; };
   obstacles_ = ObstacleSet(placeShapes(scene.obstacles, motionOf, opt));
@@ -202,6 +211,7 @@ void LiquidSolver::initialize() {
   volume_.initial = liquidVolume();
   divergenceSource_ = 0.0;
   updateActiveTiles();
+  checkFinite("initialize");
 }
 
 void LiquidSolver::updateActiveTiles() {
@@ -239,7 +249,10 @@ double LiquidSolver::cflTimeStep() const {
       const float a = std::max(std::fabs(u(i, j, k)), std::fabs(u(i + 1, j, k)));
       const float b = std::max(std::fabs(v(i, j, k)), std::fabs(v(i, j + 1, k)));
       const float c = std::max(std::fabs(w(i, j, k)), std::fabs(w(i, j, k + 1)));
-      m = std::max(m, static_cast<double>(a * a + b * b + c * c));
+      const double s =
+          static_cast<double>(a) * a + static_cast<double>(b) * b + static_cast<double>(c) * c;
+      // std::max would drop a NaN; infinity stands for it (and for itself) below.
+      m = std::isfinite(s) ? std::max(m, s) : std::numeric_limits<double>::infinity();
     }
     return m;
   };
@@ -271,6 +284,11 @@ double LiquidSolver::cflTimeStep() const {
         },
         larger);
   }
+  if (!std::isfinite(umax2))
+    throw std::runtime_error(
+        "simulation became unstable: the grid velocity near the liquid is "
+        "NaN or infinite " +
+        whereNow() + "; lower solver.cfl or raise max_substeps");
   double umax = std::sqrt(umax2);
   for (const auto& e : scene_.emitters)
     umax = std::max(umax, e.velocity.norm());
@@ -332,6 +350,7 @@ SubstepResult LiquidSolver::substep(double dt) {
   {
     auto p = timer_.phase("advect_particles");
     advectParticles(dt);
+    checkFinite("advect_particles");
   }
   if (narrowBand()) {
     auto p = timer_.phase("advect_grid");
@@ -388,9 +407,9 @@ SubstepResult LiquidSolver::substep(double dt) {
     auto p = timer_.phase("active_set");
     updateActiveTiles();
   }
+  checkFinite("g2p");
   time_ = t1;
   ++substepCount_;
-  checkFinite();
   return result;
 }
 
@@ -985,7 +1004,15 @@ void LiquidSolver::buildPressurePhi() {
   });
 }
 
-void LiquidSolver::checkFinite() const {
+std::string LiquidSolver::whereNow() const {
+  const double fps = scene_.time.fps;
+  char text[96];
+  std::snprintf(text, sizeof text, "at t = %.6g s (frame %d)", time_,
+                static_cast<int>(std::floor(time_ * fps + 1e-9)) + 1);
+  return text;
+}
+
+void LiquidSolver::checkFinite(const char* phase) const {
   const bool bad = tbb::parallel_reduce(
       tbb::blocked_range<std::size_t>(0, particles_.size(), 8192), false,
       [&](const auto& r, bool acc) {
@@ -995,8 +1022,9 @@ void LiquidSolver::checkFinite() const {
       },
       [](bool a, bool b) { return a || b; });
   if (bad)
-    throw std::runtime_error("simulation became unstable (non-finite particle state) at t = " +
-                             std::to_string(time_) + " s; lower solver.cfl or raise resolution");
+    throw std::runtime_error(std::string("simulation became unstable: a particle's position or "
+                                         "velocity is NaN or infinite after phase ") +
+                             phase + " " + whereNow() + "; lower solver.cfl or raise resolution");
 }
 
 // ---------------------------------------------------------------------------------------------

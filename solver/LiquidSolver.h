@@ -54,6 +54,9 @@ struct SolverSnapshot {
 class LiquidSolver {
  public:
   LiquidSolver(const Scene& scene, const ShapeBuildOptions& shapeOptions);
+  /// The options the scene's shapes are built with (cell size, SDF band), from `base`'s locator
+  /// and limits: the constructor's, and nbflip validate's to check meshes as a run would.
+  static ShapeBuildOptions shapeOptions(const Scene& scene, ShapeBuildOptions base);
 
   /// Seeds the liquid of the scene's `fluids` at t = 0.
   void initialize();
@@ -143,7 +146,11 @@ class LiquidSolver {
   double surfaceErosion() const;
   /// How deep below phi = 0 NB-FLIP keeps particles (metres): R from the particles' surface.
   double particleBandDepth() const;
-  void checkFinite() const;
+  /// Throws a Failure naming `phase` and the frame when a particle's position or velocity is
+  /// NaN or infinite: caught where it arises, before anything indexes the grid with it.
+  void checkFinite(const char* phase) const;
+  /// "at t = 0.0333 s (frame 1)": where a failing substep stands.
+  std::string whereNow() const;
   void updateActiveTiles();
 
   Scene scene_;

@@ -26,7 +26,9 @@ struct TrilinearStencil {
 
  private:
   static void axis(double q, int n, int& lo, int& hi, double& f) {
-    if (n <= 1 || q <= 0.0) {
+    // !(q > 0) also takes NaN here: a NaN point samples the border, never an index out of range
+    // (LiquidSolver::checkFinite then fails the run by name).
+    if (n <= 1 || !(q > 0.0)) {
       lo = hi = 0;
       f = 0.0;
       if (n > 1) hi = 1;

@@ -19,7 +19,9 @@ struct AxisStencil {
 };
 
 inline AxisStencil axisStencil(double q, int n) {
-  q = std::clamp(q, 0.0, double(n - 1));
+  // Not std::clamp, which passes NaN through to the int conversion (undefined: an index far out
+  // of the array). NaN samples index 0; LiquidSolver::checkFinite then fails the run by name.
+  q = q > 0.0 ? std::min(q, double(n - 1)) : 0.0;
   const int lo = std::min(static_cast<int>(q), n - 1);
   return {lo, std::min(lo + 1, n - 1), q - lo};
 }

@@ -262,10 +262,11 @@ bool ObjectReader::boolean(std::string_view key, bool& out) {
   return true;
 }
 
-bool ObjectReader::vec3(std::string_view key, Vec3d& out, Presence presence) {
+bool ObjectReader::vec3(std::string_view key, Vec3d& out, const Bounds& elementBounds,
+                        Presence presence) {
   const Json* v = find(key, presence);
   if (v == nullptr) return presence == Presence::Optional;
-  const auto x = readVec3(*diag_, *v, at(key));
+  const auto x = readVec3(*diag_, *v, at(key), elementBounds);
   if (x) out = *x;
   return x.has_value();
 }

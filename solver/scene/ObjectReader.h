@@ -114,7 +114,9 @@ class ObjectReader {
   bool integer(std::string_view key, Int& out, Bounds bounds,
                Presence presence = Presence::Optional);
   bool boolean(std::string_view key, bool& out);
-  bool vec3(std::string_view key, Vec3d& out, Presence presence = Presence::Optional);
+  /// Three numbers, each within elementBounds (reported at its index: "/gravity/1").
+  bool vec3(std::string_view key, Vec3d& out, const Bounds& elementBounds = {},
+            Presence presence = Presence::Optional);
   bool string(std::string_view key, std::string& out, Presence presence = Presence::Optional);
   template <class E, std::size_t N>
   bool choice(std::string_view key, E& out, const Choice<E> (&options)[N],

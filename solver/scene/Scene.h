@@ -1,6 +1,6 @@
 #pragma once
-// The scene model: one struct per object of the scene JSON (docs/ARCHITECTURE.md section 3), field for field,
-// with the documented defaults. SceneJson.h parses, validates and normalises it.
+// The scene model: one struct per object of the scene JSON (docs/ARCHITECTURE.md section 3), field
+// for field, with the documented defaults. SceneJson.h parses, validates and normalises it.
 #include <array>
 #include <cmath>
 #include <optional>

@@ -39,6 +39,36 @@ constexpr double kMaxDuration = 1e5;  // s
 constexpr double kMaxFps = 1000.0;
 constexpr std::size_t kMaxNameLength = 100;
 
+// Bounds on every number that reaches the solver (api/scene.schema.json states each, with this
+// reasoning). The solver keeps positions and velocities in float, so the bounds keep every product
+// it forms (v dt, v^2, rho g depth, h^3) well inside the float range, and they sit past any
+// liquid this incompressible model describes, so no real scene meets them.
+/// m, per component of a position: 100 km holds any scene a 1024-cell grid resolves; float
+/// positions there still resolve 1 cm.
+constexpr double kMaxCoordinate = 1e5;
+/// m: the longest domain side at least. Below a millimetre surface tension, which this solver
+/// does not model, rules every flow; and h^3 of a far smaller grid underflows float.
+constexpr double kMinDomainExtent = 1e-3;
+/// m/s, per component of a velocity (liquid, emitter, obstacle): the model is incompressible,
+/// which water is only well below its speed of sound (1480 m/s); bounded so that v dt over a
+/// frame and v^2 stay far inside the float range.
+constexpr double kMaxSpeed = 1e3;
+/// m/s^2, per component: 100 g. Liquid falling the whole domain reaches sqrt(2 g L) < 7 km/s.
+constexpr double kMaxGravity = 1e3;
+/// deg/s, per component: 100 turns a second; a 1 m body's surface then moves 630 m/s.
+constexpr double kMaxAngularSpeedDeg = 36000.0;
+/// deg, per component of a pose: 100 turns, room for keyframed spins.
+constexpr double kMaxRotationDeg = 36000.0;
+/// Per component of a scale: from micrometre to kilometre units and back.
+constexpr double kMinScale = 1e-6, kMaxScale = 1e6;
+/// kg/m^3: liquids range from 71 (hydrogen) to 13,534 (mercury); the pressure, rho g depth,
+/// stays between float's normal numbers and its range.
+constexpr double kMinDensity = 1.0, kMaxDensity = 1e5;
+
+const Bounds kCoordinate = Bounds::closed(-kMaxCoordinate, kMaxCoordinate);
+const Bounds kVelocity = Bounds::closed(-kMaxSpeed, kMaxSpeed);
+const Bounds kTime = Bounds::closed(0, kMaxDuration);
+
 template <class E, std::size_t N>
 Json nameJson(const Choice<E> (&options)[N], E value) {
   return std::string(nameOf(options, value));
@@ -194,11 +224,12 @@ void checkInsideDomain(ObjectReader& r, const ShapeSettings& s, const DomainSett
                                         formatVec(d.max) + "), so " + consequence);
 }
 
-// ---- readers, one per object of the format (docs/ARCHITECTURE.md section 3) --------------------------------
+// ---- readers, one per object of the format (docs/ARCHITECTURE.md section 3)
+// --------------------------------
 
 bool parseDomain(ObjectReader& r, DomainSettings& d, const SceneLimits& limits) {
-  bool ok = r.vec3("min", d.min, Presence::Required);
-  ok = r.vec3("max", d.max, Presence::Required) && ok;
+  bool ok = r.vec3("min", d.min, kCoordinate, Presence::Required);
+  ok = r.vec3("max", d.max, kCoordinate, Presence::Required) && ok;
   const bool resolutionOk =
       r.integer("resolution", d.resolution, Bounds::closed(4, limits.maxResolution));
   if (auto b = r.object("boundary")) {
@@ -209,8 +240,11 @@ bool parseDomain(ObjectReader& r, DomainSettings& d, const SceneLimits& limits) 
   }
   r.finish();
   ok = ok && requireIncreasing(r.diagnostics(), r.at("max"), d.min, d.max);
-  if (ok && !(d.max - d.min).allFinite()) {
-    r.diagnostics().fail(r.at("max"), "is too far from min: the extent overflows a double");
+  if (ok && (d.max - d.min).maxCoeff() < kMinDomainExtent) {
+    r.diagnostics().fail(r.at("max"), "makes the longest side of the domain " +
+                                          formatNumber((d.max - d.min).maxCoeff()) +
+                                          " m; it must be at least " +
+                                          formatNumber(kMinDomainExtent) + " m");
     ok = false;
   }
   if (ok && resolutionOk) {
@@ -261,7 +295,7 @@ void parseSolver(ObjectReader& r, SolverSettings& s) {
     p->choice("preconditioner", s.pressure.preconditioner, kPreconditioners);
     p->finish();
   }
-  r.number("density", s.density, Bounds::above(0));
+  r.number("density", s.density, Bounds::closed(kMinDensity, kMaxDensity));
   r.integer("seed", s.seed, Bounds::atLeast(0));
   r.boolean("volume_correction", s.volumeCorrection);
   r.number("volume_correction_gain", s.volumeCorrectionGain, Bounds::aboveUpTo(0, 1000));
@@ -271,22 +305,23 @@ void parseSolver(ObjectReader& r, SolverSettings& s) {
 void parseTransform(ObjectReader& parent, TransformSettings& t) {
   auto r = parent.object("transform");
   if (!r) return;
-  r->vec3("translate", t.translate);
+  r->vec3("translate", t.translate, kCoordinate);
   if (const Json* scale = r->find("scale")) {
     Diagnostics& diag = r->diagnostics();
     const Pointer at = r->at("scale");
+    const Bounds scaleBounds = Bounds::closed(kMinScale, kMaxScale);
     if (scale->is_number()) {
-      if (const auto x = readNumber(diag, *scale, at, Bounds::above(0))) {
+      if (const auto x = readNumber(diag, *scale, at, scaleBounds)) {
         t.scale = Vec3d::Constant(*x);
       }
     } else if (scale->is_array()) {
-      if (const auto v = readVec3(diag, *scale, at, Bounds::above(0))) t.scale = *v;
+      if (const auto v = readVec3(diag, *scale, at, scaleBounds)) t.scale = *v;
     } else {
       diag.fail(at, "must be a positive number or an array of 3 positive numbers, got " +
                         describeType(*scale));
     }
   }
-  r->vec3("rotate_deg", t.rotateDeg);
+  r->vec3("rotate_deg", t.rotateDeg, Bounds::closed(-kMaxRotationDeg, kMaxRotationDeg));
   r->finish();
 }
 
@@ -298,13 +333,15 @@ bool parseShape(ObjectReader& r, ShapeSettings& s) {
   if (known) {
     switch (s.kind) {
       case ShapeKind::Box:
-        ok = r.vec3("min", s.min, Presence::Required);
-        ok = r.vec3("max", s.max, Presence::Required) && ok;
+        ok = r.vec3("min", s.min, kCoordinate, Presence::Required);
+        ok = r.vec3("max", s.max, kCoordinate, Presence::Required) && ok;
         ok = ok && requireIncreasing(r.diagnostics(), r.at("max"), s.min, s.max);
         break;
       case ShapeKind::Sphere:
-        ok = r.vec3("center", s.center, Presence::Required);
-        ok = r.number("radius", s.radius, Bounds::above(0), Presence::Required) && ok;
+        ok = r.vec3("center", s.center, kCoordinate, Presence::Required);
+        ok = r.number("radius", s.radius, Bounds::aboveUpTo(0, kMaxCoordinate),
+                      Presence::Required) &&
+             ok;
         break;
       case ShapeKind::Mesh:
         ok = r.string("mesh", s.mesh, Presence::Required);
@@ -333,23 +370,45 @@ void parseKeyframes(ObjectReader& r, MotionSettings& m, const TransformSettings&
     return;
   }
   std::map<double, Pointer> seen;
+  std::map<double, Keyframe> timed;  // the keys read completely, by time
   for (std::size_t i = 0; i < keys->size(); ++i) {
     const Pointer at = r.at("keys") / i;
     if (!isObject(diag, (*keys)[i], at)) continue;
     ObjectReader k(diag, (*keys)[i], at);
     Keyframe key{0.0, transform.translate, transform.rotateDeg};
-    const bool timed = k.number("t", key.t, Bounds::atLeast(0), Presence::Required);
-    k.vec3("translate", key.translate);
-    k.vec3("rotate_deg", key.rotateDeg);
+    const std::size_t errorsBefore = diag.errors.size();
+    const bool hasTime = k.number("t", key.t, kTime, Presence::Required);
+    k.vec3("translate", key.translate, kCoordinate);
+    k.vec3("rotate_deg", key.rotateDeg, Bounds::closed(-kMaxRotationDeg, kMaxRotationDeg));
     k.finish();
-    if (timed) {
+    if (hasTime) {
       const auto [it, inserted] = seen.emplace(key.t, k.at("t"));
       if (!inserted) {
         diag.fail(k.at("t"), "duplicates the time of " + it->second.to_string() +
                                  "; each key needs its own t");
+      } else if (diag.errors.size() == errorsBefore) {
+        timed.emplace(key.t, key);
       }
     }
     m.keys.push_back(key);
+  }
+  // Keys 1e-9 s apart would move the body at any speed: the speed between neighbours is bounded
+  // like a linear motion's, since the solid's velocity enters the pressure solve.
+  for (auto it = timed.begin(); it != timed.end() && std::next(it) != timed.end(); ++it) {
+    const Keyframe &a = it->second, &b = std::next(it)->second;
+    const double dt = b.t - a.t;
+    const double speed = (b.translate - a.translate).cwiseAbs().maxCoeff() / dt;
+    const double spin = (b.rotateDeg - a.rotateDeg).cwiseAbs().maxCoeff() / dt;
+    const Pointer& at = seen.at(b.t);
+    if (speed > kMaxSpeed) {
+      diag.fail(at, "moves the body " + formatNumber(std::round(speed)) +
+                        " m/s along an axis since t = " + formatNumber(a.t) + ", more than " +
+                        formatNumber(kMaxSpeed) + " m/s; space the keys further apart");
+    } else if (spin > kMaxAngularSpeedDeg) {
+      diag.fail(at, "turns the body " + formatNumber(std::round(spin)) +
+                        " deg/s about an axis since t = " + formatNumber(a.t) + ", more than " +
+                        formatNumber(kMaxAngularSpeedDeg) + " deg/s; space the keys further apart");
+    }
   }
   std::stable_sort(m.keys.begin(), m.keys.end(),
                    [](const Keyframe& a, const Keyframe& b) { return a.t < b.t; });
@@ -362,8 +421,9 @@ void parseMotion(ObjectReader& parent, MotionSettings& m, const TransformSetting
   rejectOtherVariantKeys(r.value(), kMotionTypes, known ? std::optional(m.type) : std::nullopt,
                          "motion");
   if (known && m.type == MotionSettings::Type::Linear) {
-    r->vec3("velocity", m.velocity, Presence::Required);
-    r->vec3("angular_velocity_deg", m.angularVelocityDeg);
+    r->vec3("velocity", m.velocity, kVelocity, Presence::Required);
+    r->vec3("angular_velocity_deg", m.angularVelocityDeg,
+            Bounds::closed(-kMaxAngularSpeedDeg, kMaxAngularSpeedDeg));
   } else if (known) {
     parseKeyframes(r.value(), m, transform);
   }
@@ -372,7 +432,7 @@ void parseMotion(ObjectReader& parent, MotionSettings& m, const TransformSetting
 
 void parseFluid(ObjectReader& r, FluidSettings& f, const DomainSettings* domain) {
   const bool shapeOk = parseShape(r, f.shape);
-  r.vec3("velocity", f.velocity);
+  r.vec3("velocity", f.velocity, kVelocity);
   r.reject("motion",
            "is not allowed on a fluid: a fluid is the liquid present at the start, not a moving "
            "body; for liquid that enters from a moving source use an emitter with a motion");
@@ -386,10 +446,10 @@ void parseEmitter(ObjectReader& r, EmitterSettings& e, const DomainSettings* dom
                   const double* duration) {
   const bool shapeOk = parseShape(r, e.shape);
   parseMotion(r, e.motion, e.shape.transform);
-  r.vec3("velocity", e.velocity);
-  const bool startOk = r.number("start", e.start, Bounds::atLeast(0));
+  r.vec3("velocity", e.velocity, kVelocity);
+  const bool startOk = r.number("start", e.start, kTime);
   const bool given = r.has("end");
-  const bool endOk = r.number("end", e.end);
+  const bool endOk = r.number("end", e.end, Bounds::aboveUpTo(0, kMaxDuration));
   r.finish();
   Diagnostics& diag = r.diagnostics();
   if (!given && duration != nullptr) e.end = *duration;
@@ -471,7 +531,7 @@ SceneParseResult parseDocument(Diagnostics& diag, const Json& doc, const SceneLi
   if (auto d = root.object("domain", Presence::Required)) {
     domainOk = parseDomain(*d, s.domain, limits);
   }
-  root.vec3("gravity", s.gravity);
+  root.vec3("gravity", s.gravity, Bounds::closed(-kMaxGravity, kMaxGravity));
   bool timeOk = false;
   if (auto t = root.object("time", Presence::Required)) timeOk = parseTime(*t, s.time, limits);
   if (auto solver = root.object("solver")) parseSolver(*solver, s.solver);

@@ -129,7 +129,7 @@ TEST(SceneJson, WrongTypesAreErrors) {
   expectOnlyError(with(minimalDoc(), "/gravity", Json::array({0, -9.81})), "/gravity",
                   "must be an array of 3 numbers [x, y, z], got an array of 2 elements");
   expectOnlyError(with(minimalDoc(), "/gravity", Json::array({0, "down", 0})), "/gravity/1",
-                  "must be a number, got a string");
+                  "must be a number between -1000 and 1000, got a string");
   expectOnlyError(with(minimalDoc(), "/output/surface_vdb", 1), "/output/surface_vdb",
                   "must be true or false, got an integer");
   expectOnlyError(with(minimalDoc(), "/solver/volume_correction", "yes"),
@@ -178,9 +178,10 @@ TEST(SceneJson, TotalCellsAreLimited) {
 TEST(SceneJson, RadiusMustBePositive) {
   Json doc = minimalDoc();
   doc["fluids"][0] = {{"shape", "sphere"}, {"center", {0.5, 0.5, 0.5}}, {"radius", -0.1}};
-  expectOnlyError(doc, "/fluids/0/radius", "must be a number greater than 0 (got -0.1)");
+  expectOnlyError(doc, "/fluids/0/radius",
+                  "must be a number greater than 0 and at most 100000 (got -0.1)");
   doc["fluids"][0]["radius"] = 0;
-  expectOnlyError(doc, "/fluids/0/radius", "greater than 0 (got 0)");
+  expectOnlyError(doc, "/fluids/0/radius", "greater than 0 and at most 100000 (got 0)");
   doc["fluids"][0]["radius"] = 0.25;
   EXPECT_DOUBLE_EQ(parseOk(doc).fluids[0].shape.radius, 0.25);
 }
@@ -335,9 +336,9 @@ TEST(SceneJson, TransformScaleIsANumberOrThreeNumbers) {
                 .shape.transform.scale,
             Vec3d(1, 2, 0.5));
   expectOnlyError(with(minimalDoc(), "/fluids/0/transform/scale", 0), "/fluids/0/transform/scale",
-                  "greater than 0");
+                  "between 1e-06 and 1000000 (got 0)");
   expectOnlyError(with(minimalDoc(), "/fluids/0/transform/scale", {1, -1, 1}),
-                  "/fluids/0/transform/scale/1", "greater than 0 (got -1)");
+                  "/fluids/0/transform/scale/1", "between 1e-06 and 1000000 (got -1)");
   expectOnlyError(with(minimalDoc(), "/fluids/0/transform/scale", "big"),
                   "/fluids/0/transform/scale",
                   "must be a positive number or an array of 3 positive numbers, got a string");
@@ -397,7 +398,7 @@ TEST(SceneJson, EmitterTimes) {
   expectOnlyError(doc, "/emitters/0/end", "must be greater than start (0.5 s), got 0.5");
   doc["emitters"][0]["start"] = -1;
   doc["emitters"][0].erase("end");
-  expectOnlyError(doc, "/emitters/0/start", "must be a number of at least 0 (got -1)");
+  expectOnlyError(doc, "/emitters/0/start", "must be a number between 0 and 100000 (got -1)");
   doc["emitters"][0]["start"] = 3;
   expectOnlyError(doc, "/emitters/0/start", "must be less than the duration (2 s)");
   doc["emitters"][0]["end"] = 4;
@@ -415,7 +416,7 @@ TEST(SceneJson, KeyframeErrors) {
                   "/obstacles/0/motion/keys", "must hold at least one key");
   expectOnlyError(withMotion({{"type", "keyframes"}}), "/obstacles/0/motion/keys", "is required");
   expectOnlyError(withMotion({{"type", "keyframes"}, {"keys", {{{"t", -1}}}}}),
-                  "/obstacles/0/motion/keys/0/t", "must be a number of at least 0 (got -1)");
+                  "/obstacles/0/motion/keys/0/t", "must be a number between 0 and 100000 (got -1)");
   expectOnlyError(withMotion({{"type", "keyframes"}, {"keys", {{{"translate", {0, 0, 0}}}}}}),
                   "/obstacles/0/motion/keys/0/t", "is required");
   expectOnlyError(withMotion({{"type", "keyframes"}, {"keys", {{{"t", 0}, {"tx", 1}}}}}),
@@ -459,6 +460,65 @@ TEST(SceneJson, KeyframesAreSortedAndDefaultToTheTransform) {
   EXPECT_EQ(keys[2].rotateDeg, Vec3d(0, 90, 0));
 }
 
+TEST(SceneJson, EveryNumberTheSolverReadsIsBounded) {
+  // issue 13: a fluid at 4e38 m/s (beyond float) or 1e100 m/s passed validation and crashed
+  // the solver; each is refused at the element that holds it.
+  expectOnlyError(with(minimalDoc(), "/fluids/0/velocity", {4e38, 0, 0}), "/fluids/0/velocity/0",
+                  "must be a number between -1000 and 1000 (got 4e+38)");
+  expectOnlyError(with(minimalDoc(), "/fluids/0/velocity", {0, -1e100, 0}), "/fluids/0/velocity/1",
+                  "between -1000 and 1000");
+  parseOk(with(minimalDoc(), "/fluids/0/velocity", {1000, -1000, 1000}));
+  expectOnlyError(with(minimalDoc(), "/gravity", {0, -1e308, 0}), "/gravity/1",
+                  "must be a number between -1000 and 1000");
+  // A 1e308 domain, and one too small to hold a flow this solver models.
+  expectOnlyError(with(minimalDoc(), "/domain/max", {1e308, 1, 1}), "/domain/max/0",
+                  "between -100000 and 100000");
+  expectOnlyError(with(minimalDoc(), "/domain/max", {1e-4, 1e-4, 1e-4}), "/domain/max",
+                  "makes the longest side of the domain 0.0001 m; it must be at least 0.001 m");
+  expectOnlyError(with(minimalDoc(), "/fluids/0/transform", {{"scale", 1e7}}),
+                  "/fluids/0/transform/scale", "between 1e-06 and 1000000");
+  expectOnlyError(with(minimalDoc(), "/fluids/0/transform", {{"rotate_deg", {0, 1e9, 0}}}),
+                  "/fluids/0/transform/rotate_deg/1", "between -36000 and 36000");
+  Json sphere = minimalDoc();
+  sphere["fluids"][0] = {{"shape", "sphere"}, {"center", {0.5, 0.5, 0.5}}, {"radius", 1e6}};
+  expectOnlyError(sphere, "/fluids/0/radius", "greater than 0 and at most 100000");
+
+  Json emitter = minimalDoc();
+  emitter["emitters"] = {{{"shape", "sphere"},
+                          {"center", {0.5, 0.5, 0.5}},
+                          {"radius", 0.1},
+                          {"velocity", {0, -2000, 0}},
+                          {"end", 1e9}}};
+  const SceneParseResult r = parseScene(emitter);
+  ASSERT_EQ(r.errors.size(), 2u) << listErrors(r);
+  EXPECT_EQ(r.errors[0].pointer, "/emitters/0/velocity/1");
+  EXPECT_EQ(r.errors[1].pointer, "/emitters/0/end");
+
+  Json spin = minimalDoc();
+  spin["obstacles"] = {
+      {{"shape", "box"},
+       {"min", {0, 0, 0}},
+       {"max", {0.1, 0.1, 0.1}},
+       {"motion",
+        {{"type", "linear"}, {"velocity", {0, 0, 0}}, {"angular_velocity_deg", {0, 0, 4e4}}}}}};
+  expectOnlyError(spin, "/obstacles/0/motion/angular_velocity_deg/2", "between -36000 and 36000");
+}
+
+TEST(SceneJson, KeyframesMayNotMoveFasterThanALinearMotion) {
+  // Keys 1 microsecond apart would give the solid a velocity of 1e5 m/s in the pressure solve.
+  Json doc = minimalDoc();
+  doc["obstacles"] = Json::parse(R"([{"shape": "box", "min": [0, 0, 0], "max": [0.1, 0.1, 0.1],
+    "motion": {"type": "keyframes", "keys": [{"t": 0.5, "translate": [0.1, 0, 0]},
+                                             {"t": 0, "translate": [0, 0, 0]},
+                                             {"t": 0.500001, "translate": [0.2, 0, 0]}]}}])");
+  expectOnlyError(doc, "/obstacles/0/motion/keys/2/t",
+                  "moves the body 100000 m/s along an axis since t = 0.5, more than 1000 m/s");
+  doc["obstacles"][0]["motion"]["keys"][2]["t"] = 0.6;  // 1 m/s
+  parseOk(doc);
+  doc["obstacles"][0]["motion"]["keys"][2]["rotate_deg"] = {0, 36000, 0};  // 360000 deg/s
+  expectOnlyError(doc, "/obstacles/0/motion/keys/2/t", "turns the body 360000 deg/s");
+}
+
 TEST(SceneJson, SolverRanges) {
   struct Case {
     const char* pointer;
@@ -476,7 +536,8 @@ TEST(SceneJson, SolverRanges) {
       {"/solver/max_substeps", 1001, "must be an integer between 1 and 1000", 1},
       {"/solver/pressure/tolerance", 1, "must be a number greater than 0 and less than 1", 1e-10},
       {"/solver/pressure/max_iterations", 0, "between 1 and 100000", 100000},
-      {"/solver/density", 0, "must be a number greater than 0", 1.2},
+      {"/solver/density", 0.5, "must be a number between 1 and 100000", 1.2},
+      {"/solver/density", 1e6, "must be a number between 1 and 100000", 13534},
       {"/solver/volume_correction_gain", 0, "must be a number greater than 0 and at most 1000",
        1000},
       {"/solver/seed", -1, "must be an integer of at least 0 (got -1)", 4294967295u},

@@ -3,6 +3,7 @@
 // what nbflip accepts.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdint>
 #include <fstream>
 #include <functional>
@@ -241,80 +242,140 @@ std::vector<std::string> placesFor(const Json& doc, const std::string& pattern) 
   return out;
 }
 
-/// How many places for pattern in base give a valid scene with value there; a shape- or
-/// motion-specific key is valid only in an element of its own kind.
-int validPlaces(const Json& base, const std::string& pattern, const Json& value,
-                const SceneLimits& limits) {
-  int valid = 0;
-  for (const auto& place : placesFor(base, pattern)) {
-    Json doc = base;
-    doc[Json::json_pointer(place)] = value;
-    valid += parseScene(doc, limits).ok() ? 1 : 0;
+/// Whether the parser, given value at pointer `at` of base, reports a problem exactly there.
+/// Judged by the pointer, not by the whole document: a bound at its edge may trip a rule between
+/// fields (a box's min at the coordinate bound is not below its max), which is reported elsewhere.
+/// With a suffix ("/2": the probed element of a vector) only a problem there counts, and one at
+/// `at` only when the key does not belong there at all (a rule between fields, such as a box's
+/// min below its max, is no verdict on the element).
+bool refusedAt(const Json& base, const std::string& at, const Json& value,
+               const SceneLimits& limits, const std::string& suffix = "") {
+  Json doc = base;
+  doc[Json::json_pointer(at)] = value;
+  for (const SceneError& e : parseScene(doc, limits).errors) {
+    if (suffix.empty() ? e.pointer == at
+                       : e.pointer == at + suffix ||
+                             (e.pointer == at && e.reason.starts_with("does not belong")))
+      return true;
   }
-  return valid;
+  return false;
 }
 
 TEST(SceneSchema, BoundsAndEnumsAreTheParsers) {
   // A base where no other rule binds first: duration 1000 s at 1000 fps leaves at least one
-  // frame at both ends of either; width 20 and combination 1 let each band reach its bounds.
+  // frame at both ends of either; width 20 and combination 1 let each band reach its bounds; an
+  // explicit emitter end lets start reach its bound.
   Json base = everyVariantDoc();
   base["time"] = {{"duration", 1000}, {"fps", 1000}};
   base["solver"]["narrow_band"] = {{"width", 20}, {"combination", 1}};
+  for (auto& e : base["emitters"])
+    e["end"] = 100000;
   SceneLimits roomy;
   roomy.maxCells = 1e30;
   roomy.maxFrames = std::numeric_limits<int>::max();
   ASSERT_TRUE(parseScene(base, roomy).ok());
 
   const SchemaFacts facts = schemaFacts();
-  int probes = 0;
-  const auto probe = [&](const std::string& pattern, const Json& inside, const Json& outside) {
-    EXPECT_GT(validPlaces(base, pattern, inside, roomy), 0)
-        << pattern << " = " << inside.dump() << " is valid by the schema but refused";
-    EXPECT_EQ(validPlaces(base, pattern, outside, roomy), 0)
+  int probes = 0, elementProbes = 0;
+  // places: concrete pointers of the value; `wrap` turns the probed number into what is stored
+  // there (itself, or a vector holding it as its last element).
+  const auto probe = [&](const std::string& pattern, const std::vector<std::string>& places,
+                         const std::function<Json(const std::string&, const Json&)>& wrap,
+                         const std::string& suffix, const Json& inside, const Json& outside) {
+    int accepted = 0, refused = 0;
+    for (const auto& place : places) {
+      // A shape- or motion-specific key belongs only to elements of its own kind.
+      const bool belongs = !refusedAt(base, place, wrap(place, inside), roomy, suffix);
+      accepted += belongs ? 1 : 0;
+      refused += refusedAt(base, place, wrap(place, outside), roomy, suffix) ? 1 : 0;
+      // An element's problem is reported at the element.
+      if (belongs && !suffix.empty()) {
+        Json doc = base;
+        doc[Json::json_pointer(place)] = wrap(place, outside);
+        bool named = false;
+        for (const SceneError& e : parseScene(doc, roomy).errors)
+          named = named || e.pointer == place + suffix;
+        EXPECT_TRUE(named) << place + suffix << " = " << outside.dump() << " not named";
+      }
+    }
+    EXPECT_GT(accepted, 0) << pattern << " = " << inside.dump()
+                           << " is valid by the schema but refused";
+    EXPECT_EQ(refused, static_cast<int>(places.size()))
         << pattern << " = " << outside.dump() << " is invalid by the schema but accepted";
     ++probes;
   };
+  const auto asIs = [](const std::string&, const Json& v) { return v; };
   for (const auto& [pattern, nodes] : facts.nodes) {
-    if (facts.keys.count(pattern) == 0) continue;  // array items belong to their key
+    // A scalar key, or the elements of a vector key ("/gravity/*").
+    const bool element = pattern.size() > 2 && pattern.ends_with("/*") &&
+                         facts.keys.count(pattern.substr(0, pattern.size() - 2)) != 0;
+    if (facts.keys.count(pattern) == 0 && !element) continue;
+    std::vector<std::string> places;
+    std::function<Json(const std::string&, const Json&)> wrap = asIs;
+    std::string suffix;
+    if (element) {
+      places = placesFor(base, pattern.substr(0, pattern.size() - 2));
+      // The vector already there (or zeros) with the probed number as its last element.
+      wrap = [&base](const std::string& place, const Json& x) {
+        const Json::json_pointer ptr(place);
+        Json v = base.contains(ptr) && base[ptr].is_array() ? base[ptr] : Json{0, 0, 0};
+        v[2] = x;
+        return v;
+      };
+      suffix = "/2";
+    } else {
+      places = placesFor(base, pattern);
+    }
     bool integer = false;
     for (const auto& node : nodes)
       integer = integer || node.value("type", "") == "integer";
-    const double step = integer ? 1.0 : 1e-3;
+    // Relative steps for bounds far from 1 (1e5 + 1e-3 is still 1e5 to a double's printing).
+    const auto step = [integer](double m) {
+      return integer ? 1.0 : std::max(1e-3, 1e-6 * std::fabs(m));
+    };
     const auto number = [integer](double x) {
       return integer ? Json(static_cast<std::int64_t>(x)) : Json(x);
+    };
+    const auto check = [&](const Json& inside, const Json& outside) {
+      probe(pattern, places, wrap, suffix, inside, outside);
+      if (element) ++elementProbes;
     };
     for (const auto& node : nodes) {
       if (node.contains("minimum")) {
         const double m = node["minimum"];
-        probe(pattern, number(m), number(m - step));
+        // A positive minimum near 0 (a scale's 1e-6): the number below it stays positive.
+        const double below = m > 0 && m < 1e-3 ? m / 2 : m - step(m);
+        check(number(m), number(below));
       }
       if (node.contains("exclusiveMinimum")) {
         const double m = node["exclusiveMinimum"];
-        probe(pattern, number(m + step), number(m));
+        check(number(m + step(m)), number(m));
       }
       if (node.contains("maximum")) {
         const double m = node["maximum"];
-        probe(pattern, number(m), number(m + step));
+        check(number(m), number(m + step(m)));
       }
       if (node.contains("exclusiveMaximum")) {
         const double m = node["exclusiveMaximum"];
-        probe(pattern, number(m - step), number(m));
+        check(number(m - step(m)), number(m));
       }
       if (node.contains("minLength")) {
         const std::size_t n = node["minLength"];
-        probe(pattern, std::string(n, 'a'), std::string(n - 1, 'a'));
+        check(std::string(n, 'a'), std::string(n - 1, 'a'));
       }
       if (node.contains("maxLength")) {
         const std::size_t n = node["maxLength"];
-        probe(pattern, std::string(n, 'a'), std::string(n + 1, 'a'));
+        check(std::string(n, 'a'), std::string(n + 1, 'a'));
       }
       if (node.contains("enum")) {
         for (const auto& value : node["enum"])
-          probe(pattern, value, "x" + value.get<std::string>());
+          check(value, "x" + value.get<std::string>());
       }
     }
   }
-  EXPECT_GT(probes, 40);
+  EXPECT_GT(probes, 60);
+  // Every vector the solver reads is bounded: positions, velocities, angles, gravity, scale.
+  EXPECT_GE(elementProbes, 2 * 12);
 }
 
 }  // namespace

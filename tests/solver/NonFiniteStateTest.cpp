@@ -1,0 +1,82 @@
+// A state that turns NaN or infinite fails the run with the phase and frame named, instead of
+// indexing the grid with a NaN (issue 13, problem 1: SIGSEGV in trilinear() during particle
+// advection). The scene parser keeps such numbers out; these scenes are built in code past it.
+#include <gtest/gtest.h>
+
+#include <iostream>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "solver/LiquidSolver.h"
+#include "tests/solver/SolverTestScenes.h"
+
+namespace nbflip {
+namespace {
+
+/// The message of what f throws; "" when it does not.
+template <class F>
+std::string failureOf(F&& f) {
+  try {
+    f();
+  } catch (const std::runtime_error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(NonFiniteState, AFluidFasterThanFloatFailsAtInitialize) {
+  for (const double speed : {4e38, 1e100}) {
+    Scene s = testing::damBreak(8, Method::NbFlip);
+    s.fluids[0].velocity = Vec3d(speed, 0, 0);
+    LiquidSolver solver(s, {});
+    const std::string m = failureOf([&] { solver.initialize(); });
+    EXPECT_NE(m.find("NaN or infinite after phase initialize at t = 0 s (frame 1)"),
+              std::string::npos)
+        << m;
+  }
+}
+
+TEST(NonFiniteState, ANaNGridVelocityFailsTheSubstepByName) {
+  for (const Method method : {Method::Flip, Method::NbFlip}) {
+    SCOPED_TRACE(toString(method));
+    Scene s = testing::damBreak(8, method);
+    LiquidSolver solver(s, {});
+    solver.initialize();
+    solver.advanceTo(1.0 / 30);
+    SolverSnapshot state = solver.snapshot();
+    state.velocity[1].fill(std::numeric_limits<float>::quiet_NaN());
+    solver.restore(std::move(state));
+    const std::string m = failureOf([&] { solver.advanceTo(2.0 / 30); });
+    EXPECT_NE(m.find("the grid velocity near the liquid is NaN or infinite at t = 0.0333333 s "
+                     "(frame 2)"),
+              std::string::npos)
+        << m;
+  }
+}
+
+TEST(NonFiniteState, NaNFarFromTheLiquidNeverIndexesOutsideTheGrid) {
+  // Only the faces in air are NaN: the CFL scan does not see them, the grid advection samples
+  // them; the run goes on or fails by name, and never reads outside an array.
+  Scene s = testing::damBreak(8, Method::NbFlip);
+  LiquidSolver solver(s, {});
+  solver.initialize();
+  SolverSnapshot state = solver.snapshot();
+  const CellField& phi = state.liquidPhi;
+  auto& u = state.velocity[0];
+  const double h = phi.geometry().h;
+  for (int k = 0; k < phi.dims().z(); ++k)
+    for (int j = 0; j < phi.dims().y(); ++j)
+      for (int i = 1; i < phi.dims().x(); ++i)
+        if (phi(i - 1, j, k) > 3 * h && phi(i, j, k) > 3 * h)
+          u(i, j, k) = std::numeric_limits<float>::quiet_NaN();
+  solver.restore(std::move(state));
+  const std::string m = failureOf([&] { solver.advanceTo(3.0 / 30); });
+  std::cout << "outcome: " << (m.empty() ? "ran to the end" : m) << "\n";
+  if (!m.empty()) {
+    EXPECT_NE(m.find("NaN or infinite"), std::string::npos) << m;
+  }
+}
+
+}  // namespace
+}  // namespace nbflip
