@@ -112,13 +112,10 @@ std::map<std::string, std::string> checkMeshes(const ApiContext& ctx, const Scen
     }
     used[name] = true;
     if (storedNames.count(name)) continue;
-    const MeshUploadCheck check = checkMeshUpload(part->second.first, part->second.second);
+    const MeshUploadCheck check =
+        checkMeshUpload(part->second.first, part->second.second, ctx.config.maxMeshTriangles);
     if (!check.error.empty()) {
       errors.push_back({ref.pointer, "part '" + name + "': " + check.error});
-    } else if (check.triangles && *check.triangles > ctx.config.maxMeshTriangles) {
-      errors.push_back({ref.pointer, "part '" + name + "' has " + std::to_string(*check.triangles) +
-                                         " triangles, more than this server's limit of " +
-                                         std::to_string(ctx.config.maxMeshTriangles)});
     } else {
       storedNames[name] = "mesh" + std::to_string(storedNames.size()) + "." + check.extension;
     }

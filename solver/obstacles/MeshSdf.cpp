@@ -47,6 +47,53 @@ void checkGridSize(const TriangleMesh& mesh, double voxel, double bandVoxels) {
                    " m; use a coarser cell size or scale the mesh down");
 }
 
+/// OpenVDB indexes voxels with 32-bit coordinates: a vertex farther than this many voxels from
+/// the body origin would wrap them (2^28 leaves the band's margin to 2^31).
+constexpr double kMaxVoxelIndex = 268435456.0;
+
+/// The checks on an OpenVdb build that need no grid: the mesh within the voxel index range and
+/// its narrow band within memory.
+void checkGridFits(const TriangleMesh& mesh, double voxel, double bandVoxels) {
+  double reach = 0.0;
+  for (const Vec3d& v : mesh.vertices)
+    reach = std::max(reach, v.cwiseAbs().maxCoeff());
+  if (reach / voxel > kMaxVoxelIndex)
+    throw BadInput("mesh SDF: a vertex lies " + std::to_string(reach) +
+                   " m from the mesh's origin, more than " +
+                   std::to_string(static_cast<long long>(kMaxVoxelIndex)) + " voxels of " +
+                   std::to_string(voxel) +
+                   " m; model the mesh near its origin and place it with transform.translate");
+  checkGridSize(mesh, voxel, bandVoxels);
+}
+
+/// Voxel and band of makeMeshShape's SDF, in the units MeshSdf::Options takes.
+MeshSdf::Options sdfOptions(const ShapeBuildOptions& opt) {
+  MeshSdf::Options o;
+  o.method = MeshSdf::Method::OpenVdb;
+  o.voxelSize = 0.5 * opt.cellSize;
+  o.bandWidth = std::max(opt.bandWidth, 2.0 * opt.cellSize);
+  return o;
+}
+
+/// The mesh of a mesh shape as its SDF is built from: located, loaded, cleaned, scaled.
+TriangleMesh scaledMesh(const ShapeSettings& s, const ShapeBuildOptions& opt, MeshReport& report) {
+  if (s.mesh.empty()) throw BadInput("mesh shape: no mesh file given");
+  const std::filesystem::path file = locateMesh(s.mesh, opt.locator);
+  TriangleMesh mesh = loadTriangleMesh(file, opt.maxTriangles, &report);
+  const Vec3d scale = s.transform.scale;
+  for (Vec3d& v : mesh.vertices)
+    v = v.cwiseProduct(scale);
+  // A mirroring scale turns the surface inside out; cleanMesh orients it back when closed.
+  if (scale.prod() < 0.0) report = cleanMesh(mesh, file.string());
+  return mesh;
+}
+
+/// Two voxels more than asked: a trilinear stencil reaches sqrt(3) voxels from the point, so
+/// within bandWidth every stencil voxel is an active, true distance.
+double bandVoxelsOf(const MeshSdf::Options& o) {
+  return std::ceil(o.bandWidth / o.voxelSize) + 2.0;
+}
+
 }  // namespace
 
 struct MeshSdf::Grid {
@@ -67,10 +114,8 @@ MeshSdf::MeshSdf(TriangleMesh mesh, const MeshReport& report, const Options& opt
   if (!(voxel > 0.0) || !std::isfinite(voxel) || !(options.bandWidth > 0.0) ||
       !std::isfinite(options.bandWidth))
     throw BadInput("mesh SDF: voxel size and band width must be positive numbers");
-  // Two voxels more than asked: a trilinear stencil reaches sqrt(3) voxels from the point, so
-  // within bandWidth every stencil voxel is an active, true distance.
-  const double bandVoxels = std::ceil(options.bandWidth / voxel) + 2.0;
-  checkGridSize(mesh_, voxel, bandVoxels);
+  const double bandVoxels = bandVoxelsOf(options);
+  checkGridFits(mesh_, voxel, bandVoxels);
 
   const auto start = std::chrono::steady_clock::now();
   openvdb::initialize();
@@ -190,20 +235,16 @@ void MeshSdf::writeVdb(const std::filesystem::path& file, const std::string& gri
 }
 
 std::shared_ptr<const Shape> makeMeshShape(const ShapeSettings& s, const ShapeBuildOptions& opt) {
-  if (s.mesh.empty()) throw BadInput("mesh shape: no mesh file given");
-  const std::filesystem::path file = locateMesh(s.mesh, opt.locator);
   MeshReport report;
-  TriangleMesh mesh = loadTriangleMesh(file, opt.maxTriangles, &report);
-  const Vec3d scale = s.transform.scale;
-  for (Vec3d& v : mesh.vertices)
-    v = v.cwiseProduct(scale);
-  // A mirroring scale turns the surface inside out; cleanMesh orients it back when closed.
-  if (scale.prod() < 0.0) report = cleanMesh(mesh, file.string());
-  MeshSdf::Options o;
-  o.method = MeshSdf::Method::OpenVdb;
-  o.voxelSize = 0.5 * opt.cellSize;
-  o.bandWidth = std::max(opt.bandWidth, 2.0 * opt.cellSize);
-  return std::make_shared<MeshSdf>(std::move(mesh), report, o);
+  TriangleMesh mesh = scaledMesh(s, opt, report);
+  return std::make_shared<MeshSdf>(std::move(mesh), report, sdfOptions(opt));
+}
+
+void checkMeshShape(const ShapeSettings& s, const ShapeBuildOptions& opt) {
+  MeshReport report;
+  const TriangleMesh mesh = scaledMesh(s, opt, report);
+  const MeshSdf::Options o = sdfOptions(opt);
+  checkGridFits(mesh, o.voxelSize, bandVoxelsOf(o));
 }
 
 }  // namespace nbflip

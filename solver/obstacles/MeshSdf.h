@@ -79,5 +79,9 @@ class MeshSdf final : public Shape {
 /// names, or the name as a path), loads it, scales the vertices by the transform's scale and
 /// builds the OpenVdb SDF at voxel size cellSize / 2 with a band of max(bandWidth, 2 cells).
 std::shared_ptr<const Shape> makeMeshShape(const ShapeSettings& s, const ShapeBuildOptions& opt);
+/// Every check makeMeshShape makes, without building the grid (nbflip validate): the file is
+/// found and parses within opt.maxTriangles, and the scaled mesh fits the grid's voxel index
+/// range and memory. Throws what makeMeshShape would.
+void checkMeshShape(const ShapeSettings& s, const ShapeBuildOptions& opt);
 
 }  // namespace nbflip

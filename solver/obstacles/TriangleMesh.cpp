@@ -1,15 +1,20 @@
 #include "solver/obstacles/TriangleMesh.h"
 
 #include <algorithm>
+#include <fstream>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <utility>
 
+#include <assimp/DefaultIOSystem.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 #include <assimp/Importer.hpp>
 
 #include "solver/errors/Errors.h"
+#include "solver/obstacles/MeshCounts.h"
+
 namespace nbflip {
 
 namespace {
@@ -17,6 +22,21 @@ namespace {
 [[noreturn]] void fail(const std::string& name, const std::string& reason) {
   throw BadInput("mesh " + name + ": " + reason);
 }
+
+/// Lets assimp open the one file it was given and nothing else: an OBJ's mtllib line names any
+/// path it likes, and /dev/zero would never end nor a FIFO ever answer. A material library is
+/// of no use to a distance field; the OBJ reader goes on without it.
+class OneFileIoSystem : public Assimp::DefaultIOSystem {
+ public:
+  explicit OneFileIoSystem(std::string path) : path_(std::move(path)) {}
+  bool Exists(const char* file) const override { return path_ == file; }
+  Assimp::IOStream* Open(const char* file, const char* mode) override {
+    return path_ == file ? Assimp::DefaultIOSystem::Open(file, mode) : nullptr;
+  }
+
+ private:
+  std::string path_;
+};
 
 /// Appends the triangles of `node` and its children, with the node transforms applied (OBJ, STL
 /// and PLY put everything under an identity root, but a file may still carry a hierarchy).
@@ -170,8 +190,20 @@ TriangleMesh loadTriangleMesh(const std::filesystem::path& file, std::size_t max
   const std::string name = file.string();
   std::error_code ec;
   if (!std::filesystem::is_regular_file(file, ec)) fail(name, "is not a readable file");
-  if (std::filesystem::file_size(file, ec) == 0) fail(name, "is empty (0 bytes)");
+  const std::uintmax_t size = std::filesystem::file_size(file, ec);
+  if (ec) fail(name, "is not a readable file");
+  if (size == 0) fail(name, "is empty (0 bytes)");
+  // The counts a file declares are judged before assimp sizes its arrays by them.
+  const std::optional<MeshFileFormat> format = meshFormatOf(file.filename().string());
+  if (!format) fail(name, "cannot be read: the file name must end in .obj, .stl or .ply");
+  {
+    std::ifstream in(file, std::ios::binary);
+    if (!in) fail(name, "is not a readable file");
+    const MeshCounts counts = countMeshElements(*format, in, size, maxTriangles);
+    if (!counts.error.empty()) fail(name, counts.error);
+  }
   Assimp::Importer importer;
+  importer.SetIOHandler(new OneFileIoSystem(name));  // the importer owns it
   // No post-processing beyond triangulation: welding and degeneracy are ours to judge, and
   // assimp's own cleanup would silently hide the faults we must report.
   const aiScene* scene = importer.ReadFile(file.string(), 0);

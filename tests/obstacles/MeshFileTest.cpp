@@ -80,7 +80,9 @@ TEST(MeshFile, BadFilesNameTheFileAndTheReason) {
   testing::writeText(dir / "flat.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nv 5 5 5\nf 1 2 3\nf 1 1 4\n");
   expectMeshError(dir / "flat.obj", "all 2 triangles are degenerate");
 
-  expectMeshError(testing::bunnyPath(), "3674 triangles, more than the limit 1000", 1000);
+  // Counted before assimp reads it, and only as far as the limit.
+  expectMeshError(testing::bunnyPath(), "has at least 1001 triangles, more than the limit 1000",
+                  1000);
 }
 
 TEST(MeshFile, DegenerateTrianglesAreDroppedFromAGoodMesh) {
@@ -102,12 +104,7 @@ TEST(MeshFile, StlAndPlyAsciiAndBinaryRoundTrip) {
   const TriangleMesh bunny = testing::bunnyInUnitDomain();
   const MeshSdf::Options exact{MeshSdf::Method::Exact, 0, 0};
   const MeshSdf reference(bunny, MeshReport{}, exact);
-  testing::writeObj(bunny, dir / "bunny.obj");
-  testing::writeStlAscii(bunny, dir / "ascii.stl");
-  testing::writeStlBinary(bunny, dir / "binary.stl");
-  testing::writePly(bunny, dir / "ascii.ply", false);
-  testing::writePly(bunny, dir / "binary.ply", true);
-  for (const char* name : {"bunny.obj", "ascii.stl", "binary.stl", "ascii.ply", "binary.ply"}) {
+  for (const std::string& name : testing::writeEveryFormat(bunny, dir.path())) {
     SCOPED_TRACE(name);
     MeshReport r;
     TriangleMesh m = loadTriangleMesh(dir / name, 1'000'000, &r);

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "solver/obstacles/TriangleMesh.h"
 #include "tests/support/TempDir.h"
@@ -146,6 +147,17 @@ inline void writePly(const TriangleMesh& m, const std::filesystem::path& p, bool
       f << "3 " << t[0] << ' ' << t[1] << ' ' << t[2] << '\n';
     }
   }
+}
+
+/// Writes m into dir in every supported format; the file names, one per format.
+inline std::vector<std::string> writeEveryFormat(const TriangleMesh& m,
+                                                 const std::filesystem::path& dir) {
+  writeObj(m, dir / "bunny.obj");
+  writeStlAscii(m, dir / "ascii.stl");
+  writeStlBinary(m, dir / "binary.stl");
+  writePly(m, dir / "ascii.ply", false);
+  writePly(m, dir / "binary.ply", true);
+  return {"bunny.obj", "ascii.stl", "binary.stl", "ascii.ply", "binary.ply"};
 }
 
 }  // namespace nbflip::testing
