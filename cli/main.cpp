@@ -1,20 +1,24 @@
 // nbflip: run, compare, validate and mesh-to-SDF from the command line (docs/ARCHITECTURE.md
 // section 2). Exit codes: 0 ok, 2 bad input, 1 failure.
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
-#include <sstream>
 #include <string>
 
 #include <CLI/CLI.hpp>
 
 #include "cli/Compare.h"
 #include "solver/errors/Errors.h"
+#include "solver/nbflip_solver.h"
+#include "solver/obstacles/MeshSdf.h"
 #include "solver/obstacles/MeshSdfFile.h"
 #include "solver/obstacles/Shape.h"
 #include "solver/scene/SceneJson.h"
@@ -25,26 +29,76 @@ using namespace nbflip;
 
 namespace {
 
-/// Reads and validates a scene file, printing every problem; nullopt on any error.
-std::optional<Scene> loadScene(const fs::path& path, const SceneOverrides& overrides = {}) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    std::cerr << "error: cannot read scene file " << path << "\n";
+/// A scene is a few kilobytes; nbflipd takes bodies of a few megabytes. Past this the file is
+/// not a scene, and reading it whole would only cost memory.
+constexpr std::size_t kMaxSceneFileBytes = 16u << 20;
+
+/// The text of a scene file, or the reason it cannot be one. Opened without blocking and
+/// checked before a byte is read: a FIFO would block the read forever and /dev/zero never ends.
+std::optional<std::string> readSceneFile(const fs::path& path, std::string& error) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    error = "cannot open scene file " + path.string() + ": " + std::strerror(errno);
     return std::nullopt;
   }
-  std::stringstream text;
-  text << in.rdbuf();
-  SceneParseResult r = parseSceneText(text.str());
+  struct stat st {};
+  std::optional<std::string> text;
+  if (::fstat(fd, &st) != 0) {
+    error = "cannot stat scene file " + path.string() + ": " + std::strerror(errno);
+  } else if (!S_ISREG(st.st_mode)) {
+    error = "scene file " + path.string() +
+            " is not a regular file (a directory, device, FIFO or socket); give a JSON file";
+  } else if (static_cast<std::uintmax_t>(st.st_size) > kMaxSceneFileBytes) {
+    error = "scene file " + path.string() + " is " + std::to_string(st.st_size) +
+            " bytes, more than the " + std::to_string(kMaxSceneFileBytes) + " a scene may have";
+  } else {
+    // Bounded even if the file grows while it is read.
+    std::string buffer(kMaxSceneFileBytes + 1, '\0');
+    std::size_t size = 0;
+    for (;;) {
+      const ssize_t n = ::read(fd, buffer.data() + size, buffer.size() - size);
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0) {
+        error = "cannot read scene file " + path.string() + ": " + std::strerror(errno);
+        break;
+      }
+      size += static_cast<std::size_t>(n);
+      if (n == 0 || size == buffer.size()) break;
+    }
+    if (error.empty() && size > kMaxSceneFileBytes) {
+      error = "scene file " + path.string() + " grew past " + std::to_string(kMaxSceneFileBytes) +
+              " bytes while it was read";
+    } else if (error.empty()) {
+      buffer.resize(size);
+      text = std::move(buffer);
+    }
+  }
+  ::close(fd);
+  return text;
+}
+
+void printProblems(const fs::path& path, const std::vector<SceneError>& errors) {
+  std::cerr << path.string() << ": " << errors.size() << " problem"
+            << (errors.size() == 1 ? "" : "s") << "\n";
+  for (const SceneError& e : errors)
+    std::cerr << "  " << (e.pointer.empty() ? "(document)" : e.pointer) << ": " << e.reason << "\n";
+}
+
+/// Reads and validates a scene file, printing every problem; nullopt on any error.
+std::optional<Scene> loadScene(const fs::path& path, const SceneOverrides& overrides = {}) {
+  std::string error;
+  const std::optional<std::string> text = readSceneFile(path, error);
+  if (!text) {
+    std::cerr << "error: " << error << "\n";
+    return std::nullopt;
+  }
+  SceneParseResult r = parseSceneText(*text);
   if (r.ok()) {
     std::vector<SceneError> more = applyOverrides(*r.scene, overrides);
     r.errors.insert(r.errors.end(), more.begin(), more.end());
   }
   if (!r.ok()) {
-    std::cerr << path.string() << ": " << r.errors.size() << " problem"
-              << (r.errors.size() == 1 ? "" : "s") << "\n";
-    for (const SceneError& e : r.errors)
-      std::cerr << "  " << (e.pointer.empty() ? "(document)" : e.pointer) << ": " << e.reason
-                << "\n";
+    printProblems(path, r.errors);
     return std::nullopt;
   }
   return r.scene;
@@ -106,8 +160,51 @@ class StderrProgress : public SimulationObserver {
   std::chrono::steady_clock::time_point start_;
 };
 
+/// The shapes of every mesh the scene names, checked as a run builds them (file found, parsed,
+/// within the limits, SDF grid within range) but without building the grids: each problem with
+/// the pointer of its "mesh" key. Builtin names are checked like any other.
+std::vector<SceneError> meshProblems(const Scene& scene, const fs::path& scenePath) {
+  const ShapeBuildOptions opt =
+      NbflipSolver::shapeOptions(scene, ShapeBuildOptions{sceneRelativeLocator(scenePath)});
+  std::vector<SceneError> problems;
+  const auto check = [&](const ShapeSettings& shape, const std::string& pointer) {
+    if (shape.kind != ShapeKind::Mesh) return;
+    try {
+      checkMeshShape(shape, opt);
+    } catch (const BadInput& e) {
+      problems.push_back({pointer, e.what()});
+    }
+  };
+  const auto each = [&](const auto& list, const char* key) {
+    for (std::size_t i = 0; i < list.size(); ++i)
+      check(list[i].shape, std::string("/") + key + "/" + std::to_string(i) + "/mesh");
+  };
+  each(scene.fluids, "fluids");
+  each(scene.emitters, "emitters");
+  each(scene.obstacles, "obstacles");
+  return problems;
+}
+
+int validateCommand(const fs::path& scenePath) {
+  const std::optional<Scene> scene = loadScene(scenePath);
+  if (!scene) return kExitBadInput;
+  if (const auto problems = meshProblems(*scene, scenePath); !problems.empty()) {
+    printProblems(scenePath, problems);
+    return kExitBadInput;
+  }
+  const GridGeometry g = scene->domain.geometry();
+  std::cout << scenePath.string() << ": ok (" << g.cells.x() << "x" << g.cells.y() << "x"
+            << g.cells.z() << " cells, " << scene->time.frameCount() << " frames, "
+            << toString(scene->solver.method) << ")\n";
+  return kExitOk;
+}
+
 int runCommand(const fs::path& scenePath, const fs::path& outDir, const SceneOverrides& o,
                int threads, bool resume, bool quiet) {
+  if (outDir.empty()) {
+    std::cerr << "error: --out must name a directory (got an empty path)\n";
+    return kExitBadInput;
+  }
   const std::optional<Scene> scene = loadScene(scenePath, o);
   if (!scene) return kExitBadInput;
   RunOptions opt;
@@ -224,15 +321,7 @@ int main(int argc, char** argv) {
   }
 
   try {
-    if (*validate) {
-      const std::optional<Scene> scene = loadScene(validatePath);
-      if (!scene) return kExitBadInput;
-      const GridGeometry g = scene->domain.geometry();
-      std::cout << validatePath.string() << ": ok (" << g.cells.x() << "x" << g.cells.y() << "x"
-                << g.cells.z() << " cells, " << scene->time.frameCount() << " frames, "
-                << toString(scene->solver.method) << ")\n";
-      return kExitOk;
-    }
+    if (*validate) return validateCommand(validatePath);
     if (*sdf) {
       if (!(cellSize > 0.0) || !std::isfinite(cellSize)) {
         std::cerr << "error: --cell-size must be a positive number\n";
@@ -241,10 +330,16 @@ int main(int argc, char** argv) {
       writeMeshSdfVdb(locateMesh(meshPath.string(), nullptr), cellSize, sdfOut);
       return kExitOk;
     }
+    // Given is given: --frames 0 is refused by applyOverrides, not taken for "not given".
+    const CLI::App* command = *compare ? compare : run;
     SceneOverrides o;
-    if (frames != 0) o.frames = frames;
-    if (resolution != 0) o.resolution = resolution;
+    if (command->count("--frames") > 0) o.frames = frames;
+    if (command->count("--resolution") > 0) o.resolution = resolution;
     if (*compare) {
+      if (cmp.outDir.empty()) {
+        std::cerr << "error: --out must name a directory (got an empty path)\n";
+        return kExitBadInput;
+      }
       cmp.frames = frames;
       cmp.resolution = resolution;
       return compareCommand(cmp, o, scaling);

@@ -1,11 +1,13 @@
 // The nbflip command as a user runs it: exit codes, messages, output files, resume, crash safety.
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -32,7 +34,8 @@ struct Result {
 };
 
 Result run(const std::string& args) {
-  const std::string cmd = kNbflip + " " + args + " 2>&1";
+  // A command that would hang (a blocking read) fails its test instead, with code 124.
+  const std::string cmd = "timeout 60 " + kNbflip + " " + args + " 2>&1";
   FILE* pipe = popen(cmd.c_str(), "r");
   std::string out;
   std::array<char, 4096> buf{};
@@ -162,6 +165,161 @@ f 4 5 8
       run("run " + missingMesh.string() + " --quiet --out " + (dir_ / "m").string());
   EXPECT_EQ(run2.exitCode, 2) << run2.output;
   EXPECT_NE(run2.output.find("no_such_mesh.obj"), std::string::npos) << run2.output;
+}
+
+// issue 13, problem 1: a fluid at 4e38 m/s (beyond float) passed validate and crashed the run
+// with SIGSEGV; it is bad input now, refused by validate and run alike with the field named.
+TEST_F(CliTest, ASceneBeyondTheBoundsIsRefusedByValidateAndRun) {
+  for (const char* speed : {"4e38", "1e100"}) {
+    SCOPED_TRACE(speed);
+    const fs::path p = writeScene("fast.json", std::string(R"({
+      "domain": {"min": [0, 0, 0], "max": [1, 1, 1], "resolution": 8},
+      "time": {"duration": 0.1, "fps": 10},
+      "fluids": [{"shape": "box", "min": [0, 0, 0], "max": [0.5, 0.5, 0.5],
+                  "velocity": [)") + speed + R"(, 0, 0]}]})");
+    const Result v = run("validate " + p.string());
+    EXPECT_EQ(v.exitCode, 2) << v.output;
+    EXPECT_NE(v.output.find("/fluids/0/velocity/0: must be a number between -1000 and 1000"),
+              std::string::npos)
+        << v.output;
+    const Result r = run("run " + p.string() + " --quiet --out " + (dir_ / "fast").string());
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_NE(r.output.find("/fluids/0/velocity/0"), std::string::npos) << r.output;
+  }
+  const fs::path far = writeScene("far.json", R"({
+      "domain": {"min": [0, 0, 0], "max": [1e308, 1, 1]}, "gravity": [0, -1e308, 0],
+      "time": {"duration": 0.1, "fps": 10},
+      "fluids": [{"shape": "box", "min": [0, 0, 0], "max": [0.5, 0.5, 0.5]}]})");
+  const Result v = run("validate " + far.string());
+  EXPECT_EQ(v.exitCode, 2) << v.output;
+  EXPECT_NE(v.output.find("/domain/max/0"), std::string::npos) << v.output;
+  EXPECT_NE(v.output.find("/gravity/1"), std::string::npos) << v.output;
+}
+
+// Every bound at once, at its edge: the run completes its frames (it may be a wild flow, but
+// it never crashes, and it stays finite).
+TEST_F(CliTest, ASceneAtTheBoundsRunsWithoutCrashing) {
+  const fs::path p = writeScene("edge.json", R"({
+    "domain": {"min": [0, 0, 0], "max": [1, 1, 1], "resolution": 8},
+    "gravity": [1000, -1000, 1000],
+    "time": {"duration": 0.02, "fps": 100},
+    "solver": {"density": 100000, "cfl": 20, "max_substeps": 1},
+    "fluids": [{"shape": "box", "min": [0, 0, 0], "max": [0.5, 0.5, 0.5],
+                "velocity": [1000, -1000, 1000]}],
+    "emitters": [{"shape": "sphere", "center": [0.5, 0.8, 0.5], "radius": 0.1,
+                  "velocity": [-1000, -1000, -1000], "end": 100000}],
+    "obstacles": [{"shape": "box", "min": [-0.1, -0.1, -0.1], "max": [0.1, 0.1, 0.1],
+                   "transform": {"translate": [0.7, 0.3, 0.7], "rotate_deg": [36000, -36000, 0],
+                                 "scale": [1, 1, 1]},
+                   "motion": {"type": "linear", "velocity": [-1000, 1000, -1000],
+                              "angular_velocity_deg": [36000, 36000, -36000]}}],
+    "output": {"preview_png": false, "surface_mesh": "none", "checkpoint_every": 0}
+  })");
+  ASSERT_EQ(run("validate " + p.string()).exitCode, 0);
+  const fs::path out = dir_ / "edge";
+  const Result r = run("run " + p.string() + " --quiet --out " + out.string());
+  ASSERT_EQ(r.exitCode, 0) << r.output;
+  const auto lines = stats(out);
+  ASSERT_EQ(lines.size(), 3u);
+  for (const auto& l : lines)
+    EXPECT_TRUE(std::isfinite(l["kinetic_energy"].get<double>())) << l.dump();
+}
+
+// issue 13, problem 7: validate says what run would say, with the same exit code, for every
+// mesh the scene names (looked up relative to the scene file, as run does).
+TEST_F(CliTest, ValidateChecksMeshesAsRunDoes) {
+  fs::create_directories(dir_ / "meshes");
+  std::ofstream(dir_ / "meshes" / "tri.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
+                                                "f 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
+  // A binary PLY whose header claims 300 million vertices in a few bytes.
+  std::ofstream(dir_ / "meshes" / "lie.ply", std::ios::binary)
+      << "ply\nformat binary_little_endian 1.0\nelement vertex 300000000\nproperty float x\n"
+         "property float y\nproperty float z\nelement face 1\nproperty list uchar int v\n"
+         "end_header\n"
+      << std::string(40, '\0');
+  const auto scene = [&](const std::string& mesh) {
+    return writeScene("mesh.json", R"({
+      "domain": {"min": [0, 0, 0], "max": [1, 1, 1], "resolution": 8},
+      "time": {"duration": 0.1, "fps": 10},
+      "fluids": [{"shape": "box", "min": [0, 0, 0], "max": [0.5, 0.5, 0.5]}],
+      "obstacles": [{"shape": "mesh", "mesh": ")" +
+                                       mesh + R"(", "transform": {"translate": [0.7, 0.5, 0.5],
+                     "scale": 0.2}}]})");
+  };
+  struct Case {
+    std::string mesh;
+    int exit;
+    std::string says;
+  };
+  const Case cases[] = {
+      {"meshes/tri.obj", 0, "ok"},
+      {"builtin:bunny", 0, "ok"},
+      {"meshes/missing.obj", 2, "mesh file \"meshes/missing.obj\" not found"},
+      {"builtin:teapot", 2, "unknown builtin mesh 'builtin:teapot'"},
+      {"meshes/lie.ply", 2, "300000000 'vertex' entries"},
+      {"meshes", 2, "not found"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.mesh);
+    const fs::path p = scene(c.mesh);
+    const Result v = run("validate " + p.string());
+    EXPECT_EQ(v.exitCode, c.exit) << v.output;
+    EXPECT_NE(v.output.find(c.says), std::string::npos) << v.output;
+    if (c.exit != 0) {
+      EXPECT_NE(v.output.find("/obstacles/0/mesh: "), std::string::npos) << v.output;
+      // Run from another directory: the mesh is still looked up beside the scene.
+      const Result r =
+          run("run " + p.string() + " --quiet --frames 1 --out " + (dir_ / "out").string());
+      EXPECT_EQ(r.exitCode, c.exit) << r.output;
+      EXPECT_NE(r.output.find(c.says), std::string::npos) << r.output;
+    }
+  }
+}
+
+TEST_F(CliTest, AScenePathThatIsNotARegularFileIsRefusedUnread) {
+  // /dev/zero never ends and a FIFO without a writer blocks a read forever: both are refused
+  // from their type before a byte is read (`timeout` fails the test instead of hanging it).
+  const fs::path fifo = dir_ / "scene.fifo";
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  for (const std::string& path : {std::string("/dev/zero"), fifo.string(), dir_.string()}) {
+    SCOPED_TRACE(path);
+    const auto start = std::chrono::steady_clock::now();
+    const Result v = run("validate " + path);
+    EXPECT_EQ(v.exitCode, 2) << v.output;
+    EXPECT_NE(v.output.find("is not a regular file"), std::string::npos) << v.output;
+    const Result r = run("run " + path + " --quiet --out " + (dir_ / "o").string());
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 5.0);
+  }
+  const fs::path big = dir_ / "big.json";
+  std::ofstream(big) << std::string(17u << 20, ' ');
+  const Result v = run("validate " + big.string());
+  EXPECT_EQ(v.exitCode, 2) << v.output;
+  EXPECT_NE(v.output.find("more than the 16777216"), std::string::npos) << v.output;
+}
+
+TEST_F(CliTest, EmptyOutAndZeroOverridesAreErrors) {
+  const fs::path scene = smallDamBreak();
+  const Result noOut = run("run " + scene.string() + " --quiet --out ''");
+  EXPECT_EQ(noOut.exitCode, 2) << noOut.output;
+  EXPECT_NE(noOut.output.find("--out must name a directory"), std::string::npos) << noOut.output;
+  EXPECT_FALSE(fs::exists("scene.json"));  // nothing written into the current directory
+  const Result compare = run("compare " + scene.string() + " --out ''");
+  EXPECT_EQ(compare.exitCode, 2) << compare.output;
+  // --frames 0 is no frames, not "the scene's own": an error, as every other bad count.
+  const Result zero =
+      run("run " + scene.string() + " --quiet --frames 0 --out " + (dir_ / "zero").string());
+  EXPECT_EQ(zero.exitCode, 2) << zero.output;
+  EXPECT_NE(zero.output.find("--frames must be an integer between 1 and 100000 (got 0)"),
+            std::string::npos)
+      << zero.output;
+  EXPECT_FALSE(fs::exists(dir_ / "zero"));
+  const Result res =
+      run("run " + scene.string() + " --quiet --resolution 0 --out " + (dir_ / "zero").string());
+  EXPECT_EQ(res.exitCode, 2) << res.output;
+  EXPECT_NE(res.output.find("--resolution must be an integer between 4 and 1024 (got 0)"),
+            std::string::npos)
+      << res.output;
 }
 
 TEST_F(CliTest, RunWritesTheContractOutputs) {
