@@ -7,7 +7,9 @@ set(NBFLIP_FUZZ_TARGETS scene_parser mesh_upload mesh_reader byte_range last_eve
 
 set(NBFLIP_FUZZ_scene_parser_SOURCES fuzz/SceneParserFuzz.cpp)
 set(NBFLIP_FUZZ_scene_parser_LIBS nbflip_scene)
-set(NBFLIP_FUZZ_mesh_upload_SOURCES fuzz/MeshUploadFuzz.cpp server/MeshUpload.cpp)
+# MeshCounts.cpp: the element counts the upload check runs (standard library only).
+set(NBFLIP_FUZZ_mesh_upload_SOURCES fuzz/MeshUploadFuzz.cpp server/MeshUpload.cpp
+    solver/obstacles/MeshCounts.cpp)
 set(NBFLIP_FUZZ_mesh_upload_LIBS "")
 set(NBFLIP_FUZZ_mesh_reader_SOURCES fuzz/MeshReaderFuzz.cpp)
 set(NBFLIP_FUZZ_mesh_reader_LIBS nbflip_obstacles)

@@ -14,7 +14,9 @@ using namespace nbflip;
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view content = fuzz::bytes(data, size);
   const std::string extension = fuzz::meshExtensionFor(content);
-  const server::MeshUploadCheck check = server::checkMeshUpload("upload." + extension, content);
+  // 2'000'000: nbflipd's default --max-mesh-triangles.
+  const server::MeshUploadCheck check =
+      server::checkMeshUpload("upload." + extension, content, 2'000'000);
   fuzz::check(check.extension == extension, "the format is the file name's");
   if (check.error.empty()) {
     fuzz::check(check.triangles.has_value() && *check.triangles > 0,
