@@ -38,7 +38,7 @@ constexpr std::size_t kMaxSceneFileBytes = 16u << 20;
 std::optional<std::string> readSceneFile(const fs::path& path, std::string& error) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) {
-    error = "cannot open scene file " + path.string() + ": " + std::strerror(errno);
+    error = "cannot read scene file " + path.string() + ": " + std::strerror(errno);
     return std::nullopt;
   }
   struct stat st {};

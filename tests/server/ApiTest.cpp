@@ -509,8 +509,9 @@ TEST_F(ApiTest, MultipartUploadsAreCheckedAndStoredUnderSafeNames) {
   r = api->postMultipart(
       "/v1/jobs", {{"scene", scene.dump(), "", ""}, {"../../evil/cube.obj", cube, "cube.obj", ""}});
   expectProblem(r, 422, "invalid-scene");
-  EXPECT_NE(body(r)["errors"][0]["reason"].get<std::string>().find("12 triangles"),
-            std::string::npos);
+  EXPECT_NE(
+      body(r)["errors"][0]["reason"].get<std::string>().find("triangles, more than the limit 5"),
+      std::string::npos);
 }
 
 TEST_F(ApiTest, LateEventStreamReplaysFromLastEventIdAndSeesEachFrameOnce) {
