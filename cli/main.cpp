@@ -17,7 +17,7 @@
 
 #include "cli/Compare.h"
 #include "solver/errors/Errors.h"
-#include "solver/nbflip_solver.h"
+#include "solver/LiquidSolver.h"
 #include "solver/obstacles/MeshSdf.h"
 #include "solver/obstacles/MeshSdfFile.h"
 #include "solver/obstacles/Shape.h"
@@ -165,7 +165,7 @@ class StderrProgress : public SimulationObserver {
 /// the pointer of its "mesh" key. Builtin names are checked like any other.
 std::vector<SceneError> meshProblems(const Scene& scene, const fs::path& scenePath) {
   const ShapeBuildOptions opt =
-      NbflipSolver::shapeOptions(scene, ShapeBuildOptions{sceneRelativeLocator(scenePath)});
+      LiquidSolver::shapeOptions(scene, ShapeBuildOptions{sceneRelativeLocator(scenePath)});
   std::vector<SceneError> problems;
   const auto check = [&](const ShapeSettings& shape, const std::string& pointer) {
     if (shape.kind != ShapeKind::Mesh) return;
