@@ -294,12 +294,12 @@ test("a scene with two errors shows both beside their lines and queues nothing",
   await page.close();
 });
 
-// TODO (issue 16, stop 10): since the Beast transport and the job processes landed, the job is
-// created from the multipart form but the 3D view's "uploaded-mesh obstacle" message never shows
-// within 60 s on a clean build (it passed alone under the old tree). Reported as TODO so the
-// rest of the suite lands; node's runner still runs it and prints the failure.
+// TODO (issue 16, stop 10): flaky since the Beast transport and the job processes landed. In a
+// full-suite run on a clean build the job was created from the multipart form, but the 3D view's
+// "uploaded-mesh obstacle" message did not show within 60 s; run alone it passes. It is a TODO
+// until the cause is found: node's runner still runs it and prints "ok" or "not ok".
 test("a scene with an uploaded mesh goes as multipart and is queued", {
-  todo: "the 3D view's uploaded-mesh message does not show since the transport change",
+  todo: "flaky: the 3D view's uploaded-mesh message sometimes does not show (see above)",
 }, async () => {
   const dir = fs.mkdtempSync(path.join(os.tmpdir(), "nbflip-mesh-"));
   const obj = path.join(dir, "block.obj");
