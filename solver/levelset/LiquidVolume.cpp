@@ -73,7 +73,7 @@ struct BrickAxis {
   double width(int b) const { return b == 0 || b == n ? 0.5 * h : h; }
 };
 
-/// Calls f(bx, by, corner values as float, brick volume) for every brick of z-plane bz with
+/// Calls f(corner values, brick volume) for every brick of z-plane bz with
 /// bx in [lo.x, hi.x], by in [lo.y, hi.y].
 template <typename F>
 void forEachBrickOfPlane(const CellField& phi, int bz, const Vec3i& lo, const Vec3i& hi, F&& f) {
@@ -85,15 +85,10 @@ void forEachBrickOfPlane(const CellField& phi, int bz, const Vec3i& lo, const Ve
     const int y0 = ay.lowCell(by), y1 = ay.highCell(by);
     for (int bx = lo.x(); bx <= hi.x(); ++bx) {
       const int x0 = ax.lowCell(bx), x1 = ax.highCell(bx);
-      float v[8];
-      int cell[8][3];
-      for (int c = 0; c < 8; ++c) {
-        cell[c][0] = c & 1 ? x1 : x0;
-        cell[c][1] = c & 2 ? y1 : y0;
-        cell[c][2] = c & 4 ? z1 : z0;
-        v[c] = phi(cell[c][0], cell[c][1], cell[c][2]);
-      }
-      f(v, cell, ax.width(bx) * ay.width(by) * az.width(bz));
+      double v[8];
+      for (int c = 0; c < 8; ++c)
+        v[c] = phi(c & 1 ? x1 : x0, c & 2 ? y1 : y0, c & 4 ? z1 : z0);
+      f(v, ax.width(bx) * ay.width(by) * az.width(bz));
     }
   }
 }
@@ -108,9 +103,7 @@ double sumBricks(const CellField& phi, const Vec3i& lo, const Vec3i& hi) {
   tbb::parallel_for(tbb::blocked_range<int>(lo.z(), hi.z() + 1), [&](const auto& r) {
     for (int bz = r.begin(); bz < r.end(); ++bz) {
       double plane = 0.0;
-      forEachBrickOfPlane(phi, bz, lo, hi, [&](const float* fv, const int(*)[3], double weight) {
-        double v[8];
-        std::copy(fv, fv + 8, v);
+      forEachBrickOfPlane(phi, bz, lo, hi, [&](const double* v, double weight) {
         const double fraction = brickNegativeFraction(v);
         if (fraction > 0.0) plane += fraction * weight;
       });
