@@ -21,7 +21,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   const GridGeometry& g = c.geometry;
   fuzz::check((g.cells.array() >= 1).all() && g.h > 0.0, "a read checkpoint has a grid");
-  fuzz::check(c.liquidPhi.geometry().cells == g.cells && c.pressure.geometry().cells == g.cells,
+  fuzz::check(c.liquidPhi.geometry() == g && c.pressure.geometry() == g,
               "the cell fields match the grid");
   const std::size_t n = c.particles.position.size();
   fuzz::check(c.particles.velocity.size() == n, "every particle has a velocity");

@@ -15,6 +15,7 @@
 #include "solver/levelset/Advection.h"
 #include "solver/levelset/LevelSet.h"
 #include "solver/levelset/LiquidVolume.h"
+#include "solver/particles/ParticleSeeder.h"
 #include "solver/transfer/GridToParticle.h"
 #include "solver/transfer/ParticleToGrid.h"
 
@@ -165,6 +166,8 @@ void LiquidSolver::initialize() {
   const int ppc = scene_.solver.particlesPerCell;
   const double band = particleBandDepth();
   const bool nb = narrowBand();
+  const ParticleSeeder seeder(g, scene_.solver.seed);
+  const bool stratified = ppc % 8 == 0;  // a 2x2x2 lattice of jittered samples
   std::vector<std::vector<Vec3f>> perSlabPos(g.cells.z());
   std::vector<std::vector<Vec3f>> perSlabVel(g.cells.z());
   tbb::parallel_for(0, g.cells.z(), [&](int k) {
@@ -173,14 +176,11 @@ void LiquidSolver::initialize() {
         const float phi = liquidPhi_(i, j, k);
         if (phi > 0.9 * h) continue;            // no liquid can be in this cell
         if (nb && phi < -(band + h)) continue;  // deep inside: NB-FLIP keeps no particles
-        const std::size_t cell = liquidPhi_.index(i, j, k);
         for (int s = 0; s < ppc; ++s) {
-          Vec3d jitter = hashJitter(scene_.solver.seed, cell, s);
-          if (ppc % 8 == 0) jitter = 0.5 * (jitter + Vec3d(s & 1, (s >> 1) & 1, (s >> 2) & 1));
-          const Vec3d x = g.node(i, j, k) + h * jitter;
+          const Vec3d x = seeder.position(SeedPurpose::Initial, 0, Vec3i(i, j, k), s, stratified);
           std::size_t which = 0;
           if (minDistance(fluidShapes_, x, 0.0, &which) >= 0.0) continue;
-          if (obstacles_.signedDistance(x, 0.0) < 0.1 * h) continue;
+          if (!clearOfSolids(x, 0.0)) continue;
           if (nb && liquidPhi_.interpolate(x) < -band) continue;
           perSlabPos[k].push_back(x.cast<float>());
           perSlabVel[k].push_back(scene_.fluids[which].velocity.cast<float>());
@@ -512,8 +512,8 @@ void LiquidSolver::forEachActiveEmitter(double t, F&& f) const {
 
 void LiquidSolver::emitLiquid(double t) {
   const GridGeometry& g = geometry_;
-  const double h = g.h;
   const int ppc = scene_.solver.particlesPerCell;
+  const ParticleSeeder seeder(g, scene_.solver.seed);
   forEachActiveEmitter(t, [&](const EmitterSettings& em, const PlacedShape& shape, const Vec3i& lo,
                               const Vec3i& hi) {
     const Vec3i span = hi - lo + Vec3i::Ones();
@@ -543,13 +543,11 @@ void LiquidSolver::emitLiquid(double t) {
     for (int k = lo.z(); k <= hi.z(); ++k)
       for (int j = lo.y(); j <= hi.y(); ++j)
         for (int i = lo.x(); i <= hi.x(); ++i) {
-          const std::size_t cell = liquidPhi_.index(i, j, k);
           int have = count[local(Vec3i(i, j, k))];
           for (int s = 0; s < 4 * ppc && have < ppc; ++s) {
-            const std::uint64_t stream = substepCount_ * g.cellCount() + cell;
-            const Vec3d x = g.node(i, j, k) + h * hashJitter(scene_.solver.seed ^ 0xE1u, stream, s);
+            const Vec3d x = seeder.position(SeedPurpose::Emitter, substepCount_, Vec3i(i, j, k), s);
             if (shape.signedDistance(x, t) >= 0.0) continue;
-            if (obstacles_.signedDistance(x, t) < 0.1 * h) continue;
+            if (!clearOfSolids(x, t)) continue;
             particles_.add(x.cast<float>(), v);
             ++have;
           }
@@ -775,15 +773,14 @@ void LiquidSolver::resampleParticles(double t) {
   newPos.resize(added);
   newVel.resize(added);
   newKeep.assign(added, 0);
+  const ParticleSeeder seeder(g, scene_.solver.seed);
   forEachSample(liquidPhi_.dims(), [&](int i, int j, int k) {
     const std::size_t c = liquidPhi_.index(i, j, k);
     for (int s = 0; s < toAdd[c]; ++s) {
       const std::size_t slot = offset[c] + s;
-      const std::uint64_t stream = substepCount_ * cellCount + c;
-      const Vec3d x = g.node(i, j, k) + h * hashJitter(scene_.solver.seed ^ 0x5Au, stream, s);
+      const Vec3d x = seeder.position(SeedPurpose::Resample, substepCount_, Vec3i(i, j, k), s);
       if (liquidPhi_.interpolate(x) > -0.5 * h) continue;
-      if (solidPhiNodes_.interpolate(x) < 2.0 * h && obstacles_.signedDistance(x, t) < 0.1 * h)
-        continue;
+      if (!clearOfSolids(x, t)) continue;
       newPos[slot] = x.cast<float>();
       newVel[slot] = velocity_.velocity(x).cast<float>();
       newKeep[slot] = 1;
@@ -910,6 +907,14 @@ double LiquidSolver::liquidInEmitters(double t, double dt, const CellField& phi,
 // ---------------------------------------------------------------------------------------------
 // Helpers
 
+bool LiquidSolver::nearSolid(const Vec3d& x) const {
+  return solidPhiNodes_.interpolate(x) <= 2.0 * geometry_.h;
+}
+
+bool LiquidSolver::clearOfSolids(const Vec3d& x, double t) const {
+  return !nearSolid(x) || obstacles_.signedDistance(x, t) >= kSeedClearanceCells * geometry_.h;
+}
+
 void LiquidSolver::pushParticlesOutOfSolids(double t) {
   if (obstacles_.empty()) return;
   const double h = geometry_.h;
@@ -919,8 +924,7 @@ void LiquidSolver::pushParticlesOutOfSolids(double t) {
   keep.assign(particles_.size(), 1);
   forEachIndex(particles_.size(), [&](std::size_t p) {
     Vec3d x = particles_.position[p].cast<double>();
-    // The node samples screen out particles far from every solid; near one, use the exact SDF.
-    if (solidPhiNodes_.interpolate(x) > 2.0 * h) return;
+    if (!nearSolid(x)) return;
     double d = obstacles_.signedDistance(x, t);
     if (d < margin && p < previousPositions_.size()) {
       // Entered a solid during the step: go back along the path to just before it. Pushing along
@@ -1037,8 +1041,10 @@ double LiquidSolver::liquidVolume() const {
 double LiquidSolver::kineticEnergy() const {
   const double h = geometry_.h;
   const Vec3i n = geometry_.cells;
-  const double sum = tbb::parallel_reduce(
-      tbb::blocked_range<int>(0, n.z()), 0.0,
+  // Deterministic splitting (one slab per leaf): the same sum on every run and thread count, so
+  // two runs' stats.jsonl compare equal.
+  const double sum = tbb::parallel_deterministic_reduce(
+      tbb::blocked_range<int>(0, n.z(), 1), 0.0,
       [&](const tbb::blocked_range<int>& r, double acc) {
         for (int k = r.begin(); k < r.end(); ++k)
           for (int j = 0; j < n.y(); ++j)

@@ -138,6 +138,11 @@ class LiquidSolver {
   void forEachActiveEmitter(double t, F&& f) const;
   void closeThinSolids(double t);
   void pushParticlesOutOfSolids(double t);
+  /// Whether x may be near a solid: the node samples of the solid distance are within sqrt(3) h
+  /// of the exact distance, so beyond two cells the exact one (slow for a mesh) is not needed.
+  bool nearSolid(const Vec3d& x) const;
+  /// Whether a new particle at x keeps kSeedClearanceCells (ParticleSeeder.h) from every solid.
+  bool clearOfSolids(const Vec3d& x, double t) const;
   void keepParticlesInDomain();
   void buildPressurePhi();
   /// liquidPhi = closing of min(gridPhi + gridShift, particle phi); gridPhi may be null.

@@ -8,10 +8,6 @@
 namespace nbflip {
 namespace {
 
-bool sameGeometry(const GridGeometry& a, const GridGeometry& b) {
-  return a.cells == b.cells && a.h == b.h && a.origin == b.origin;
-}
-
 /// A checkpoint whose arrays disagree with its geometry could not be resumed; refuse to write it
 /// rather than discover that on restart.
 void checkConsistent(const std::filesystem::path& path, const CheckpointData& data) {
@@ -23,7 +19,7 @@ void checkConsistent(const std::filesystem::path& path, const CheckpointData& da
     fail("geometry has no cells or a non-positive cell size");
   }
   auto checkField = [&](const char* name, const auto& field, Location loc) {
-    if (!sameGeometry(field.geometry(), g) || field.location() != loc ||
+    if (field.geometry() != g || field.location() != loc ||
         field.dims() != storageDims(loc, g.cells)) {
       fail(std::string(name) + " does not match the checkpoint's grid geometry");
     }

@@ -1,7 +1,7 @@
 #pragma once
 // Everything a run needs to continue exactly where it stopped (docs/ARCHITECTURE.md section 4,
 // DIR/checkpoint.h5): the clock, the particles and the grids. No random stream needs saving:
-// seeding hashes the scene's seed with cell and sample indices (hashJitter in LiquidSolver.cpp),
+// seeding hashes the scene's seed with substep, cell and sample indices (ParticleSeeder),
 // so a resumed run seeds what an unbroken one would.
 #include <cstdint>
 #include <filesystem>

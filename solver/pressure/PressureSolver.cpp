@@ -138,14 +138,9 @@ void projectFaces(bool loInside, bool hiInside, const FaceRow& f, int begin, int
   }
 }
 
-bool sameGrid(const GridGeometry& a, const GridGeometry& b) {
-  return a.cells == b.cells && a.h == b.h && a.origin == b.origin;
-}
-
 template <class T>
 bool hasGrid(const Field3<T>& f, const GridGeometry& g, Location where) {
-  return f.location() == where && sameGrid(f.geometry(), g) &&
-         f.dims() == storageDims(where, g.cells);
+  return f.location() == where && f.geometry() == g && f.dims() == storageDims(where, g.cells);
 }
 
 }  // namespace
