@@ -320,6 +320,47 @@ paths:
               schema: {$ref: "#/components/schemas/Scene"}
         "401": {$ref: "#/components/responses/Problem"}
         "404": {$ref: "#/components/responses/Problem"}
+  /v1/jobs/{id}/inputs/{name}:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+      - name: name
+        in: path
+        required: true
+        description: |
+          A mesh the job was submitted with, by the name its scene uses (`"mesh": "tank.obj"`,
+          percent-encoded; the name may hold a `/`). Only the job's own uploads are found: the
+          name is looked up among them, never joined to a path. Built-in meshes are under
+          `/ui/builtin/`.
+        schema: {type: string}
+        example: tank.obj
+    get:
+      operationId: getJobInput
+      summary: A mesh uploaded with the job (read-only; streamed; single byte ranges)
+      parameters:
+        - name: Range
+          in: header
+          schema: {type: string, example: "bytes=0-1023"}
+        - name: If-None-Match
+          in: header
+          schema: {type: string}
+      responses:
+        "200":
+          description: The mesh as it was uploaded, typed by its format
+          headers:
+            ETag: {schema: {type: string}}
+            Content-Length: {schema: {type: integer}}
+          content:
+            model/obj:
+              schema: {type: string, format: binary}
+            model/stl:
+              schema: {type: string, format: binary}
+            application/x-ply:
+              schema: {type: string, format: binary}
+        "206": {description: The requested range}
+        "304": {description: Not modified (If-None-Match)}
+        "401": {$ref: "#/components/responses/Problem"}
+        "404": {$ref: "#/components/responses/Problem"}
+        "416": {$ref: "#/components/responses/Problem"}
   /:
     get:
       operationId: getDashboard

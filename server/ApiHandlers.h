@@ -4,14 +4,18 @@
 //   JobResources.cpp   the job resource and its lists: get, list, cancel, delete, stats, frames,
 //                      scene
 //   Downloads.cpp      a frame's files: ETag, Range, streaming from disk
+//   JobInputs.cpp      the meshes uploaded with a job, by the names its scene uses
 //   EventStream.cpp    Server-Sent Events from the stored event log
 //   Dashboard.cpp      the browser dashboard's files (Dashboard.h)
 // A handler reads an HttpRequest, fills an HttpResponse and reports every error by throwing
 // ApiError; HttpApi's dispatch turns exceptions into problem responses.
 #include <charconv>
+#include <filesystem>
 #include <optional>
 #include <string>
+#include <string_view>
 
+#include "server/ApiError.h"
 #include "server/HttpApi.h"
 #include "server/HttpMessage.h"
 
@@ -28,6 +32,12 @@ void handleFrames(const ApiContext& ctx, const HttpRequest& req, HttpResponse& r
 void handleScene(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res);
 
 void handleDownload(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res);
+void handleJobInput(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res);
+
+/// Streams the regular file at `path` (whole, or the one byte range asked for) with its ETag and
+/// Content-Length; throws `missing` when there is no such file.
+void sendStoredFile(const HttpRequest& req, HttpResponse& res, const std::filesystem::path& path,
+                    std::string_view mediaType, const ApiError& missing);
 
 void handleEvents(const ApiContext& ctx, const HttpRequest& req, HttpResponse& res);
 

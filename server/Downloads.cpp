@@ -1,5 +1,6 @@
-// GET /v1/jobs/{id}/frames/{n}/{file}: a finished frame's file, streamed from disk with an ETag
-// and single byte ranges (RFC 9110 sections 8.8.3 and 14).
+// A job's files as downloads: GET /v1/jobs/{id}/frames/{n}/{file} (a finished frame's file) and
+// the streaming both it and the uploaded inputs (JobInputs.cpp) use: from disk, with an ETag and
+// single byte ranges (RFC 9110 sections 8.8.3 and 14).
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -43,13 +44,19 @@ void handleDownload(const ApiContext& ctx, const HttpRequest& req, HttpResponse&
   if (!ctx.store.frameFinished(id, *frame))
     throw ApiError(404, "frame-not-found", "frame " + frameText + " is not finished");
 
-  const std::filesystem::path path = RunLayout(ctx.jobsDir / id).frameFile({*kind, *frame});
+  sendStoredFile(
+      req, res, RunLayout(ctx.jobsDir / id).frameFile({*kind, *frame}),
+      frameFileKind(*kind).mediaType,
+      ApiError(404, "file-not-found",
+               "frame " + frameText + " has no " + name + " (not written for this scene)"));
+}
+
+void sendStoredFile(const HttpRequest& req, HttpResponse& res, const std::filesystem::path& path,
+                    std::string_view mediaType, const ApiError& missing) {
   auto file = std::make_shared<OpenFile>();
   file->fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   struct stat st {};
-  if (file->fd < 0 || ::fstat(file->fd, &st) != 0 || !S_ISREG(st.st_mode))
-    throw ApiError(404, "file-not-found",
-                   "frame " + frameText + " has no " + name + " (not written for this scene)");
+  if (file->fd < 0 || ::fstat(file->fd, &st) != 0 || !S_ISREG(st.st_mode)) throw missing;
   const auto size = static_cast<std::uint64_t>(st.st_size);
   const std::string etag = "\"" + std::to_string(size) + "-" + std::to_string(st.st_mtim.tv_sec) +
                            "." + std::to_string(st.st_mtim.tv_nsec) + "\"";
@@ -77,7 +84,7 @@ void handleDownload(const ApiContext& ctx, const HttpRequest& req, HttpResponse&
     res.setHeader("Content-Range", "bytes " + std::to_string(range.first) + "-" +
                                        std::to_string(range.last) + "/" + std::to_string(size));
   }
-  res.contentType = frameFileKind(*kind).mediaType;
+  res.contentType = std::string(mediaType);
   if (length == 0) return;
   res.stream = BodyStream{
       length, [file, first](std::uint64_t offset, std::size_t want, BodySink& sink) {

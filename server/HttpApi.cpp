@@ -55,6 +55,8 @@ const Route kRoutes[] = {
     {"get", "/v1/jobs/{id}/frames/{n}/{file}", R"(/v1/jobs/([^/]+)/frames/([^/]+)/([^/]+))",
      handleDownload},
     {"get", "/v1/jobs/{id}/scene", R"(/v1/jobs/([^/]+)/scene)", handleScene},
+    // (.+): a scene may name its upload "parts/tank.obj"; the name is a key, never a path.
+    {"get", "/v1/jobs/{id}/inputs/{name}", R"(/v1/jobs/([^/]+)/inputs/(.+))", handleJobInput},
     {"get", "/", R"(/)", handleDashboardIndex},
     {"get", "/ui/{path}", R"(/ui/(.+))", handleDashboardFile},
 };

@@ -26,6 +26,12 @@ std::string rawExchange(int port, const std::string& request, std::chrono::secon
   return answer;
 }
 
+/// A closed cube of 12 triangles, as an uploaded OBJ.
+const std::string kCubeObj =
+    "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n"
+    "f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 4 7 3\nf 4 8 7\nf 1 5 8\n"
+    "f 1 8 4\nf 2 3 7\nf 2 7 6\n";
+
 class ApiTest : public ::testing::Test {
  protected:
   void SetUp() override { start(testConfig(dir.path())); }
@@ -474,10 +480,7 @@ TEST_F(ApiTest, InvalidSceneAnswerListsTheFirstHundredProblems) {
 }
 
 TEST_F(ApiTest, MultipartUploadsAreCheckedAndStoredUnderSafeNames) {
-  const std::string cube =
-      "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n"
-      "f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 4 7 3\nf 4 8 7\nf 1 5 8\n"
-      "f 1 8 4\nf 2 3 7\nf 2 7 6\n";
+  const std::string cube = kCubeObj;
   json scene = tinyScene(1);
   scene["obstacles"] = {{{"shape", "mesh"},
                          {"mesh", "../../evil/cube.obj"},
@@ -512,6 +515,56 @@ TEST_F(ApiTest, MultipartUploadsAreCheckedAndStoredUnderSafeNames) {
   EXPECT_NE(
       body(r)["errors"][0]["reason"].get<std::string>().find("triangles, more than the limit 5"),
       std::string::npos);
+}
+
+TEST_F(ApiTest, UploadedMeshesAreServedBackByTheirSceneNamesOnly) {
+  DaemonConfig c = testConfig(dir.path());
+  c.token = "s3cret";
+  start(c);
+  Api authed(daemon->port, "s3cret");
+  const std::string cube = kCubeObj;
+  json scene = tinyScene(1);
+  scene["obstacles"] = {{{"shape", "mesh"},
+                         {"mesh", "parts/block.obj"},
+                         {"transform", {{"translate", {0.7, 0.1, 0.4}}, {"scale", 0.1}}}}};
+  auto r = authed.postMultipart("/v1/jobs", {{"scene", scene.dump(), "scene.json", ""},
+                                             {"parts/block.obj", cube, "block.obj", ""}});
+  ASSERT_EQ(r->status, 201) << r->body;
+  const std::string base = "/v1/jobs/" + body(r)["id"].get<std::string>() + "/inputs/";
+
+  // By the scene's name, percent-encoded or not; the bytes as uploaded, with their length.
+  for (const char* name : {"parts%2Fblock.obj", "parts/block.obj"}) {
+    r = authed.get(base + name);
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 200) << name << " " << r->body;
+    EXPECT_EQ(r->body, cube);
+    EXPECT_EQ(r->get_header_value("Content-Type"), "model/obj");
+    EXPECT_EQ(r->get_header_value("Content-Length"), std::to_string(cube.size()));
+  }
+  r = authed.get(base + "parts%2Fblock.obj", {{"Range", "bytes=0-6"}});
+  EXPECT_EQ(r->status, 206);
+  EXPECT_EQ(r->body, "v -1 -1");
+
+  // The token is needed, as for every /v1 route.
+  expectProblem(api->get(base + "parts%2Fblock.obj"), 401, "unauthorized");
+  // Only names the scene uploaded: not the stored file's own name, not another job's file,
+  // nothing reached by walking out of the meshes folder.
+  for (const char* name : {"block.obj", "mesh0.obj", "unknown.stl", "..%2Fscene.json",
+                           "..%2F..%2Fnbflipd.sqlite", "..%2Fmeshes%2Fmesh0.obj", "%2e%2e",
+                           "parts%2F..%2F..%2Fscene.json", "parts/block.obj%00"}) {
+    r = authed.get(base + name);
+    ASSERT_TRUE(r) << name;
+    expectProblem(r, 404, "input-not-found");
+    EXPECT_EQ(r->body.find("v -1 -1"), std::string::npos) << name;
+  }
+  // A job without uploads has no inputs; an unknown job is not found.
+  const std::string plain = authed.submit(tinyScene(1));
+  expectProblem(authed.get("/v1/jobs/" + plain + "/inputs/parts%2Fblock.obj"), 404,
+                "input-not-found");
+  expectProblem(authed.get("/v1/jobs/" + std::string(32, 'a') + "/inputs/parts%2Fblock.obj"), 404,
+                "job-not-found");
+  // A '..' that the path itself walks (not encoded) never reaches the handler's files either.
+  expectProblem(authed.get(base + "../scene"), 404);
 }
 
 TEST_F(ApiTest, LateEventStreamReplaysFromLastEventIdAndSeesEachFrameOnce) {

@@ -45,7 +45,7 @@ TEST(OpenApi, DocumentsExactlyTheServedRoutes) {
   std::set<std::pair<std::string, std::string>> served;
   for (const RouteSpec& r : apiRoutes())
     served.insert({r.method, r.path});
-  EXPECT_EQ(served.size(), 14u);
+  EXPECT_EQ(served.size(), 15u);
   for (const auto& [method, path] : served)
     EXPECT_TRUE(documented.count({method, path})) << method << " " << path << " is not documented";
   for (const auto& [method, path] : documented)
