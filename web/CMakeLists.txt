@@ -11,14 +11,15 @@ foreach(f IN LISTS web_files)
   configure_file("${f}" "${web_out}/${f}" COPYONLY)
 endforeach()
 
-# three.js r111 (libjs-three, scripts/setup.sh): the ES module build and the three example
-# modules the 3D view imports, at the paths their relative imports expect.
+# three.js r111 (libjs-three, scripts/setup.sh): the ES module build and the example modules the
+# 3D view imports (orbit controls; OBJ, PLY and STL, the formats a job's meshes come in), at the
+# paths their relative imports expect.
 find_path(NBFLIP_THREE_JS_DIR three.module.js PATHS /usr/share/javascript/three NO_DEFAULT_PATH
           DOC "three.js (Debian's libjs-three)")
 if(NBFLIP_THREE_JS_DIR)
   configure_file("${NBFLIP_THREE_JS_DIR}/three.module.js"
                  "${web_out}/vendor/three/build/three.module.js" COPYONLY)
-  foreach(m controls/OrbitControls loaders/OBJLoader loaders/PLYLoader)
+  foreach(m controls/OrbitControls loaders/OBJLoader loaders/PLYLoader loaders/STLLoader)
     configure_file("${NBFLIP_THREE_JS_DIR}/examples/jsm/${m}.js"
                    "${web_out}/vendor/three/examples/jsm/${m}.js" COPYONLY)
   endforeach()

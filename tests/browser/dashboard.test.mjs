@@ -104,6 +104,30 @@ async function shot(page, name) {
   await page.screenshot({path: path.join(SHOTS, name), fullPage: true});
 }
 
+/**
+ * What the 3D view's canvas shows: how many colours, how many pixels of the liquid's blue and of
+ * the obstacles' sand colour (the dark background and the grey domain box are neither).
+ */
+const viewPixels = (page) => page.evaluate(() => {
+  const c = document.querySelector("#view3d");
+  const copy = document.createElement("canvas");
+  copy.width = c.width;
+  copy.height = c.height;
+  const g = copy.getContext("2d");
+  g.drawImage(c, 0, 0);
+  const d = g.getImageData(0, 0, copy.width, copy.height).data;
+  const colours = new Set();
+  let blue = 0;
+  let sand = 0;
+  for (let i = 0; i < d.length; i += 4) {
+    colours.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);
+    if (d[i + 2] > d[i] + 60 && d[i + 2] > 120) blue += 1;
+    if (d[i] > d[i + 2] + 30 && d[i + 1] > d[i + 2] + 10) sand += 1;
+  }
+  return {colours: colours.size, blue, sand, total: d.length / 4,
+    message: document.querySelector("#view3d-message").textContent};
+});
+
 const jobIdOf = (page) => page.evaluate(() => (/^#\/jobs\/([0-9a-f]{32})$/.exec(location.hash) || [])[1]);
 
 before(async () => {
@@ -196,23 +220,7 @@ test("submit an example through the form and watch it finish live", async () => 
   // The 3D view drew the newest frame's surface: the liquid's blue over the dark background.
   await page.waitForFunction((n) => document.querySelector("#view3d")?.dataset.frame === String(n),
     {timeout: 30000}, last.frame);
-  const pixels = await page.evaluate(() => {
-    const c = document.querySelector("#view3d");
-    const copy = document.createElement("canvas");
-    copy.width = c.width;
-    copy.height = c.height;
-    const g = copy.getContext("2d");
-    g.drawImage(c, 0, 0);
-    const d = g.getImageData(0, 0, copy.width, copy.height).data;
-    const colours = new Set();
-    let blue = 0;
-    for (let i = 0; i < d.length; i += 4) {
-      colours.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);
-      if (d[i + 2] > d[i] + 60 && d[i + 2] > 120) blue += 1;
-    }
-    return {colours: colours.size, blue, total: d.length / 4,
-      message: document.querySelector("#view3d-message").textContent};
-  });
+  const pixels = await viewPixels(page);
   assert.ok(pixels.colours > 20, `the 3D view is one colour: ${JSON.stringify(pixels)}`);
   assert.ok(pixels.blue > pixels.total * 0.005, `no liquid drawn: ${JSON.stringify(pixels)}`);
 
@@ -294,13 +302,7 @@ test("a scene with two errors shows both beside their lines and queues nothing",
   await page.close();
 });
 
-// TODO (issue 16, stop 10): flaky since the Beast transport and the job processes landed. In a
-// full-suite run on a clean build the job was created from the multipart form, but the 3D view's
-// "uploaded-mesh obstacle" message did not show within 60 s; run alone it passes. It is a TODO
-// until the cause is found: node's runner still runs it and prints "ok" or "not ok".
-test("a scene with an uploaded mesh goes as multipart and is queued", {
-  todo: "flaky: the 3D view's uploaded-mesh message sometimes does not show (see above)",
-}, async () => {
+test("a scene with an uploaded mesh goes as multipart, is queued and its mesh is drawn", async () => {
   const dir = fs.mkdtempSync(path.join(os.tmpdir(), "nbflip-mesh-"));
   const obj = path.join(dir, "block.obj");
   // A closed unit cube, 12 triangles.
@@ -309,7 +311,7 @@ test("a scene with an uploaded mesh goes as multipart and is queued", {
     "f 1 5 8", "f 1 8 4", "f 2 3 7", "f 2 7 6", ""].join("\n"));
   const body = scene("uploaded_block", {frames: 1});
   body.obstacles = [{shape: "mesh", mesh: "block.obj",
-    transform: {translate: [0.6, 0, 0.1], scale: 0.2}}];
+    transform: {translate: [0.6, 0, 0.1], scale: 0.3}}];
   const page = await openPage();
   await page.goto(`${open.url}/#/submit`);
   await page.waitForSelector("#scene");
@@ -325,9 +327,28 @@ test("a scene with an uploaded mesh goes as multipart and is queued", {
   const id = await jobIdOf(page);
   const job = (await open.api(`/v1/jobs/${id}`)).body;
   assert.equal(job.name, "uploaded_block");
-  // The scene names the upload; the 3D view says it does not draw uploaded meshes.
-  await page.waitForFunction(() => /uploaded-mesh obstacle/.test(document.querySelector("#view3d-message").textContent),
-    {timeout: 60000});
+  // The view draws the uploaded cube (read back from the daemon) with the newest frame. The
+  // page may not have built the job page yet when this first looks: a predicate that threw on
+  // the missing element stopped puppeteer's polling for good (the flake this test had).
+  const frames = () => open.api(`/v1/jobs/${id}/frames`).then((r) => r.body.frames);
+  await page.waitForFunction(() => document.querySelector("#view3d")?.dataset.obstacles === "1",
+    {timeout: 60000}).catch(async (e) => {
+    const seen = await page.evaluate(() => document.querySelector("#view3d-message")?.textContent);
+    throw new Error(`${e.message}: the view says ${JSON.stringify(seen)}; ${page.problems}`);
+  });
+  await page.waitForSelector('#job-status .status[data-status="succeeded"]', {timeout: 60000});
+  const last = (await frames()).at(-1).frame;
+  await page.waitForFunction((n) => document.querySelector("#view3d").dataset.frame === String(n),
+    {timeout: 30000}, last);
+  assert.doesNotMatch(await page.$eval("#view3d-message", (m) => m.textContent), /not drawn/);
+  const pixels = await viewPixels(page);
+  assert.ok(pixels.sand > pixels.total * 0.002, `the uploaded mesh is not drawn: ${JSON.stringify(pixels)}`);
+  // It came through the inputs route, with the bytes uploaded.
+  const served = await open.api(`/v1/jobs/${id}/inputs/block.obj`);
+  assert.equal(served.status, 200);
+  assert.equal(served.body, fs.readFileSync(obj, "utf8"));
+  assert.ok(page.urls.some((u) => u.endsWith(`/v1/jobs/${id}/inputs/block.obj`)), "not read back");
+  await shot(page, "job-uploaded-mesh.png");
   fs.rmSync(dir, {recursive: true, force: true});
   assert.deepEqual(page.problems, []);
   await page.close();

@@ -11,13 +11,38 @@ const MESH_CACHE = 16;
 const deg = Math.PI / 180;
 
 async function loadThree() {
-  const [THREE, {OrbitControls}, {OBJLoader}, {PLYLoader}] = await Promise.all([
+  const [THREE, {OrbitControls}, {OBJLoader}, {PLYLoader}, {STLLoader}] = await Promise.all([
     import(THREE_URL),
     import("/ui/vendor/three/examples/jsm/controls/OrbitControls.js"),
     import("/ui/vendor/three/examples/jsm/loaders/OBJLoader.js"),
     import("/ui/vendor/three/examples/jsm/loaders/PLYLoader.js"),
+    import("/ui/vendor/three/examples/jsm/loaders/STLLoader.js"),
   ]);
-  return {THREE, OrbitControls, OBJLoader, PLYLoader};
+  return {THREE, OrbitControls, OBJLoader, PLYLoader, STLLoader};
+}
+
+/**
+ * A mesh file as a three.js object with `material`. The format is the one the server typed it
+ * as (the daemon checked it on upload, by the part's file name, which need not be the scene's).
+ */
+async function parseMesh(lib, blob, material) {
+  const {THREE, OBJLoader, PLYLoader, STLLoader} = lib;
+  const type = blob.type.split(";")[0].trim();
+  if (type === "model/obj") {
+    const group = new OBJLoader().parse(await blob.text());
+    group.traverse((c) => {
+      if (!c.isMesh) return;
+      c.material = material;
+      if (!c.geometry.attributes.normal) c.geometry.computeVertexNormals();
+    });
+    return group;
+  }
+  let geometry;
+  if (type === "model/stl") geometry = new STLLoader().parse(await blob.arrayBuffer());
+  else if (type === "application/x-ply") geometry = new PLYLoader().parse(await blob.arrayBuffer());
+  else throw new Error(`unknown mesh type '${type}'`);
+  if (!geometry.attributes.normal) geometry.computeVertexNormals();
+  return new THREE.Mesh(geometry, material);
 }
 
 const vec = (a, d = [0, 0, 0]) => (Array.isArray(a) && a.length === 3 ? a : d);
@@ -117,10 +142,23 @@ export class SurfaceView {
     return this.sceneDone;
   }
 
+  /** The shape of an obstacle that is a mesh: shipped with the page, or uploaded with the job. */
+  async obstacleMesh(name, material) {
+    const builtin = name.startsWith("builtin:");
+    const blob = builtin
+      ? await fetch(`/ui/builtin/${encodeURIComponent(name.slice("builtin:".length))}.obj`)
+        .then((res) => {
+          if (!res.ok) throw new Error(`HTTP ${res.status}`);
+          return res.blob();
+        })
+      : await getBlob(`/v1/jobs/${encodeURIComponent(this.jobId)}/inputs/${encodeURIComponent(name)}`);
+    return parseMesh(this.lib, blob, material);
+  }
+
   async buildScene(sceneJson) {
     await this.ready;
     if (this.failed) return;
-    const {THREE, OBJLoader} = this.lib;
+    const {THREE} = this.lib;
     this.sceneJson = sceneJson;
     this.zUp = sceneJson.output && sceneJson.output.up_axis === "z";
     const d = sceneJson.domain || {};
@@ -139,8 +177,8 @@ export class SurfaceView {
 
     const material = new THREE.MeshStandardMaterial({color: 0xb8a88a, roughness: 0.8});
     this.obstacleParts = [];
-    let skipped = 0;
-    for (const o of sceneJson.obstacles || []) {
+    const problems = [];
+    for (const [i, o] of (sceneJson.obstacles || []).entries()) {
       const body = new THREE.Group();  // the body frame: scale here, pose on the outer group
       const s = o.transform && o.transform.scale;
       body.scale.set(...(Array.isArray(s) ? s : [s || 1, s || 1, s || 1]));
@@ -154,15 +192,15 @@ export class SurfaceView {
         const m = new THREE.Mesh(new THREE.SphereGeometry(o.radius || 0, 32, 16), material);
         m.position.set(...vec(o.center));
         body.add(m);
-      } else if (o.shape === "mesh" && typeof o.mesh === "string" && o.mesh.startsWith("builtin:")) {
-        const name = o.mesh.slice("builtin:".length);
-        const res = await fetch(`/ui/builtin/${encodeURIComponent(name)}.obj`);
-        if (!res.ok) { skipped += 1; continue; }
-        const group = new OBJLoader().parse(await res.text());
-        group.traverse((c) => { if (c.isMesh) c.material = material; });
-        body.add(group);
+      } else if (o.shape === "mesh" && typeof o.mesh === "string") {
+        try {
+          body.add(await this.obstacleMesh(o.mesh, material));
+        } catch (e) {
+          problems.push(`obstacle ${i} (${o.mesh}) is not drawn: ${e.message}`);
+          continue;
+        }
       } else {
-        skipped += 1;  // uploaded meshes stay on the server
+        problems.push(`obstacle ${i} has no shape the view knows`);
         continue;
       }
       const placed = new THREE.Group();
@@ -170,9 +208,11 @@ export class SurfaceView {
       this.obstacles.add(placed);
       this.obstacleParts.push({placed, obstacle: o});
     }
-    this.note = skipped ? `${skipped} uploaded-mesh obstacle(s) not drawn` : "";
+    this.note = problems.join("; ");
+    this.canvas.dataset.obstacles = String(this.obstacleParts.length);
     this.placeObstacles(0);
-    this.message.textContent = "no surface mesh yet";
+    // Said now, not only with the first frame: a job that never writes one still shows it.
+    this.message.textContent = ["no surface mesh yet", this.note].filter(Boolean).join(" · ");
     this.render();
   }
 
@@ -190,24 +230,10 @@ export class SurfaceView {
     const url = files["surface.obj"] || files["surface.ply"];
     if (!url) return null;
     if (this.meshCache.has(url)) return this.meshCache.get(url);
-    const {THREE, OBJLoader, PLYLoader} = this.lib;
-    const blob = await getBlob(url);
-    let object;
+    const {THREE} = this.lib;
     const material = new THREE.MeshStandardMaterial({color: 0x3c8dde, roughness: 0.35, metalness: 0.05,
       side: THREE.DoubleSide});
-    if (url.endsWith(".ply")) {
-      const geometry = new PLYLoader().parse(await blob.arrayBuffer());
-      geometry.computeVertexNormals();
-      object = new THREE.Mesh(geometry, material);
-    } else {
-      object = new OBJLoader().parse(await blob.text());
-      object.traverse((c) => {
-        if (c.isMesh) {
-          c.material = material;
-          if (!c.geometry.attributes.normal) c.geometry.computeVertexNormals();
-        }
-      });
-    }
+    const object = await parseMesh(this.lib, await getBlob(url), material);
     // The files are written in the output frame; a z-up file turns back into the scene's y-up.
     if (this.zUp) object.rotation.x = -Math.PI / 2;
     this.meshCache.set(url, object);
