@@ -12,6 +12,21 @@ function niceNumber(v) {
   return String(Number(v.toPrecision(4)));
 }
 
+/**
+ * A y tick label for ticks `step` apart: digits down to a hundredth of the step, so a series
+ * that varies little (the liquid volume) gets three different labels rather than one repeated.
+ */
+function tickLabel(v, step) {
+  if (!Number.isFinite(v)) return "";
+  const a = Math.abs(v);
+  const below = Math.floor(Math.log10(step)) - 2;  // the last digit worth showing
+  if (a !== 0 && (a >= 1e5 || a < 1e-3)) {
+    const digits = Math.floor(Math.log10(a)) - below;
+    return v.toExponential(Math.min(10, Math.max(1, digits)));
+  }
+  return String(Number(v.toFixed(Math.min(10, Math.max(0, -below)))));
+}
+
 export class LinePlot {
   /** series: [{label, key}] read from each row; x is row.frame. */
   constructor(title, series) {
@@ -73,7 +88,7 @@ export class LinePlot {
     const sy = (y) => top + (1 - (y - y0) / (y1 - y0)) * (h - top - bottom);
     g.textAlign = "right";
     for (const y of [y0, (y0 + y1) / 2, y1]) {
-      g.fillText(niceNumber(y), left - 6, sy(y) + 4);
+      g.fillText(tickLabel(y, (y1 - y0) / 2), left - 6, sy(y) + 4);
       g.strokeStyle = "#e3e7ec";
       g.beginPath();
       g.moveTo(left + 1, sy(y));
