@@ -309,16 +309,22 @@ test("a scene with an uploaded mesh goes as multipart, is queued and its mesh is
   fs.writeFileSync(obj, ["v 0 0 0", "v 1 0 0", "v 1 1 0", "v 0 1 0", "v 0 0 1", "v 1 0 1", "v 1 1 1",
     "v 0 1 1", "f 1 3 2", "f 1 4 3", "f 5 6 7", "f 5 7 8", "f 1 2 6", "f 1 6 5", "f 4 7 3", "f 4 8 7",
     "f 1 5 8", "f 1 8 4", "f 2 3 7", "f 2 7 6", ""].join("\n"));
+  // And a tetrahedron as ASCII STL: the view reads each format the daemon accepts.
+  const stl = path.join(dir, "wedge.stl");
+  const corner = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]];
+  fs.writeFileSync(stl, ["solid wedge", ...[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]].map((f) =>
+    ["facet normal 0 0 0", "outer loop", ...f.map((i) => `vertex ${corner[i].join(" ")}`), "endloop",
+      "endfacet"].join("\n")), "endsolid wedge", ""].join("\n"));
   const body = scene("uploaded_block", {frames: 1});
-  body.obstacles = [{shape: "mesh", mesh: "block.obj",
-    transform: {translate: [0.6, 0, 0.1], scale: 0.3}}];
+  body.obstacles = [{shape: "mesh", mesh: "block.obj", transform: {translate: [0.6, 0, 0.1], scale: 0.3}},
+    {shape: "mesh", mesh: "wedge.stl", transform: {translate: [0.1, 0.7, 0.1], scale: 0.2}}];
   const page = await openPage();
   await page.goto(`${open.url}/#/submit`);
   await page.waitForSelector("#scene");
   await page.$eval("#scene", (e, t) => { e.value = t; }, JSON.stringify(body, null, 2));
   const input = await page.$("#mesh-files");
-  await input.uploadFile(obj);
-  await page.waitForFunction(() => document.querySelector("#mesh-list").textContent.includes("block.obj"));
+  await input.uploadFile(obj, stl);
+  await page.waitForFunction(() => document.querySelector("#mesh-list").textContent.includes("wedge.stl"));
   await page.click("#submit-job");
   await page.waitForFunction(() => /^#\/jobs\/[0-9a-f]{32}$/.test(location.hash), {timeout: 20000})
     .catch(async (e) => {
@@ -327,11 +333,11 @@ test("a scene with an uploaded mesh goes as multipart, is queued and its mesh is
   const id = await jobIdOf(page);
   const job = (await open.api(`/v1/jobs/${id}`)).body;
   assert.equal(job.name, "uploaded_block");
-  // The view draws the uploaded cube (read back from the daemon) with the newest frame. The
+  // The view draws the uploaded meshes (read back from the daemon) with the newest frame. The
   // page may not have built the job page yet when this first looks: a predicate that threw on
   // the missing element stopped puppeteer's polling for good (the flake this test had).
   const frames = () => open.api(`/v1/jobs/${id}/frames`).then((r) => r.body.frames);
-  await page.waitForFunction(() => document.querySelector("#view3d")?.dataset.obstacles === "1",
+  await page.waitForFunction(() => document.querySelector("#view3d")?.dataset.obstacles === "2",
     {timeout: 60000}).catch(async (e) => {
     const seen = await page.evaluate(() => document.querySelector("#view3d-message")?.textContent);
     throw new Error(`${e.message}: the view says ${JSON.stringify(seen)}; ${page.problems}`);
@@ -347,7 +353,8 @@ test("a scene with an uploaded mesh goes as multipart, is queued and its mesh is
   const served = await open.api(`/v1/jobs/${id}/inputs/block.obj`);
   assert.equal(served.status, 200);
   assert.equal(served.body, fs.readFileSync(obj, "utf8"));
-  assert.ok(page.urls.some((u) => u.endsWith(`/v1/jobs/${id}/inputs/block.obj`)), "not read back");
+  for (const name of ["block.obj", "wedge.stl"])
+    assert.ok(page.urls.some((u) => u.endsWith(`/v1/jobs/${id}/inputs/${name}`)), `${name} was not read back`);
   await shot(page, "job-uploaded-mesh.png");
   fs.rmSync(dir, {recursive: true, force: true});
   assert.deepEqual(page.problems, []);

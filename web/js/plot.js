@@ -13,13 +13,15 @@ function niceNumber(v) {
 }
 
 /**
- * A y tick label for ticks `step` apart: digits down to a hundredth of the step, so a series
- * that varies little (the liquid volume) gets three different labels rather than one repeated.
+ * A y tick label for ticks `step` apart: digits down to a hundredth of the step (at most six
+ * significant ones, what the axis has room for), so a series that varies little (the liquid
+ * volume) gets three different labels rather than one repeated.
  */
 function tickLabel(v, step) {
   if (!Number.isFinite(v)) return "";
   const a = Math.abs(v);
-  const below = Math.floor(Math.log10(step)) - 2;  // the last digit worth showing
+  // The last digit worth showing, as a power of ten.
+  const below = Math.max(Math.floor(Math.log10(step)) - 2, a ? Math.floor(Math.log10(a)) - 5 : -10);
   if (a !== 0 && (a >= 1e5 || a < 1e-3)) {
     const digits = Math.floor(Math.log10(a)) - below;
     return v.toExponential(Math.min(10, Math.max(1, digits)));
@@ -79,7 +81,10 @@ export class LinePlot {
     let [x0, x1] = [Math.min(...all.map((p) => p[0])), Math.max(...all.map((p) => p[0]))];
     let [y0, y1] = [Math.min(...all.map((p) => p[1])), Math.max(...all.map((p) => p[1]))];
     if (x1 === x0) { x0 -= 1; x1 += 1; }
-    if (y1 === y0) {
+    // A spread below a ten-thousandth of the values is drawn flat: it is rounding (the volume of
+    // a closed tank), and its labels would need more digits than the axis has room for.
+    if (y1 - y0 <= 1e-4 * Math.max(Math.abs(y0), Math.abs(y1))) {
+      y0 = y1 = (y0 + y1) / 2;
       const pad = Math.abs(y0) * 0.1 || 1;
       y0 -= pad;
       y1 += pad;

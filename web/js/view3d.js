@@ -41,7 +41,9 @@ async function parseMesh(lib, blob, material) {
   if (type === "model/stl") geometry = new STLLoader().parse(await blob.arrayBuffer());
   else if (type === "application/x-ply") geometry = new PLYLoader().parse(await blob.arrayBuffer());
   else throw new Error(`unknown mesh type '${type}'`);
-  if (!geometry.attributes.normal) geometry.computeVertexNormals();
+  // STL's facet normals are often zero or stale (exporters may write "facet normal 0 0 0"): a
+  // black mesh. The faces say which way they point; PLY without normals needs them too.
+  if (type === "model/stl" || !geometry.attributes.normal) geometry.computeVertexNormals();
   return new THREE.Mesh(geometry, material);
 }
 
