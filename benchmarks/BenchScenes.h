@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "solver/obstacles/Shape.h"
+#include "solver/shapes/Shape.h"
 #include "solver/scene/Scene.h"
 #include "solver/scene/SceneJson.h"
 

@@ -26,8 +26,8 @@
 #include "solver/levelset/Advection.h"
 #include "solver/levelset/LevelSet.h"
 #include "solver/LiquidSolver.h"
-#include "solver/obstacles/MeshSdf.h"
-#include "solver/obstacles/MeshSdfFile.h"
+#include "solver/shapes/MeshSdf.h"
+#include "solver/shapes/MeshSdfFile.h"
 #include "solver/transfer/GridToParticle.h"
 #include "solver/transfer/ParticleToGrid.h"
 

@@ -18,9 +18,9 @@
 #include "cli/Compare.h"
 #include "solver/errors/Errors.h"
 #include "solver/LiquidSolver.h"
-#include "solver/obstacles/MeshSdf.h"
-#include "solver/obstacles/MeshSdfFile.h"
-#include "solver/obstacles/Shape.h"
+#include "solver/shapes/MeshSdf.h"
+#include "solver/shapes/MeshSdfFile.h"
+#include "solver/shapes/Shape.h"
 #include "solver/scene/SceneJson.h"
 #include "solver/sim/Simulation.h"
 

@@ -9,10 +9,10 @@ set(NBFLIP_FUZZ_scene_parser_SOURCES fuzz/SceneParserFuzz.cpp)
 set(NBFLIP_FUZZ_scene_parser_LIBS nbflip_scene)
 # MeshCounts.cpp: the element counts the upload check runs (standard library only).
 set(NBFLIP_FUZZ_mesh_upload_SOURCES fuzz/MeshUploadFuzz.cpp server/MeshUpload.cpp
-    solver/obstacles/MeshCounts.cpp)
+    solver/shapes/MeshCounts.cpp)
 set(NBFLIP_FUZZ_mesh_upload_LIBS "")
 set(NBFLIP_FUZZ_mesh_reader_SOURCES fuzz/MeshReaderFuzz.cpp)
-set(NBFLIP_FUZZ_mesh_reader_LIBS nbflip_obstacles)
+set(NBFLIP_FUZZ_mesh_reader_LIBS nbflip_shapes)
 set(NBFLIP_FUZZ_byte_range_SOURCES fuzz/ByteRangeFuzz.cpp server/ByteRange.cpp)
 set(NBFLIP_FUZZ_byte_range_LIBS "")
 set(NBFLIP_FUZZ_last_event_id_SOURCES fuzz/LastEventIdFuzz.cpp server/LastEventId.cpp)

@@ -1,4 +1,4 @@
-// Fuzz target: the mesh readers (solver/obstacles/TriangleMesh: OBJ, STL and PLY through assimp,
+// Fuzz target: the mesh readers (solver/shapes/TriangleMesh: OBJ, STL and PLY through assimp,
 // then cleanMesh), as a worker loads an uploaded or referenced mesh. Properties: a bad file is
 // BadInput (nbflip exits 2, nbflipd fails the job with the reason), never another exception or a
 // crash; a loaded mesh has triangles, every index in range and every coordinate finite.
@@ -7,7 +7,7 @@
 
 #include "fuzz/FuzzSupport.h"
 #include "solver/errors/Errors.h"
-#include "solver/obstacles/TriangleMesh.h"
+#include "solver/shapes/TriangleMesh.h"
 
 using namespace nbflip;
 

@@ -10,7 +10,7 @@
 #include <string_view>
 
 #include "server/ApiError.h"
-#include "solver/obstacles/Shape.h"
+#include "solver/shapes/Shape.h"
 
 namespace nbflip::server {
 

@@ -14,7 +14,7 @@
 #include "solver/errors/Errors.h"
 #include "solver/io/AtomicFile.h"
 #include "solver/io/RunLayout.h"
-#include "solver/obstacles/Shape.h"
+#include "solver/shapes/Shape.h"
 #include "solver/scene/SceneJson.h"
 
 namespace nbflip::server {

@@ -1,6 +1,6 @@
 #include "server/MeshUpload.h"
 
-#include "solver/obstacles/MeshCounts.h"
+#include "solver/shapes/MeshCounts.h"
 
 namespace nbflip::server {
 

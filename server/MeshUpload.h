@@ -1,6 +1,6 @@
 #pragma once
 // Checks on an uploaded mesh before a job is accepted: its format from the file name and its
-// element counts from the file's own bookkeeping (solver/obstacles/MeshCounts.h: OBJ lines, the
+// element counts from the file's own bookkeeping (solver/shapes/MeshCounts.h: OBJ lines, the
 // binary STL count, the PLY header against the bytes it needs), so an oversized or lying mesh is
 // refused with 422 at once instead of costing a worker gigabytes minutes later. Not through
 // assimp, the loader the worker uses: assimp 5.2 has no count-only read, and its PLY reader

@@ -4,8 +4,8 @@ nbflip_component(errors)
 nbflip_component(grid DEPS Eigen3::Eigen TBB::tbb)
 nbflip_component(scene DEPS nbflip_grid nlohmann_json::nlohmann_json)
 find_package(assimp 5.2 REQUIRED)  # mesh files: OBJ, STL and PLY, ascii and binary
-nbflip_component(obstacles DEPS nbflip_errors nbflip_grid nbflip_scene OpenVDB::openvdb TBB::tbb assimp::assimp)
-target_compile_definitions(nbflip_obstacles PRIVATE
+nbflip_component(shapes DEPS nbflip_errors nbflip_grid nbflip_scene OpenVDB::openvdb TBB::tbb assimp::assimp)
+target_compile_definitions(nbflip_shapes PRIVATE
                            NBFLIP_DATA_DIR_FROM_BIN="${NBFLIP_DATA_DIR_FROM_BIN}")
 nbflip_component(particles DEPS nbflip_grid TBB::tbb)
 nbflip_component(transfer DEPS nbflip_grid nbflip_particles TBB::tbb)
@@ -20,6 +20,6 @@ file(GLOB sim_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp")
 add_library(nbflip_solver STATIC LiquidSolver.cpp ${sim_sources})
 target_include_directories(nbflip_solver PUBLIC "${CMAKE_SOURCE_DIR}")
 target_compile_options(nbflip_solver PRIVATE ${NBFLIP_WARNINGS})
-target_link_libraries(nbflip_solver PUBLIC nbflip_errors nbflip_grid nbflip_scene nbflip_obstacles
+target_link_libraries(nbflip_solver PUBLIC nbflip_errors nbflip_grid nbflip_scene nbflip_shapes
                       nbflip_particles nbflip_transfer nbflip_levelset nbflip_pressure nbflip_io
                       nlohmann_json::nlohmann_json TBB::tbb)

@@ -5,7 +5,8 @@
 //
 // Reading order for a newcomer: substep() below, then each phase's function in LiquidSolver.cpp,
 // which calls into the concept folders: transfer/ (P2G, G2P), levelset/ (advection, particle level
-// set, redistancing, extrapolation), pressure/ (Poisson + PCG), obstacles/ (SDFs and motion).
+// set, redistancing, extrapolation), pressure/ (Poisson + PCG), shapes/ (placed shapes: SDFs,
+// motion, the obstacle union).
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -16,12 +17,12 @@
 #include "solver/grid/MacGrid.h"
 #include "solver/levelset/LevelSet.h"
 #include "solver/levelset/LiquidVolume.h"
-#include "solver/obstacles/ObstacleSet.h"
 #include "solver/particles/ParticleBins.h"
 #include "solver/particles/Particles.h"
 #include "solver/pressure/PressureSolver.h"
 #include "solver/pressure/VolumeCorrection.h"
 #include "solver/scene/Scene.h"
+#include "solver/shapes/ObstacleSet.h"
 #include "solver/sim/PhaseTimer.h"
 
 namespace nbflip {

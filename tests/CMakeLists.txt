@@ -8,7 +8,7 @@ endmacro()
 
 nbflip_test_if_present(grid LIBS nbflip_grid)
 nbflip_test_if_present(scene LIBS nbflip_scene)
-nbflip_test_if_present(obstacles LIBS nbflip_obstacles)
+nbflip_test_if_present(shapes LIBS nbflip_shapes)
 nbflip_test_if_present(pressure LIBS nbflip_pressure)
 nbflip_test_if_present(levelset LIBS nbflip_levelset)
 nbflip_test_if_present(transfer LIBS nbflip_transfer)

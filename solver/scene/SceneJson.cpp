@@ -181,7 +181,7 @@ bool requireIncreasing(Diagnostics& diag, const Pointer& maxAt, const Vec3d& min
   return false;
 }
 
-/// R = Rz Ry Rx from degrees (TransformSettings). obstacles/RigidMotion.h has the same for the
+/// R = Rz Ry Rx from degrees (TransformSettings). shapes/RigidMotion.h has the same for the
 /// solver, but the scene library sits below obstacles and cannot link it.
 Mat3d rotationFromDeg(const Vec3d& deg) {
   const Vec3d r = deg * (std::numbers::pi / 180.0);

@@ -5,7 +5,7 @@
 // through SimulationObserver).
 #include <filesystem>
 
-#include "solver/obstacles/Shape.h"
+#include "solver/shapes/Shape.h"
 #include "solver/scene/Scene.h"
 #include "solver/sim/FrameStats.h"
 

@@ -5,7 +5,7 @@
 #include <cstdlib>
 #include <stdexcept>
 
-#include "solver/obstacles/Shape.h"
+#include "solver/shapes/Shape.h"
 #include "tests/support/Shapes.h"
 
 namespace nbflip {

@@ -9,8 +9,8 @@
 #include <tbb/parallel_for.h>
 
 #include "MeshFixtures.h"
-#include "solver/obstacles/MeshSdf.h"
-#include "solver/obstacles/ObstacleSet.h"
+#include "solver/shapes/MeshSdf.h"
+#include "solver/shapes/ObstacleSet.h"
 
 namespace nbflip {
 namespace {

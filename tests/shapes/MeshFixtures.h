@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "solver/obstacles/TriangleMesh.h"
+#include "solver/shapes/TriangleMesh.h"
 #include "tests/support/TempDir.h"
 
 namespace nbflip::testing {

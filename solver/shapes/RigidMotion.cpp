@@ -1,4 +1,4 @@
-#include "solver/obstacles/RigidMotion.h"
+#include "solver/shapes/RigidMotion.h"
 
 #include <algorithm>
 #include <cmath>

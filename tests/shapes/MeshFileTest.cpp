@@ -4,7 +4,7 @@
 #include <limits>
 
 #include "MeshFixtures.h"
-#include "solver/obstacles/MeshSdf.h"
+#include "solver/shapes/MeshSdf.h"
 
 namespace nbflip {
 namespace {

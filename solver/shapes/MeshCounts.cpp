@@ -1,4 +1,4 @@
-#include "solver/obstacles/MeshCounts.h"
+#include "solver/shapes/MeshCounts.h"
 
 #include <algorithm>
 #include <array>

@@ -4,7 +4,7 @@
 #include <openvdb/openvdb.h>
 
 #include "MeshFixtures.h"
-#include "solver/obstacles/MeshSdfFile.h"
+#include "solver/shapes/MeshSdfFile.h"
 
 namespace nbflip {
 namespace {

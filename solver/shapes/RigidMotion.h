@@ -1,6 +1,7 @@
 #pragma once
 // Rigid pose over time of a shape: the static transform (rotation + translation; scale lives in
-// the Shape) and its optional motion (docs/ARCHITECTURE.md section 3: linear with angular velocity, keyframes).
+// the Shape) and its optional motion (docs/ARCHITECTURE.md section 3: linear with angular velocity,
+// keyframes).
 #include "solver/grid/Vec.h"
 #include "solver/scene/Scene.h"
 

@@ -13,9 +13,9 @@
 #include <memory>
 #include <string>
 
-#include "solver/obstacles/Shape.h"
-#include "solver/obstacles/TriangleBvh.h"
-#include "solver/obstacles/TriangleMesh.h"
+#include "solver/shapes/Shape.h"
+#include "solver/shapes/TriangleBvh.h"
+#include "solver/shapes/TriangleMesh.h"
 
 namespace nbflip {
 

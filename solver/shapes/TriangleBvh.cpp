@@ -1,10 +1,10 @@
-#include "solver/obstacles/TriangleBvh.h"
+#include "solver/shapes/TriangleBvh.h"
 
 #include <algorithm>
 #include <cmath>
 #include <numbers>
 
-#include "solver/obstacles/BoxShape.h"
+#include "solver/shapes/BoxShape.h"
 
 namespace nbflip {
 

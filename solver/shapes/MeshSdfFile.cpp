@@ -1,4 +1,4 @@
-#include "solver/obstacles/MeshSdfFile.h"
+#include "solver/shapes/MeshSdfFile.h"
 
 #include <unistd.h>
 

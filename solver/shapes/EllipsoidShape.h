@@ -2,7 +2,7 @@
 // A sphere in its body frame; with a per-axis scale it becomes an axis-aligned ellipsoid.
 #include <algorithm>
 
-#include "solver/obstacles/BoxShape.h"
+#include "solver/shapes/BoxShape.h"
 
 namespace nbflip {
 

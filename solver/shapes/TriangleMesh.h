@@ -9,7 +9,7 @@
 
 #include <Eigen/Geometry>  // cross products
 
-#include "solver/obstacles/Shape.h"
+#include "solver/shapes/Shape.h"
 
 namespace nbflip {
 

@@ -1,4 +1,4 @@
-#include "solver/obstacles/TriangleMesh.h"
+#include "solver/shapes/TriangleMesh.h"
 
 #include <algorithm>
 #include <fstream>
@@ -13,7 +13,7 @@
 #include <assimp/Importer.hpp>
 
 #include "solver/errors/Errors.h"
-#include "solver/obstacles/MeshCounts.h"
+#include "solver/shapes/MeshCounts.h"
 
 namespace nbflip {
 

@@ -10,7 +10,7 @@
 
 #include "MeshFixtures.h"
 #include "solver/errors/Errors.h"
-#include "solver/obstacles/MeshCounts.h"
+#include "solver/shapes/MeshCounts.h"
 #include "tests/support/Files.h"
 
 namespace nbflip {
@@ -174,7 +174,9 @@ TEST(MeshCounts, TheLoaderRefusesLyingFilesQuickly) {
       EXPECT_NE(m.find((dir / name).string()), std::string::npos) << m;
       EXPECT_NE(m.find("cannot be read as"), std::string::npos) << m;
     }
-    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 1.0);
+    // Opening the FIFO would block forever; a load takes milliseconds. The bound is loose because
+  // this runs beside the rest of the suite on a loaded machine (1 s failed once at load 9).
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 10.0);
   }
   nbflip::testing::writeFile(dir / "bunny.fbx", "v 0 0 0\n");
   EXPECT_THROW(loadTriangleMesh(dir / "bunny.fbx", kLimit), BadInput);
@@ -189,7 +191,9 @@ TEST(MeshCounts, TheLoaderOpensNoFileButTheMesh) {
                              "v 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n");
   const auto start = std::chrono::steady_clock::now();
   EXPECT_EQ(loadTriangleMesh(dir / "tri.obj", kLimit).triangles.size(), 4u);
-  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 1.0);
+  // Opening the FIFO would block forever; a load takes milliseconds. The bound is loose because
+  // this runs beside the rest of the suite on a loaded machine (1 s failed once at load 9).
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 10.0);
 }
 
 }  // namespace

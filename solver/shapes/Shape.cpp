@@ -1,4 +1,4 @@
-#include "solver/obstacles/Shape.h"
+#include "solver/shapes/Shape.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,9 +6,9 @@
 #include <stdexcept>
 
 #include "solver/errors/Errors.h"
-#include "solver/obstacles/BoxShape.h"
-#include "solver/obstacles/EllipsoidShape.h"
-#include "solver/obstacles/MeshSdf.h"
+#include "solver/shapes/BoxShape.h"
+#include "solver/shapes/EllipsoidShape.h"
+#include "solver/shapes/MeshSdf.h"
 
 namespace nbflip {
 
@@ -56,8 +56,7 @@ constexpr std::string_view kBuiltinPrefix = "builtin:";
 /// (BIN/../share/nbflip; CMakeLists.txt mirrors it in the build tree), so an installed or
 /// relocated binary needs no environment.
 std::filesystem::path shippedDataDir() {
-  if (const char* env = std::getenv("NBFLIP_DATA_DIR"); env != nullptr && *env != '\0')
-    return env;
+  if (const char* env = std::getenv("NBFLIP_DATA_DIR"); env != nullptr && *env != '\0') return env;
   std::error_code ec;
   const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
   return (exe.parent_path() / NBFLIP_DATA_DIR_FROM_BIN).lexically_normal();

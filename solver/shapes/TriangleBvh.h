@@ -8,7 +8,7 @@
 #include <array>
 #include <vector>
 
-#include "solver/obstacles/TriangleMesh.h"
+#include "solver/shapes/TriangleMesh.h"
 
 namespace nbflip {
 

@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "solver/obstacles/RigidMotion.h"
+#include "solver/shapes/RigidMotion.h"
 
 namespace nbflip {
 namespace {

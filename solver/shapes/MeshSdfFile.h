@@ -2,7 +2,7 @@
 // `nbflip sdf MESH --cell-size H --out FILE.vdb`: a mesh file to an OpenVDB level set file.
 #include <filesystem>
 
-#include "solver/obstacles/MeshSdf.h"
+#include "solver/shapes/MeshSdf.h"
 
 namespace nbflip {
 

@@ -1,5 +1,5 @@
 // The one translation unit of the obstacles component that includes OpenVDB.
-#include "solver/obstacles/MeshSdf.h"
+#include "solver/shapes/MeshSdf.h"
 
 #include <algorithm>
 #include <array>
@@ -15,7 +15,7 @@
 #include <openvdb/tree/LeafManager.h>
 
 #include "solver/errors/Errors.h"
-#include "solver/obstacles/BoxShape.h"
+#include "solver/shapes/BoxShape.h"
 
 namespace nbflip {
 

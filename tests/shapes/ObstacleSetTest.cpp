@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "solver/obstacles/ObstacleSet.h"
+#include "solver/shapes/ObstacleSet.h"
 #include "tests/support/Grids.h"
 #include "tests/support/Shapes.h"
 

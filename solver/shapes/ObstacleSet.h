@@ -1,37 +1,13 @@
 #pragma once
-// Shapes placed in the world and moving through time, and the union of the solid obstacles as
-// the solver samples it: solid phi on grid nodes, solid velocity on faces.
+// The union of the solid obstacles as the solver samples it: solid phi on grid nodes, solid
+// velocity on faces.
 #include <memory>
 #include <vector>
 
 #include "solver/grid/MacGrid.h"
-#include "solver/obstacles/RigidMotion.h"
-#include "solver/obstacles/Shape.h"
+#include "solver/shapes/PlacedShape.h"
 
 namespace nbflip {
-
-/// A body-frame Shape with its RigidMotion.
-class PlacedShape {
- public:
-  PlacedShape(std::shared_ptr<const Shape> shape, RigidMotion motion)
-      : shape_(std::move(shape)), motion_(std::move(motion)) {}
-  double signedDistance(const Vec3d& world, double t) const {
-    return shape_->signedDistance(motion_.pose(t).toBody(world));
-  }
-  Vec3d velocityAt(const Vec3d& world, double t) const { return motion_.velocityAt(world, t); }
-  bool isStatic() const { return motion_.isStatic(); }
-  /// World-space bounds at time t (the rotated body box).
-  Aabb worldBounds(double t) const;
-  const Shape& shape() const { return *shape_; }
-  const RigidMotion& motion() const { return motion_; }
-
- private:
-  std::shared_ptr<const Shape> shape_;
-  RigidMotion motion_;
-};
-
-PlacedShape makePlacedShape(const ShapeSettings& s, const MotionSettings& motion,
-                            const ShapeBuildOptions& opt);
 
 /// The solid obstacles of a scene (domain walls are not in here: they are grid boundaries).
 class ObstacleSet {

@@ -51,8 +51,8 @@ std::shared_ptr<const Shape> makeShape(const ShapeSettings& s, const ShapeBuildO
 /// True for "builtin:NAME", the meshes shipped in data/ (whether NAME is known or not).
 bool isBuiltinMeshName(std::string_view name);
 /// "builtin:bunny" -> the shipped bunny.obj: in NBFLIP_DATA_DIR when set, else in share/nbflip
-/// beside the executable's folder (installed: PREFIX/share/nbflip; the build tree mirrors it). Throws
-/// std::runtime_error naming the known names for an unknown one.
+/// beside the executable's folder (installed: PREFIX/share/nbflip; the build tree mirrors it).
+/// Throws std::runtime_error naming the known names for an unknown one.
 std::filesystem::path builtinMeshPath(const std::string& name);
 /// The file of a mesh name: builtin names first, then `locator` (nullptr: the name is a path).
 std::filesystem::path locateMesh(const std::string& name, const MeshLocator& locator);

@@ -1,4 +1,4 @@
-#include "solver/obstacles/ObstacleSet.h"
+#include "solver/shapes/ObstacleSet.h"
 
 #include <algorithm>
 #include <stdexcept>
@@ -7,7 +7,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
-#include "solver/obstacles/BoxShape.h"
+#include "solver/shapes/BoxShape.h"
 
 namespace nbflip {
 
@@ -82,22 +82,6 @@ void sampleField(const std::vector<PlacedShape>& shapes, Field3<float>& phi, dou
 }
 
 }  // namespace
-
-Aabb PlacedShape::worldBounds(double t) const {
-  const Aabb b = shape_->bounds();
-  Aabb w;
-  if (b.empty()) return w;
-  const RigidPose p = motion_.pose(t);
-  for (int c = 0; c < 8; ++c)
-    w.extend(p.toWorld(Vec3d(c & 1 ? b.max.x() : b.min.x(), c & 2 ? b.max.y() : b.min.y(),
-                             c & 4 ? b.max.z() : b.min.z())));
-  return w;
-}
-
-PlacedShape makePlacedShape(const ShapeSettings& s, const MotionSettings& motion,
-                            const ShapeBuildOptions& opt) {
-  return PlacedShape(makeShape(s, opt), RigidMotion(s.transform, motion));
-}
 
 bool ObstacleSet::anyMoving() const {
   return std::any_of(shapes_.begin(), shapes_.end(),

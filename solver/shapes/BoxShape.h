@@ -2,7 +2,7 @@
 // An axis-aligned box in its body frame, with the exact signed distance inside and outside.
 #include <algorithm>
 
-#include "solver/obstacles/Shape.h"
+#include "solver/shapes/Shape.h"
 
 namespace nbflip {
 
