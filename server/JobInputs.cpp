@@ -6,7 +6,7 @@
 
 #include "server/ApiHandlers.h"
 #include "solver/io/RunLayout.h"
-#include "solver/obstacles/MeshCounts.h"
+#include "solver/shapes/MeshCounts.h"
 
 namespace nbflip::server {
 

@@ -49,7 +49,7 @@ async function parseMesh(lib, blob, material) {
 
 const vec = (a, d = [0, 0, 0]) => (Array.isArray(a) && a.length === 3 ? a : d);
 
-/** The rigid pose of an obstacle at time t (solver/obstacles/RigidMotion.cpp, same rules). */
+/** The rigid pose of an obstacle at time t (solver/shapes/RigidMotion.cpp, same rules). */
 function pose(THREE, transform, motion, t) {
   const tr = transform || {};
   const euler = (r) => new THREE.Euler(r[0] * deg, r[1] * deg, r[2] * deg, "ZYX");
