@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "solver/shapes/Shape.h"
+
 namespace nbflip::server {
 
 namespace {
@@ -40,7 +42,7 @@ std::uint64_t estimateJobMemoryBytes(const Scene& scene, std::uint64_t meshBytes
   double bytes = cells * kBytesPerCell + particles * kBytesPerParticle +
                  static_cast<double>(meshBytes) * kMeshBytesPerFileByte;
   for (const MeshReference& mesh : meshReferences(scene)) {
-    if (mesh.name.rfind("builtin:", 0) == 0) bytes += kBuiltinMeshBytes;
+    if (isBuiltinMeshName(mesh.name)) bytes += kBuiltinMeshBytes;
   }
   return static_cast<std::uint64_t>(std::ceil(bytes));
 }
