@@ -103,6 +103,7 @@ LiquidSolver::LiquidSolver(const Scene& scene, const ShapeBuildOptions& shapeOpt
   fluidShapes_ = placeShapes(
       scene.fluids, [](const FluidSettings&) { return MotionSettings{}; }, opt);
   emitterShapes_ = placeShapes(scene.emitters, motionOf, opt);
+  earlierOverlapping_.resize(emitterShapes_.size());
 
   const GridGeometry& g = geometry_;
   velocity_ = MacGrid(g);
@@ -499,11 +500,16 @@ void LiquidSolver::advectGrid(double dt) {
   advectVelocity(velocity_, velocity_, dt, gridAdvected_, &velocityRegion);
 }
 
+bool LiquidSolver::emitterActive(std::size_t e, double t) const {
+  const EmitterSettings& em = scene_.emitters[e];
+  return t >= em.start && t <= em.end;
+}
+
 template <class F>
 void LiquidSolver::forEachActiveEmitter(double t, F&& f) const {
   for (std::size_t e = 0; e < scene_.emitters.size(); ++e) {
+    if (!emitterActive(e, t)) continue;
     const EmitterSettings& em = scene_.emitters[e];
-    if (t < em.start || t > em.end) continue;
     Vec3i lo, hi;
     cellsOverlapping(geometry_, emitterShapes_[e].worldBounds(t), lo, hi);
     f(em, emitterShapes_[e], lo, hi);
@@ -881,26 +887,41 @@ void LiquidSolver::accountOutflow(double dt) {
 }
 
 double LiquidSolver::liquidInEmitters(double t, double dt, const CellField& phi, bool advect,
-                                      CellField& scratch) const {
+                                      CellField& scratch) {
   // The volume of {phi < 0} inside each active emitter's shape: the measure of max(phi, shape
   // distance) over the bricks the emitter touches (enclosedVolumeNear reads one cell around them,
   // and the shape distance is positive there). With `advect`, phi is first carried along this
-  // substep's velocity (semi-Lagrangian, as NB-FLIP's grid level set is).
+  // substep's velocity (semi-Lagrangian, as NB-FLIP's grid level set is). Overlapping emitters
+  // partition their union: emitter e measures max(phi, d_e, -d_f) for each earlier active
+  // emitter f, so liquid in both is counted once.
   const GridGeometry& g = geometry_;
   double inside = 0.0;
-  forEachActiveEmitter(
-      t, [&](const EmitterSettings&, const PlacedShape& shape, const Vec3i& lo, const Vec3i& hi) {
-        const Vec3i lo1 = (lo - Vec3i::Ones()).cwiseMax(0);
-        const Vec3i hi1 = (hi + Vec3i::Ones()).cwiseMin(g.cells - Vec3i::Ones());
-        for (int k = lo1.z(); k <= hi1.z(); ++k)
-          for (int j = lo1.y(); j <= hi1.y(); ++j)
-            for (int i = lo1.x(); i <= hi1.x(); ++i) {
-              const Vec3d x = g.cellCenter(i, j, k);
-              const float p = advect ? phi.interpolate(backtrace(velocity_, x, dt)) : phi(i, j, k);
-              scratch(i, j, k) = std::max(p, static_cast<float>(shape.signedDistance(x, t)));
-            }
-        inside += enclosedVolumeNear(scratch, lo, hi);
-      });
+  forEachActiveEmitter(t, [&](const EmitterSettings& em, const PlacedShape& shape, const Vec3i& lo,
+                              const Vec3i& hi) {
+    const std::size_t e = static_cast<std::size_t>(&em - scene_.emitters.data());
+    const Aabb bounds = shape.worldBounds(t);
+    std::size_t earlierCount = 0;
+    for (std::size_t f = 0; f < e; ++f) {
+      if (!emitterActive(f, t)) continue;
+      const Aabb b = emitterShapes_[f].worldBounds(t);
+      const bool disjoint =
+          (b.min.array() > bounds.max.array()).any() || (bounds.min.array() > b.max.array()).any();
+      if (!disjoint) earlierOverlapping_[earlierCount++] = f;
+    }
+    const Vec3i lo1 = (lo - Vec3i::Ones()).cwiseMax(0);
+    const Vec3i hi1 = (hi + Vec3i::Ones()).cwiseMin(g.cells - Vec3i::Ones());
+    for (int k = lo1.z(); k <= hi1.z(); ++k)
+      for (int j = lo1.y(); j <= hi1.y(); ++j)
+        for (int i = lo1.x(); i <= hi1.x(); ++i) {
+          const Vec3d x = g.cellCenter(i, j, k);
+          const float p = advect ? phi.interpolate(backtrace(velocity_, x, dt)) : phi(i, j, k);
+          double d = shape.signedDistance(x, t);
+          for (std::size_t n = 0; n < earlierCount; ++n)
+            d = std::max(d, -emitterShapes_[earlierOverlapping_[n]].signedDistance(x, t));
+          scratch(i, j, k) = std::max(p, static_cast<float>(d));
+        }
+    inside += enclosedVolumeNear(scratch, lo, hi);
+  });
   return inside;
 }
 

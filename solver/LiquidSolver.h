@@ -128,15 +128,17 @@ class LiquidSolver {
   void resampleParticles(double t);
   // The volume account, measured beside the phases (timed as "volume").
   void accountOutflow(double dt);
-  /// Liquid volume inside the emitters active at t (phi as it is, or carried along dt first).
+  /// Liquid volume inside the union of the emitters active at t (phi as it is, or carried along
+  /// dt first).
   double liquidInEmitters(double t, double dt, const CellField& phi, bool advect,
-                          CellField& scratch) const;
+                          CellField& scratch);
   void holdSurfaceVolume();
 
   // Helpers.
   /// f(settings, shape, lo, hi) for every emitter active at t, with the cells its bounds overlap.
   template <class F>
   void forEachActiveEmitter(double t, F&& f) const;
+  bool emitterActive(std::size_t e, double t) const;
   void closeThinSolids(double t);
   void pushParticlesOutOfSolids(double t);
   /// Whether x may be near a solid: the node samples of the solid distance are within sqrt(3) h
@@ -164,6 +166,7 @@ class LiquidSolver {
   ObstacleSet obstacles_;
   std::vector<PlacedShape> fluidShapes_;
   std::vector<PlacedShape> emitterShapes_;
+  std::vector<std::size_t> earlierOverlapping_;  ///< liquidInEmitters: one slot per emitter
   PhaseTimer timer_;
 
   double time_ = 0.0;

@@ -96,13 +96,15 @@ TEST(VolumeCorrection, StillTankStaysStillWithTheCorrectionOn) {
   EXPECT_LT(maxSource * 0.25, 5e-3);
 }
 
-double emitterRun(bool correction, double* maxError, double* rate) {
+double emitterRun(bool correction, double* maxError, double* rate, int copies = 1) {
   // A 0.1 m x 0.1 m jet at 1 m/s falling 0.45 m into an empty, narrow tank (0.2 m x 0.2 m), where
-  // it splashes and builds a pool: 0.01 m^3/s at the nominal velocity.
+  // it splashes and builds a pool: 0.01 m^3/s at the nominal velocity. `copies` gives the same
+  // emitter that many times (they overlap exactly, so they emit what one does).
   Scene s = testing::tank(Vec3d(0.2, 0.6, 0.2), 24, Method::NbFlip);
   s.solver.volumeCorrection = correction;
-  s.emitters.push_back(
-      testing::boxEmitter(Vec3d(0.05, 0.45, 0.05), Vec3d(0.15, 0.55, 0.15), Vec3d(0, -1, 0)));
+  for (int c = 0; c < copies; ++c)
+    s.emitters.push_back(
+        testing::boxEmitter(Vec3d(0.05, 0.45, 0.05), Vec3d(0.15, 0.55, 0.15), Vec3d(0, -1, 0)));
   LiquidSolver solver(s, {});
   solver.initialize();
   EXPECT_EQ(solver.volumeAccount().initial, 0.0);
@@ -132,6 +134,16 @@ TEST(VolumeCorrection, EmitterOnlySceneFollowsTheEmittedVolume) {
   EXPECT_GT(errOff, 0.02);
   EXPECT_NEAR(rateOff, 0.01, 0.002);
   EXPECT_NEAR(rateOn, rateOff, 0.1 * rateOff);
+}
+
+TEST(VolumeCorrection, OverlappingEmittersCountTheirCommonLiquidOnce) {
+  // Two copies of one emitter put exactly the particles and grid values one does; the account
+  // must say so too (counted per emitter, the overlap was emitted twice: about double).
+  double errOne = 0.0, errTwo = 0.0, rateOne = 0.0, rateTwo = 0.0;
+  const double one = emitterRun(false, &errOne, &rateOne, 1);
+  const double two = emitterRun(false, &errTwo, &rateTwo, 2);
+  EXPECT_GT(one, 0.005);
+  EXPECT_NEAR(two, one, 1e-3 * one);
 }
 
 TEST(VolumeCorrection, OutflowThroughAnOpenFaceIsTheFluxThroughIt) {
