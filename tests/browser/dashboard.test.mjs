@@ -405,6 +405,8 @@ test("cancel from the queue stops a running job", async () => {
   assert.match(page.dialogs[0].message, /long_run/);
   const job = (await open.api(`/v1/jobs/${id}`)).body;
   assert.equal(job.status, "cancelled");
+  // The node column: the node that ran it (DESIGN.md section 7), a dash when there is none.
+  assert.equal(await page.$eval(`${row} td.node`, (td) => td.textContent), job.node || "—");
   const frames = (await open.api(`/v1/jobs/${id}/frames`)).body.count;
   assert.ok(frames < 601, `frames: ${frames}`);
   await new Promise((r) => setTimeout(r, 500));
