@@ -390,6 +390,8 @@ test("a job named like markup shows as text", async () => {
 });
 
 test("cancel from the queue stops a running job", async () => {
+  // One that finishes first (one worker), for the status filter below, whatever ran before.
+  await submitByApi(open, scene("short_run", {frames: 1}));
   // Long enough to be cancelled mid-run: 600 frames.
   const id = await submitByApi(open, scene("long_run", {resolution: 16, frames: 600, fps: 60}));
   const page = await openPage();
