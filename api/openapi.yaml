@@ -16,24 +16,28 @@ paths:
   /healthz:
     get:
       operationId: getHealth
-      summary: Liveness; answers as soon as the port is bound
+      summary: Liveness; answers as soon as the port is bound, and says whether the job store answers
       security: []
       responses:
         "200":
-          description: The daemon is up
+          description: The daemon is up and its job store answers
           content:
             application/json:
-              schema:
-                type: object
-                properties:
-                  status: {type: string, enum: [ok]}
+              schema: {$ref: "#/components/schemas/Health"}
+        "503":
+          description: The daemon is up but its job store (the PostgreSQL database) cannot be reached
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Health"}
   /metrics:
     get:
       operationId: getMetrics
       summary: Prometheus text format
       description: |
-        nbflip_jobs{status}, nbflip_queue_depth, nbflip_event_streams, nbflip_frames_total,
-        nbflip_solver_seconds_total, nbflip_http_requests_total{route,method,status}.
+        nbflip_jobs{status}, nbflip_queue_depth, nbflip_event_streams, nbflip_node_running_jobs{node}
+        (every node of a shared store), nbflip_lease_renewals_total, nbflip_takeovers_total,
+        nbflip_leases_lost_total, nbflip_frames_total, nbflip_solver_seconds_total,
+        nbflip_http_requests_total{route,method,status}.
       responses:
         "200":
           description: Metrics
@@ -488,6 +492,16 @@ components:
         fraction: {type: number, minimum: 0, maximum: 1}
         sim_time: {type: number}
         eta_seconds: {type: number, nullable: true, description: mean of recent frame wall times x frames left}
+    Health:
+      type: object
+      properties:
+        status: {type: string, enum: [ok, store-unreachable]}
+        store:
+          type: object
+          properties:
+            kind: {type: string, enum: [sqlite, postgresql]}
+            reachable: {type: boolean}
+            detail: {type: string, description: why the store cannot be reached}
     Job:
       type: object
       properties:
@@ -500,6 +514,8 @@ components:
         finished_at: {type: string, format: date-time, nullable: true}
         error: {type: string, nullable: true}
         cancel_requested: {type: boolean}
+        node: {type: string, nullable: true, description: "the node (nbflipd --node-name) that runs or ran the job; null while queued"}
+        attempts: {type: integer, description: "times a node started the job (more than 1 after a restart or a takeover)"}
         links:
           type: object
           properties:

@@ -9,6 +9,9 @@ PACKAGES=(
   libcpp-httplib-dev nlohmann-json3-dev libhdf5-dev libsqlite3-dev libpng-dev libassimp-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev libplplot-dev plplot-driver-cairo
   python3 python3-h5py python3-openvdb python3-numpy libopenvdb-tools hdf5-tools curl
+  # The PostgreSQL job store (nbflipd --store postgresql://...): libpq to build, and the server
+  # the store's tests start in a temporary directory (tests/support/PgCluster.h).
+  libpq-dev postgresql
   # The viewer tests (tests/outputs): ParaView reads the XDMF side files with pvpython (in
   # python3-paraview), Blender runs client_examples/blender_import.py headless. Measured on this
   # kind of machine (2 cores, load 3-6): paraview 3 min 40 s, python3-paraview 22 s, blender 1 min

@@ -1,6 +1,8 @@
 # nbflipd: the REST daemon. Everything but main.cpp is the library nbflip_server, so the tests
 # drive a real daemon in-process on an ephemeral loopback port.
 find_package(OpenSSL REQUIRED)
+# libpq (libpq-dev) for the PostgreSQL job store; Debian ships a pkg-config file, not a CMake one.
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
 
 file(GLOB server_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
 list(REMOVE_ITEM server_sources "${CMAKE_CURRENT_SOURCE_DIR}/main.cpp")
@@ -11,7 +13,7 @@ target_compile_options(nbflip_server PRIVATE ${NBFLIP_WARNINGS})
 target_compile_definitions(nbflip_server PRIVATE
                            NBFLIP_WEB_DIR_FROM_BIN="${NBFLIP_DATA_DIR_FROM_BIN}/web")
 target_link_libraries(nbflip_server PUBLIC nbflip_solver Boost::headers SQLite::SQLite3
-                      OpenSSL::Crypto nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
+                      PkgConfig::LIBPQ OpenSSL::Crypto nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
 
 add_executable(nbflipd main.cpp)
 target_compile_options(nbflipd PRIVATE ${NBFLIP_WARNINGS})

@@ -8,12 +8,21 @@ Daemon::Daemon(DaemonConfig config) : config_(std::move(config)) {}
 
 Daemon::~Daemon() {
   shutdown();
+  // The store's threads call into the workers: stop them while the workers still exist.
+  if (store_) store_->setLeaseListener(nullptr);
+  store_.reset();
 }
 
 int Daemon::start() {
   const std::filesystem::path jobsDir = config_.dataDir / "jobs";
   std::filesystem::create_directories(jobsDir);
-  store_ = std::make_unique<JobStore>(config_.dataDir / "nbflipd.sqlite");
+  StoreOptions storeOptions;
+  storeOptions.url = config_.store;
+  storeOptions.dataDir = config_.dataDir;
+  storeOptions.node = config_.effectiveNodeName();
+  storeOptions.leaseSeconds = config_.leaseSeconds;
+  storeOptions.renewSeconds = config_.leaseSeconds / 3.0;
+  store_ = openJobStore(storeOptions);
   const RecoveryReport recovered = store_->recover();
   for (const std::string& id : recovered.purgedIds) {
     std::error_code ec;
@@ -23,6 +32,11 @@ int Daemon::start() {
       jobsDir, config_.workers, config_.effectiveThreadsPerJob(), config_.jobExecutable,
       JobLimitSettings{config_.jobMemoryScale, config_.jobMemoryMb << 20, config_.jobWallSeconds}};
   workers_ = std::make_unique<WorkerPool>(*store_, metrics_, std::move(workerOptions));
+  // Cancels and deletes of this node's jobs asked on another node, and leases this node lost
+  // (a shared store only): the worker stops the job within a substep.
+  store_->setLeaseListener([workers = workers_.get()](const std::string& id, LeaseEvent event) {
+    workers->cancelRunning(id, event == LeaseEvent::Deleted);
+  });
   context_ = std::make_unique<ApiContext>(
       ApiContext{config_, *store_, *workers_, metrics_, jobsDir, stopping_});
 
@@ -51,6 +65,8 @@ int Daemon::start() {
           {{"host", config_.host},
            {"port", port_},
            {"data_dir", config_.dataDir.string()},
+           {"store", store_->kind()},
+           {"node", storeOptions.node},
            {"workers", config_.workers},
            {"threads_per_job", config_.effectiveThreadsPerJob()},
            {"auth", config_.token.empty() ? "none" : "bearer"},

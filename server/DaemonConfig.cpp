@@ -1,13 +1,18 @@
 #include "server/DaemonConfig.h"
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <chrono>
 #include <fstream>
 #include <sstream>
 #include <thread>
 
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
+
+#include "server/JobStore.h"
 
 namespace nbflip::server {
 
@@ -33,6 +38,13 @@ HttpLimits DaemonConfig::httpLimits() const {
   l.maxConnectionsPerClient = maxConnectionsPerClient;
   l.handlerThreads = httpThreads;
   return l;
+}
+
+std::string DaemonConfig::effectiveNodeName() const {
+  if (!nodeName.empty()) return nodeName;
+  char host[256] = {};
+  if (::gethostname(host, sizeof host - 1) != 0 || host[0] == '\0') return "nbflipd";
+  return host;
 }
 
 namespace {
@@ -136,6 +148,29 @@ struct DaemonCli {
            "a client that takes longer to accept one write is disconnected", 0.1);
     number("--max-connections-per-client", config.maxConnectionsPerClient,
            "open connections per remote address (503 beyond)", 1);
+    app.add_option("--store", config.store,
+                   "job store: sqlite (in the data dir) or a postgresql:// URL shared by nodes")
+        ->envname("NBFLIP_STORE")
+        ->capture_default_str()
+        ->check(CLI::Validator(
+            [](std::string& v) {
+              return isStoreUrl(v) ? std::string()
+                                   : std::string("must be 'sqlite' or a postgresql:// URL");
+            },
+            "URL"));
+    app.add_option("--node-name", config.nodeName,
+                   "this daemon among the nodes of a shared store (default: the host name)")
+        ->check(CLI::Validator(
+            [](std::string& v) {
+              const bool ok = !v.empty() && v.size() <= 64 &&
+                              std::all_of(v.begin(), v.end(), [](unsigned char c) {
+                                return std::isalnum(c) || c == '-' || c == '_' || c == '.';
+                              });
+              return ok ? std::string() : std::string("must be 1-64 of A-Z a-z 0-9 - _ .");
+            },
+            "NAME"));
+    number("--lease-seconds", config.leaseSeconds,
+           "shared store: a dead node's jobs are taken over after this", 0.2);
   }
 };
 

@@ -46,6 +46,13 @@ struct DaemonConfig {
   double idleTimeoutSeconds = 5;      ///< keep-alive connections close after this idle
   double writeTimeoutSeconds = 10;    ///< each write to a client (an SSE chunk too) or close
   int maxConnectionsPerClient = 256;  ///< open connections per remote address; more: 503
+  /// "sqlite" (the embedded file in the data dir) or a postgresql:// libpq URI shared by every
+  /// node of a farm (docs/ARCHITECTURE.md section 10). Also from NBFLIP_STORE.
+  std::string store = "sqlite";
+  std::string nodeName;        ///< this daemon among the store's nodes; "" = the host name
+  double leaseSeconds = 10.0;  ///< shared store: a dead node's jobs move after this (renewed /3)
+
+  std::string effectiveNodeName() const;
 
   int effectiveThreadsPerJob() const;
   HttpLimits httpLimits() const;

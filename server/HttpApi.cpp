@@ -19,14 +19,21 @@ namespace {
 // ---------------------------------------------------------------------------------------------
 // Operations
 
-void handleHealth(const ApiContext&, const HttpRequest&, HttpResponse& res) {
-  res.sendJson(200, {{"status", "ok"}});
+/// Up, and whether the job store answers: a node whose database is away says so (503), so a
+/// load balancer or readiness probe sends its clients to a node that can serve them.
+void handleHealth(const ApiContext& ctx, const HttpRequest&, HttpResponse& res) {
+  const StoreHealth health = ctx.store.health();
+  nlohmann::json store = {{"kind", ctx.store.kind()}, {"reachable", health.reachable}};
+  if (!health.reachable) store["detail"] = health.detail;
+  res.sendJson(health.reachable ? 200 : 503,
+               {{"status", health.reachable ? "ok" : "store-unreachable"}, {"store", store}});
 }
 
 void handleMetrics(const ApiContext& ctx, const HttpRequest&, HttpResponse& res) {
   res.status = 200;
   res.contentType = "text/plain; version=0.0.4";
-  res.body = ctx.metrics.render(ctx.store.countByStatus());
+  res.body = ctx.metrics.render(ctx.store.countByStatus(), ctx.store.runningByNode(),
+                                ctx.store.leaseCounters());
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -40,6 +40,8 @@ nlohmann::json jobToJson(const JobRecord& job) {
           {"finished_at", time(job.finishedAt)},
           {"error", job.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(job.error)},
           {"cancel_requested", job.cancelRequested},
+          {"node", job.node.empty() ? nlohmann::json(nullptr) : nlohmann::json(job.node)},
+          {"attempts", job.attempts},
           {"links",
            {{"self", self},
             {"events", self + "/events"},

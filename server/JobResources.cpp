@@ -66,8 +66,10 @@ void handleDeleteJob(const ApiContext& ctx, const HttpRequest& req, HttpResponse
   const std::string id = requireJobId(req);
   const auto status = ctx.store.markDeleted(id);
   if (!status) throw ApiError(404, "job-not-found", "no job with id " + id);
-  if (*status == JobStatus::Running && ctx.workers.cancelRunning(id, true)) {
-    // The worker removes the rows and files once the solver has stopped (within a substep).
+  if (*status == JobStatus::Running &&
+      (ctx.workers.cancelRunning(id, true) || ctx.store.runsElsewhere(id))) {
+    // The worker removes the rows and files once the solver has stopped (within a substep);
+    // on another node of a shared store, once the store tells it of the delete.
     res.sendJson(202, {{"id", id}, {"deleted", true}, {"pending", true}});
     return;
   }

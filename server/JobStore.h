@@ -1,22 +1,21 @@
 #pragma once
-// The embedded job store: one SQLite database (WAL journal) in the data dir holding the jobs and
-// the event log that /events replays. Every state change is one transaction, committed before the
-// HTTP answer or the worker moves on, so a hard kill loses nothing that was acknowledged.
-#include <atomic>
+// The job store as the HTTP layer and the workers see it: jobs, their event log (what /events
+// replays) and, where several daemons share one store, which node holds each running job.
+// Two implementations: SqliteJobStore (embedded, one daemon, the default) and PgJobStore
+// (PostgreSQL, any number of daemons on one database and one data dir). openJobStore picks one
+// from --store. Every state change is one transaction, committed before the HTTP answer or the
+// worker moves on, so a hard kill loses nothing that was acknowledged.
 #include <chrono>
-#include <condition_variable>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
-
-struct sqlite3;
 
 namespace nbflip::server {
 
@@ -55,7 +54,8 @@ struct JobRecord {
   JobProgress progress;
   std::string error;
   bool cancelRequested = false;
-  int attempts = 0;  ///< times a worker picked it up (more than 1 after a restart)
+  int attempts = 0;  ///< times a worker picked it up (more than 1 after a restart or takeover)
+  std::string node;  ///< the node that runs or ran it; "" while queued
 };
 
 struct StoredEvent {
@@ -81,7 +81,8 @@ struct CreateResult {
   std::optional<JobRecord> job;  ///< the new or the existing job
 };
 
-/// Unclean stops (crash, SIGKILL) a running job survives before it is failed instead of resumed.
+/// Unclean stops (crash, SIGKILL, a node that died) a running job survives before it is failed
+/// instead of resumed. Counted in the store, so the cap holds across restarts and nodes.
 inline constexpr int kMaxInterruptions = 3;
 
 struct RecoveryReport {
@@ -100,92 +101,133 @@ struct FrameRecord {
   double solverSeconds = 0.0;
 };
 
+/// Whether the store answers, for /healthz.
+struct StoreHealth {
+  bool reachable = true;
+  std::string detail;  ///< why not, when unreachable
+};
+
+/// Lease bookkeeping since the store opened, for /metrics.
+struct LeaseCounters {
+  std::uint64_t renewals = 0;   ///< leases extended by this node
+  std::uint64_t takeovers = 0;  ///< jobs this node claimed after another holder's lease expired
+  std::uint64_t lost = 0;       ///< leases this node held and lost
+};
+
+/// What the store tells the node about a job it runs, from another node or from the database.
+enum class LeaseEvent {
+  CancelRequested,  ///< stop it (POST .../cancel on any node)
+  Deleted,          ///< stop it and remove its rows and files (DELETE on any node)
+  Lost,             ///< the lease expired or another node holds it now: stop without writing
+};
+using LeaseListener = std::function<void(const std::string& jobId, LeaseEvent)>;
+
+/// A write for a job whose lease this node no longer holds (fencing): refused, nothing changed.
+class LeaseLost : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// The store cannot be reached (the database is down or the connection broke).
+class StoreUnavailable : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 class JobStore {
  public:
-  /// Opens (creating if needed) the database file. Throws std::runtime_error naming the file.
-  explicit JobStore(const std::filesystem::path& dbFile);
-  ~JobStore();
-  JobStore(const JobStore&) = delete;
-  JobStore& operator=(const JobStore&) = delete;
+  virtual ~JobStore() = default;
 
-  /// After a stop or crash: running jobs go back to the front of the queue (their order kept)
-  /// unless interrupted kMaxInterruptions times; pending cancels and deletes are completed.
-  RecoveryReport recover();
+  /// "sqlite" or "postgresql".
+  virtual const char* kind() const = 0;
+
+  /// After a stop or crash: this node's running jobs go back to the front of the queue (their
+  /// order kept) unless interrupted kMaxInterruptions times; pending cancels and deletes are
+  /// completed. A shared store requeues only jobs whose lease has expired.
+  virtual RecoveryReport recover() = 0;
 
   /// Inserts a queued job and its first status event, honouring the idempotency key and the
-  /// queue limit in the same transaction (so concurrent duplicates cannot both be created).
-  CreateResult create(const NewJob& job, int maxQueued);
-  std::optional<JobRecord> get(const std::string& id);
+  /// queue limit in the same transaction (so concurrent duplicates cannot both be created, on
+  /// any node).
+  virtual CreateResult create(const NewJob& job, int maxQueued) = 0;
+  virtual std::optional<JobRecord> get(const std::string& id) = 0;
   /// Newest first.
-  std::vector<JobRecord> list(std::optional<JobStatus> status, int limit);
+  virtual std::vector<JobRecord> list(std::optional<JobStatus> status, int limit) = 0;
 
-  /// The oldest queued job becomes running (FIFO by queue position), or nullopt.
-  std::optional<JobRecord> claimNext();
-  std::int64_t recordProgress(const std::string& id, const JobProgress& p,
-                              const std::string& eventJson);
-  void recordFrame(const std::string& id, const FrameRecord& f);
+  /// The oldest queued job becomes running on this node (FIFO by queue position), or nullopt.
+  /// A shared store first takes over jobs whose holder's lease expired (they resume from their
+  /// checkpoint); each such takeover counts as an interruption.
+  virtual std::optional<JobRecord> claimNext() = 0;
+  /// The writes of a running job. A shared store refuses them with LeaseLost once this node no
+  /// longer holds the job's lease, so a stale writer cannot commit anything.
+  virtual std::int64_t recordProgress(const std::string& id, const JobProgress& p,
+                                      const std::string& eventJson) = 0;
+  virtual void recordFrame(const std::string& id, const FrameRecord& f) = 0;
   /// running -> terminal status with its event.
-  void finish(const std::string& id, JobStatus status, const std::string& error);
+  virtual void finish(const std::string& id, JobStatus status, const std::string& error) = 0;
   /// running -> queued at the front (daemon shutdown: it resumes first on the next start).
-  void requeueFront(const std::string& id);
+  virtual void requeueFront(const std::string& id) = 0;
   /// After the job's process crashed: running -> queued at the front with `reason` kept as its
   /// error, counted as an interruption; or running -> failed with `reason` when its previous
   /// attempt crashed the same way or it was interrupted kMaxInterruptions times. True when
   /// requeued.
-  bool retryAfterCrash(const std::string& id, const std::string& reason);
+  virtual bool retryAfterCrash(const std::string& id, const std::string& reason) = 0;
 
   /// Records that a cancel was asked for; returns the job's status, or nullopt if unknown.
-  std::optional<JobStatus> requestCancel(const std::string& id);
+  virtual std::optional<JobStatus> requestCancel(const std::string& id) = 0;
   /// queued -> cancelled; false when the job was not queued any more.
-  bool cancelIfQueued(const std::string& id);
+  virtual bool cancelIfQueued(const std::string& id) = 0;
   /// Hides the job from every query; returns its status at that moment, nullopt if unknown.
-  std::optional<JobStatus> markDeleted(const std::string& id);
+  virtual std::optional<JobStatus> markDeleted(const std::string& id) = 0;
+  /// True while another node holds a live lease on the job (it removes a deleted job itself).
+  virtual bool runsElsewhere(const std::string& id) = 0;
   /// Removes the rows of a job (deleted or not) and its events.
-  void purge(const std::string& id);
+  virtual void purge(const std::string& id) = 0;
 
-  std::vector<StoredEvent> eventsAfter(const std::string& id, std::int64_t seq, int limit);
-  std::vector<StoredEvent> frameEvents(const std::string& id);
+  virtual std::vector<StoredEvent> eventsAfter(const std::string& id, std::int64_t seq,
+                                               int limit) = 0;
+  virtual std::vector<StoredEvent> frameEvents(const std::string& id) = 0;
   /// True once frame `frame` of job `id` is on disk (its frame event is recorded).
-  bool frameFinished(const std::string& id, int frame);
-  std::map<JobStatus, int> countByStatus();
+  virtual bool frameFinished(const std::string& id, int frame) = 0;
+  virtual std::map<JobStatus, int> countByStatus() = 0;
+  /// Running jobs per node, over every node sharing the store.
+  virtual std::map<std::string, int> runningByNode() = 0;
+
+  virtual StoreHealth health() = 0;
+  virtual LeaseCounters leaseCounters() const { return {}; }
+  /// Where cancels, deletes and lost leases of this node's running jobs are reported (from the
+  /// store's own threads). The embedded store has no other node and never calls it.
+  virtual void setLeaseListener(LeaseListener /*listener*/) {}
 
   /// Blocks until job `id` has an event after `after`, the job is purged, wakeAll() was called,
   /// or the timeout passes; true unless it timed out. Event streams wait here instead of
-  /// polling the database, and only the streams of the job that changed wake up.
-  bool waitForEvent(const std::string& id, std::int64_t after, std::chrono::milliseconds timeout);
+  /// polling the database, and only the streams of the job that changed wake up (on every node).
+  virtual bool waitForEvent(const std::string& id, std::int64_t after,
+                            std::chrono::milliseconds timeout) = 0;
   /// Wakes every waiter for good (shutdown).
-  void wakeAll();
-
- private:
-  struct Reader;
-  sqlite3* open(bool writer);
-  void exec(sqlite3* db, const char* sql);
-  std::int64_t appendEventLocked(const std::string& id, std::string_view type,
-                                 const std::string& data, std::optional<int> frame);
-  void requeueFrontLocked(const std::string& id);
-  /// After a commit: makes the transaction's events visible to waiters.
-  void publish();
-  /// f(db) on one of the reader connections.
-  template <typename F>
-  auto read(F&& f);
-  /// f() in one write transaction on db_ (BEGIN IMMEDIATE), committed and its events published
-  /// when f returns; rolled back when it throws.
-  template <typename F>
-  auto write(F&& f);
-
-  std::filesystem::path file_;
-  sqlite3* db_ = nullptr;  ///< the one writer connection, under mutex_
-  std::mutex mutex_;
-  /// Reads go to their own connections: in WAL mode they never wait for the writer's commit
-  /// (an fsync), so GET requests stay fast while workers record progress.
-  std::vector<std::unique_ptr<Reader>> readers_;
-  std::atomic<unsigned> nextReader_{0};
-  std::vector<std::pair<std::string, std::int64_t>> pending_;  ///< under mutex_
-
-  std::mutex changeMutex_;
-  std::condition_variable changeCv_;
-  std::map<std::string, std::int64_t> lastSeq_;  ///< under changeMutex_
-  bool woken_ = false;
+  virtual void wakeAll() = 0;
 };
+
+struct StoreOptions {
+  std::string url = "sqlite";     ///< "sqlite" or a postgresql:// libpq URI
+  std::filesystem::path dataDir;  ///< the SQLite file lives here
+  std::string node;               ///< this daemon's node name
+  double leaseSeconds = 10.0;     ///< shared store: a dead node's jobs are taken over after this
+  double renewSeconds = 3.0;      ///< shared store: how often a node extends its leases
+};
+
+/// Whether `url` names a store openJobStore knows ("sqlite" or postgresql://, postgres://).
+bool isStoreUrl(const std::string& url);
+/// Opens (creating and migrating the schema if needed) the store `options.url` names.
+/// Throws std::runtime_error naming the store.
+std::unique_ptr<JobStore> openJobStore(const StoreOptions& options);
+
+/// The data of a status event ({"status": ..., "error": ...}), the same from every store.
+std::string statusEventJson(JobStatus status, const std::string& error = "");
+/// Why a job interrupted `interruptions` times is failed instead of resumed.
+std::string interruptedTooOftenError(std::int64_t interruptions);
+/// Why a job whose process crashed (`reason`) is failed instead of retried: it crashed the same
+/// way twice in a row (`again`), or was interrupted `interruptions` times.
+std::string crashedTooOftenError(const std::string& reason, bool again, std::int64_t interruptions);
 
 }  // namespace nbflip::server

@@ -4,6 +4,24 @@
 
 namespace nbflip::server {
 
+namespace {
+
+/// A label value in the exposition format: backslash, quote and newline escaped.
+std::string labelValue(const std::string& v) {
+  std::string out;
+  for (char c : v) {
+    if (c == '\n') {
+      out += "\\n";
+      continue;
+    }
+    if (c == '\\' || c == '"') out += '\\';
+    out += c;
+  }
+  return out;
+}
+
+}  // namespace
+
 void Metrics::countRequest(const std::string& route, const std::string& method, int status) {
   const std::lock_guard lock(mutex_);
   ++requests_[{route, method, status}];
@@ -15,7 +33,9 @@ void Metrics::countFrame(double solverSeconds) {
   solverSeconds_ += solverSeconds;
 }
 
-std::string Metrics::render(const std::map<JobStatus, int>& jobs) const {
+std::string Metrics::render(const std::map<JobStatus, int>& jobs,
+                            const std::map<std::string, int>& runningByNode,
+                            const LeaseCounters& leases) const {
   std::ostringstream out;
   out.precision(17);
   out << "# HELP nbflip_jobs Jobs in the store by status.\n# TYPE nbflip_jobs gauge\n";
@@ -27,6 +47,19 @@ std::string Metrics::render(const std::map<JobStatus, int>& jobs) const {
       << "nbflip_queue_depth " << (queued == jobs.end() ? 0 : queued->second) << "\n";
   out << "# HELP nbflip_event_streams Open /events streams.\n# TYPE nbflip_event_streams gauge\n"
       << "nbflip_event_streams " << openEventStreams.load() << "\n";
+  out << "# HELP nbflip_node_running_jobs Running jobs per node of the job store.\n"
+         "# TYPE nbflip_node_running_jobs gauge\n";
+  for (const auto& [node, n] : runningByNode)
+    out << "nbflip_node_running_jobs{node=\"" << labelValue(node) << "\"} " << n << "\n";
+  out << "# HELP nbflip_lease_renewals_total Job leases this node renewed.\n"
+         "# TYPE nbflip_lease_renewals_total counter\n"
+      << "nbflip_lease_renewals_total " << leases.renewals << "\n";
+  out << "# HELP nbflip_takeovers_total Jobs this node took over after their node's lease "
+         "expired.\n# TYPE nbflip_takeovers_total counter\n"
+      << "nbflip_takeovers_total " << leases.takeovers << "\n";
+  out << "# HELP nbflip_leases_lost_total Leases this node held and lost.\n"
+         "# TYPE nbflip_leases_lost_total counter\n"
+      << "nbflip_leases_lost_total " << leases.lost << "\n";
   const std::lock_guard lock(mutex_);
   out << "# HELP nbflip_frames_total Frames written since the daemon started.\n"
          "# TYPE nbflip_frames_total counter\n"

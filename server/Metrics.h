@@ -19,8 +19,11 @@ class Metrics {
   void countFrame(double solverSeconds);
   std::atomic<int> openEventStreams{0};
 
-  /// `jobs` from the store; queue depth is its queued count.
-  std::string render(const std::map<JobStatus, int>& jobs) const;
+  /// From the store: `jobs` by status (queue depth is the queued count), running jobs per node
+  /// (every node of a shared store) and this node's lease counters.
+  std::string render(const std::map<JobStatus, int>& jobs,
+                     const std::map<std::string, int>& runningByNode,
+                     const LeaseCounters& leases) const;
 
  private:
   mutable std::mutex mutex_;

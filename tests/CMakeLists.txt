@@ -24,6 +24,11 @@ if(TARGET test_cli)
 endif()
 if(TARGET nbflip_server)
   nbflip_test_if_present(server LIBS nbflip_server PkgConfig::HTTPLIB)
+  # Several nbflipd processes on one PostgreSQL store (tests/farm).
+  nbflip_test_if_present(farm LIBS nbflip_server)
+  if(TARGET test_farm)
+    add_dependencies(test_farm nbflipd)
+  endif()
 endif()
 # The fuzz targets' entry points over their regression inputs and seeds (fuzz/, make fuzz).
 add_subdirectory(regression)

@@ -57,7 +57,8 @@ TEST_F(ApiTest, HealthzAnswersWithoutToken) {
   auto r = api->get("/healthz");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
-  EXPECT_EQ(body(r), json({{"status", "ok"}}));
+  EXPECT_EQ(body(r),
+            json({{"status", "ok"}, {"store", {{"kind", "sqlite"}, {"reachable", true}}}}));
 }
 
 TEST_F(ApiTest, SubmitRunsToSuccessAndServesTheFiles) {

@@ -12,20 +12,6 @@ namespace {
 
 constexpr int kFrames = 16;
 
-std::map<std::string, std::string> frameFiles(const std::filesystem::path& dir) {
-  std::map<std::string, std::string> files;
-  if (!std::filesystem::exists(dir)) return files;
-  for (const auto& entry : std::filesystem::directory_iterator(dir))
-    files[entry.path().filename().string()] = readFile(entry.path());
-  return files;
-}
-
-/// The frame number in "surface_0007.vdb".
-int frameOf(const std::string& name) {
-  const auto underscore = name.rfind('_');
-  return std::stoi(name.substr(underscore + 1, 4));
-}
-
 std::vector<std::string> statusHistory(Api& api, const std::string& id) {
   std::vector<std::string> statuses;
   for (const SseEvent& e : parseSse(api.get("/v1/jobs/" + id + "/events")->body))

@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <memory>
 #include <optional>
 #include <random>
@@ -200,6 +201,20 @@ struct LocalDaemon {
   Daemon daemon;
   int port = 0;
 };
+
+/// The files of a run's frames/ folder by name, with their bytes.
+inline std::map<std::string, std::string> frameFiles(const std::filesystem::path& dir) {
+  std::map<std::string, std::string> files;
+  if (!std::filesystem::exists(dir)) return files;
+  for (const auto& entry : std::filesystem::directory_iterator(dir))
+    files[entry.path().filename().string()] = readFile(entry.path());
+  return files;
+}
+
+/// The frame number in "surface_0007.vdb".
+inline int frameOf(const std::string& name) {
+  return std::stoi(name.substr(name.rfind('_') + 1, 4));
+}
 
 /// nbflipd as a child process (for SIGTERM / SIGKILL tests); its stderr goes to a file.
 class ChildDaemon {

@@ -1,4 +1,4 @@
-#include "server/JobStore.h"
+#include "server/SqliteJobStore.h"
 
 #include <cerrno>
 
@@ -8,35 +8,10 @@
 #include <stdexcept>
 #include <type_traits>
 
-#include <nlohmann/json.hpp>
-
 #include "server/Log.h"
+#include "server/StoreMigrations.h"
 
 namespace nbflip::server {
-
-const char* toString(JobStatus s) {
-  switch (s) {
-    case JobStatus::Queued:
-      return "queued";
-    case JobStatus::Running:
-      return "running";
-    case JobStatus::Succeeded:
-      return "succeeded";
-    case JobStatus::Failed:
-      return "failed";
-    case JobStatus::Cancelled:
-      return "cancelled";
-  }
-  return "unknown";
-}
-
-std::optional<JobStatus> parseJobStatus(std::string_view s) {
-  for (JobStatus v : {JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded,
-                      JobStatus::Failed, JobStatus::Cancelled}) {
-    if (s == toString(v)) return v;
-  }
-  return std::nullopt;
-}
 
 namespace {
 
@@ -123,10 +98,6 @@ class Transaction {
   bool done_ = false;
 };
 
-constexpr const char* kJobColumns =
-    "id, name, status, scene, meshes, created_at, started_at, finished_at, frame, frames, "
-    "sim_time, duration, eta, error, cancel_requested, attempts";
-
 JobRecord readJob(const Statement& s) {
   JobRecord j;
   j.id = s.text(0);
@@ -145,6 +116,7 @@ JobRecord readJob(const Statement& s) {
   j.error = s.text(13);
   j.cancelRequested = s.integer(14) != 0;
   j.attempts = static_cast<int>(s.integer(15));
+  j.node = s.text(16);
   return j;
 }
 
@@ -156,20 +128,14 @@ std::vector<std::string> selectIds(sqlite3* db, const char* sql) {
   return ids;
 }
 
-std::string statusEvent(JobStatus status, const std::string& error = "") {
-  nlohmann::json data = {{"status", toString(status)}};
-  if (!error.empty()) data["error"] = error;
-  return data.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
-}
-
 }  // namespace
 
-struct JobStore::Reader {
+struct SqliteJobStore::Reader {
   sqlite3* db = nullptr;
   std::mutex mutex;
 };
 
-sqlite3* JobStore::open(bool writer) {
+sqlite3* SqliteJobStore::open(bool writer) {
   sqlite3* db = nullptr;
   if (sqlite3_open_v2(file_.c_str(), &db,
                       SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
@@ -189,79 +155,68 @@ sqlite3* JobStore::open(bool writer) {
   return db;
 }
 
-JobStore::JobStore(const std::filesystem::path& dbFile) : file_(dbFile) {
+SqliteJobStore::SqliteJobStore(const std::filesystem::path& dbFile, std::string node)
+    : file_(dbFile), node_(std::move(node)) {
   db_ = open(true);
-  exec(db_, R"(CREATE TABLE IF NOT EXISTS jobs (
-            id TEXT PRIMARY KEY,
-            name TEXT NOT NULL,
-            status TEXT NOT NULL,
-            scene TEXT NOT NULL,
-            meshes TEXT NOT NULL,
-            queue_pos INTEGER NOT NULL,
-            created_at REAL NOT NULL,
-            started_at REAL,
-            finished_at REAL,
-            frame INTEGER NOT NULL DEFAULT -1,
-            frames INTEGER NOT NULL,
-            sim_time REAL NOT NULL DEFAULT 0,
-            duration REAL NOT NULL,
-            eta REAL,
-            error TEXT,
-            cancel_requested INTEGER NOT NULL DEFAULT 0,
-            deleted INTEGER NOT NULL DEFAULT 0,
-            attempts INTEGER NOT NULL DEFAULT 0,
-            interruptions INTEGER NOT NULL DEFAULT 0,
-            idem_key TEXT UNIQUE,
-            body_hash TEXT))");
-  exec(db_, "CREATE INDEX IF NOT EXISTS jobs_queue ON jobs(status, queue_pos)");
-  exec(db_, R"(CREATE TABLE IF NOT EXISTS events (
-            job_id TEXT NOT NULL REFERENCES jobs(id) ON DELETE CASCADE,
-            seq INTEGER NOT NULL,
-            type TEXT NOT NULL,
-            frame INTEGER,
-            data TEXT NOT NULL,
-            PRIMARY KEY (job_id, seq)) WITHOUT ROWID)");
-  // A frame re-run after a hard kill (resumed from an older checkpoint) is announced once.
-  exec(db_,
-       "CREATE UNIQUE INDEX IF NOT EXISTS events_frame ON events(job_id, frame) "
-       "WHERE type = 'frame'");
+  migrate();
   for (int i = 0; i < 4; ++i) {
     readers_.push_back(std::make_unique<Reader>());
     readers_.back()->db = open(false);
   }
 }
 
-JobStore::~JobStore() {
+SqliteJobStore::~SqliteJobStore() {
   for (auto& r : readers_)
     sqlite3_close(r->db);
   sqlite3_close(db_);
 }
 
+void SqliteJobStore::migrate() {
+  const std::lock_guard lock(mutex_);
+  Transaction t(db_);
+  exec(db_, kSchemaVersionTable);
+  Statement current(db_, "SELECT COALESCE(MAX(version), 0) FROM schema_version");
+  current.step();
+  const auto pending = pendingMigrations(sqliteMigrations(), static_cast<int>(current.integer(0)),
+                                         "job store '" + file_.string() + "'");
+  for (const Migration& m : pending)
+    exec(db_, m.sql);
+  if (!pending.empty()) {
+    exec(db_, "DELETE FROM schema_version");
+    Statement(db_, "INSERT INTO schema_version (version) VALUES (?)")
+        .bind(1, pending.back().version)
+        .run();
+  }
+  t.commit();
+}
+
 template <typename F>
-auto JobStore::read(F&& f) {
+auto SqliteJobStore::read(F&& f) {
   Reader& r = *readers_[nextReader_.fetch_add(1) % readers_.size()];
   const std::lock_guard lock(r.mutex);
   return f(r.db);
 }
 
 template <typename F>
-auto JobStore::write(F&& f) {
+auto SqliteJobStore::write(F&& f) {
   const std::lock_guard lock(mutex_);
   Transaction t(db_);
   pending_.clear();
   if constexpr (std::is_void_v<decltype(f())>) {
     f();
     t.commit();
-    publish();
+    waiters_.publish(pending_);
+    pending_.clear();
   } else {
     auto result = f();
     t.commit();
-    publish();
+    waiters_.publish(pending_);
+    pending_.clear();
     return result;
   }
 }
 
-void JobStore::exec(sqlite3* db, const char* sql) {
+void SqliteJobStore::exec(sqlite3* db, const char* sql) {
   char* message = nullptr;
   if (sqlite3_exec(db, sql, nullptr, nullptr, &message) != SQLITE_OK) {
     const std::string why = message ? message : "unknown error";
@@ -270,38 +225,17 @@ void JobStore::exec(sqlite3* db, const char* sql) {
   }
 }
 
-void JobStore::publish() {
-  {
-    const std::lock_guard lock(changeMutex_);
-    for (const auto& [id, seq] : pending_) {
-      std::int64_t& last = lastSeq_[id];
-      last = std::max(last, seq);
-    }
-  }
-  pending_.clear();
-  changeCv_.notify_all();
+bool SqliteJobStore::waitForEvent(const std::string& id, std::int64_t after,
+                                  std::chrono::milliseconds timeout) {
+  return waiters_.wait(id, after, timeout);
 }
 
-bool JobStore::waitForEvent(const std::string& id, std::int64_t after,
-                            std::chrono::milliseconds timeout) {
-  std::unique_lock lock(changeMutex_);
-  return changeCv_.wait_for(lock, timeout, [&] {
-    if (woken_) return true;
-    const auto it = lastSeq_.find(id);
-    return it != lastSeq_.end() && it->second > after;
-  });
+void SqliteJobStore::wakeAll() {
+  waiters_.wakeAll();
 }
 
-void JobStore::wakeAll() {
-  {
-    const std::lock_guard lock(changeMutex_);
-    woken_ = true;
-  }
-  changeCv_.notify_all();
-}
-
-std::int64_t JobStore::appendEventLocked(const std::string& id, std::string_view type,
-                                         const std::string& data, std::optional<int> frame) {
+std::int64_t SqliteJobStore::appendEventLocked(const std::string& id, std::string_view type,
+                                               const std::string& data, std::optional<int> frame) {
   Statement next(db_, "SELECT COALESCE(MAX(seq), 0) + 1 FROM events WHERE job_id = ?");
   next.bind(1, id);
   next.step();
@@ -330,7 +264,7 @@ std::optional<JobRecord> getJob(sqlite3* db, const std::string& id) {
 
 }  // namespace
 
-RecoveryReport JobStore::recover() {
+RecoveryReport SqliteJobStore::recover() {
   return write([&] {
     RecoveryReport report;
     report.purgedIds = selectIds(db_, "SELECT id FROM jobs WHERE deleted = 1");
@@ -343,7 +277,7 @@ RecoveryReport JobStore::recover() {
                   "UPDATE jobs SET status = 'cancelled', finished_at = ?, eta = NULL "
                   "WHERE id = ?");
       u.bind(1, nowSeconds()).bind(2, id).run();
-      appendEventLocked(id, "status", statusEvent(JobStatus::Cancelled), std::nullopt);
+      appendEventLocked(id, "status", statusEventJson(JobStatus::Cancelled), std::nullopt);
     }
     report.cancelled = static_cast<int>(cancelled.size());
 
@@ -364,20 +298,19 @@ RecoveryReport JobStore::recover() {
         ++report.requeued;
         continue;
       }
-      const std::string error = "the daemon stopped unexpectedly " + std::to_string(interruptions) +
-                                " times while this job ran; it is not retried again";
+      const std::string error = interruptedTooOftenError(interruptions);
       Statement u(db_,
                   "UPDATE jobs SET status = 'failed', finished_at = ?, eta = NULL, error = ? "
                   "WHERE id = ?");
       u.bind(1, nowSeconds()).bind(2, error).bind(3, id).run();
-      appendEventLocked(id, "status", statusEvent(JobStatus::Failed, error), std::nullopt);
+      appendEventLocked(id, "status", statusEventJson(JobStatus::Failed, error), std::nullopt);
       ++report.failed;
     }
     return report;
   });
 }
 
-CreateResult JobStore::create(const NewJob& job, int maxQueued) {
+CreateResult SqliteJobStore::create(const NewJob& job, int maxQueued) {
   return write([&] {
     CreateResult result;
     if (!job.idempotencyKey.empty()) {
@@ -418,17 +351,17 @@ CreateResult JobStore::create(const NewJob& job, int maxQueued) {
         .bindOptionalText(8, job.idempotencyKey)
         .bind(9, job.bodyHash);
     insert.run();
-    appendEventLocked(job.id, "status", statusEvent(JobStatus::Queued), std::nullopt);
+    appendEventLocked(job.id, "status", statusEventJson(JobStatus::Queued), std::nullopt);
     result.job = getJob(db_, job.id);
     return result;
   });
 }
 
-std::optional<JobRecord> JobStore::get(const std::string& id) {
+std::optional<JobRecord> SqliteJobStore::get(const std::string& id) {
   return read([&](sqlite3* db) { return getJob(db, id); });
 }
 
-std::vector<JobRecord> JobStore::list(std::optional<JobStatus> status, int limit) {
+std::vector<JobRecord> SqliteJobStore::list(std::optional<JobStatus> status, int limit) {
   return read([&](sqlite3* db) {
     std::string sql = std::string("SELECT ") + kJobColumns + " FROM jobs WHERE deleted = 0";
     if (status) sql += " AND status = ?2";
@@ -443,7 +376,7 @@ std::vector<JobRecord> JobStore::list(std::optional<JobStatus> status, int limit
   });
 }
 
-std::optional<JobRecord> JobStore::claimNext() {
+std::optional<JobRecord> SqliteJobStore::claimNext() {
   return write([&]() -> std::optional<JobRecord> {
     Statement s(db_,
                 "SELECT id FROM jobs WHERE status = 'queued' AND deleted = 0 "
@@ -451,16 +384,16 @@ std::optional<JobRecord> JobStore::claimNext() {
     if (!s.step()) return std::nullopt;
     const std::string id = s.text(0);
     Statement u(db_,
-                "UPDATE jobs SET status = 'running', attempts = attempts + 1, "
+                "UPDATE jobs SET status = 'running', attempts = attempts + 1, node = ?, "
                 "started_at = COALESCE(started_at, ?) WHERE id = ?");
-    u.bind(1, nowSeconds()).bind(2, id).run();
-    appendEventLocked(id, "status", statusEvent(JobStatus::Running), std::nullopt);
+    u.bindOptionalText(1, node_).bind(2, nowSeconds()).bind(3, id).run();
+    appendEventLocked(id, "status", statusEventJson(JobStatus::Running), std::nullopt);
     return getJob(db_, id);
   });
 }
 
-std::int64_t JobStore::recordProgress(const std::string& id, const JobProgress& p,
-                                      const std::string& eventJson) {
+std::int64_t SqliteJobStore::recordProgress(const std::string& id, const JobProgress& p,
+                                            const std::string& eventJson) {
   return write([&] {
     Statement u(db_, "UPDATE jobs SET frame = ?, sim_time = ?, eta = ? WHERE id = ?");
     u.bind(1, p.frame).bind(2, p.simTime).bind(3, p.etaSeconds).bind(4, id).run();
@@ -468,7 +401,7 @@ std::int64_t JobStore::recordProgress(const std::string& id, const JobProgress& 
   });
 }
 
-void JobStore::recordFrame(const std::string& id, const FrameRecord& f) {
+void SqliteJobStore::recordFrame(const std::string& id, const FrameRecord& f) {
   write([&] {
     Statement u(db_, "UPDATE jobs SET frame = ?, sim_time = ?, eta = ? WHERE id = ?");
     u.bind(1, f.progress.frame)
@@ -481,7 +414,7 @@ void JobStore::recordFrame(const std::string& id, const FrameRecord& f) {
   });
 }
 
-void JobStore::finish(const std::string& id, JobStatus status, const std::string& error) {
+void SqliteJobStore::finish(const std::string& id, JobStatus status, const std::string& error) {
   write([&] {
     Statement u(db_,
                 "UPDATE jobs SET status = ?, finished_at = ?, error = ?, eta = NULL "
@@ -491,23 +424,23 @@ void JobStore::finish(const std::string& id, JobStatus status, const std::string
         .bindOptionalText(3, error)
         .bind(4, id)
         .run();
-    appendEventLocked(id, "status", statusEvent(status, error), std::nullopt);
+    appendEventLocked(id, "status", statusEventJson(status, error), std::nullopt);
   });
 }
 
-void JobStore::requeueFrontLocked(const std::string& id) {
+void SqliteJobStore::requeueFrontLocked(const std::string& id) {
   Statement u(db_,
-              "UPDATE jobs SET status = 'queued', eta = NULL, queue_pos = "
+              "UPDATE jobs SET status = 'queued', eta = NULL, node = NULL, queue_pos = "
               "(SELECT COALESCE(MIN(queue_pos), 0) - 1 FROM jobs) WHERE id = ?");
   u.bind(1, id).run();
-  appendEventLocked(id, "status", statusEvent(JobStatus::Queued), std::nullopt);
+  appendEventLocked(id, "status", statusEventJson(JobStatus::Queued), std::nullopt);
 }
 
-void JobStore::requeueFront(const std::string& id) {
+void SqliteJobStore::requeueFront(const std::string& id) {
   write([&] { requeueFrontLocked(id); });
 }
 
-bool JobStore::retryAfterCrash(const std::string& id, const std::string& reason) {
+bool SqliteJobStore::retryAfterCrash(const std::string& id, const std::string& reason) {
   return write([&] {
     Statement bump(db_,
                    "UPDATE jobs SET interruptions = interruptions + 1 WHERE id = ? "
@@ -522,19 +455,17 @@ bool JobStore::retryAfterCrash(const std::string& id, const std::string& reason)
       requeueFrontLocked(id);
       return true;
     }
-    const std::string error = reason + (again ? " (twice in a row; not retried again)"
-                                              : " (interrupted " + std::to_string(interruptions) +
-                                                    " times; not retried again)");
+    const std::string error = crashedTooOftenError(reason, again, interruptions);
     Statement u(db_,
                 "UPDATE jobs SET status = 'failed', finished_at = ?, eta = NULL, error = ? "
                 "WHERE id = ?");
     u.bind(1, nowSeconds()).bind(2, error).bind(3, id).run();
-    appendEventLocked(id, "status", statusEvent(JobStatus::Failed, error), std::nullopt);
+    appendEventLocked(id, "status", statusEventJson(JobStatus::Failed, error), std::nullopt);
     return false;
   });
 }
 
-std::optional<JobStatus> JobStore::requestCancel(const std::string& id) {
+std::optional<JobStatus> SqliteJobStore::requestCancel(const std::string& id) {
   return write([&]() -> std::optional<JobStatus> {
     Statement u(db_,
                 "UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND deleted = 0 AND "
@@ -546,19 +477,19 @@ std::optional<JobStatus> JobStore::requestCancel(const std::string& id) {
   });
 }
 
-bool JobStore::cancelIfQueued(const std::string& id) {
+bool SqliteJobStore::cancelIfQueued(const std::string& id) {
   return write([&] {
     Statement u(db_,
                 "UPDATE jobs SET status = 'cancelled', finished_at = ? "
                 "WHERE id = ? AND status = 'queued'");
     u.bind(1, nowSeconds()).bind(2, id).run();
     const bool done = sqlite3_changes(db_) > 0;
-    if (done) appendEventLocked(id, "status", statusEvent(JobStatus::Cancelled), std::nullopt);
+    if (done) appendEventLocked(id, "status", statusEventJson(JobStatus::Cancelled), std::nullopt);
     return done;
   });
 }
 
-std::optional<JobStatus> JobStore::markDeleted(const std::string& id) {
+std::optional<JobStatus> SqliteJobStore::markDeleted(const std::string& id) {
   return write([&]() -> std::optional<JobStatus> {
     const auto job = getJob(db_, id);
     if (!job) return std::nullopt;
@@ -570,14 +501,15 @@ std::optional<JobStatus> JobStore::markDeleted(const std::string& id) {
   });
 }
 
-void JobStore::purge(const std::string& id) {
+void SqliteJobStore::purge(const std::string& id) {
   write([&] {
     Statement(db_, "DELETE FROM jobs WHERE id = ?").bind(1, id).run();
     pending_.emplace_back(id, std::numeric_limits<std::int64_t>::max());
   });
 }
 
-std::vector<StoredEvent> JobStore::eventsAfter(const std::string& id, std::int64_t seq, int limit) {
+std::vector<StoredEvent> SqliteJobStore::eventsAfter(const std::string& id, std::int64_t seq,
+                                                     int limit) {
   return read([&](sqlite3* db) {
     Statement s(db,
                 "SELECT seq, type, data FROM events WHERE job_id = ? AND seq > ? "
@@ -590,7 +522,7 @@ std::vector<StoredEvent> JobStore::eventsAfter(const std::string& id, std::int64
   });
 }
 
-std::vector<StoredEvent> JobStore::frameEvents(const std::string& id) {
+std::vector<StoredEvent> SqliteJobStore::frameEvents(const std::string& id) {
   return read([&](sqlite3* db) {
     Statement s(db,
                 "SELECT seq, type, data FROM events WHERE job_id = ? AND type = 'frame' "
@@ -603,7 +535,7 @@ std::vector<StoredEvent> JobStore::frameEvents(const std::string& id) {
   });
 }
 
-bool JobStore::frameFinished(const std::string& id, int frame) {
+bool SqliteJobStore::frameFinished(const std::string& id, int frame) {
   return read([&](sqlite3* db) {
     // A lookup in the events_frame index.
     Statement s(db, "SELECT 1 FROM events WHERE job_id = ? AND type = 'frame' AND frame = ?");
@@ -612,7 +544,7 @@ bool JobStore::frameFinished(const std::string& id, int frame) {
   });
 }
 
-std::map<JobStatus, int> JobStore::countByStatus() {
+std::map<JobStatus, int> SqliteJobStore::countByStatus() {
   return read([&](sqlite3* db) {
     std::map<JobStatus, int> counts;
     for (JobStatus v : {JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded,
@@ -624,6 +556,29 @@ std::map<JobStatus, int> JobStore::countByStatus() {
     }
     return counts;
   });
+}
+
+std::map<std::string, int> SqliteJobStore::runningByNode() {
+  return read([&](sqlite3* db) {
+    std::map<std::string, int> counts;
+    Statement s(db,
+                "SELECT COALESCE(node, ''), COUNT(*) FROM jobs WHERE status = 'running' AND "
+                "deleted = 0 GROUP BY node");
+    while (s.step())
+      counts[s.text(0)] = static_cast<int>(s.integer(1));
+    return counts;
+  });
+}
+
+StoreHealth SqliteJobStore::health() {
+  try {
+    return read([&](sqlite3* db) {
+      Statement(db, "SELECT 1 FROM jobs LIMIT 1").run();
+      return StoreHealth{};
+    });
+  } catch (const std::exception& e) {
+    return StoreHealth{false, e.what()};
+  }
 }
 
 }  // namespace nbflip::server

@@ -1,0 +1,229 @@
+// Many daemons, one queue: three nbflipd processes on one PostgreSQL database (a real server,
+// started by the test) and one data dir. Every job runs exactly once, on some node; a node
+// killed with SIGKILL loses its job to another, which resumes it from the checkpoint; any node
+// streams and cancels a job running on another. Skipped only where PostgreSQL is not installed.
+#include <gtest/gtest.h>
+
+#include <map>
+#include <set>
+
+#include "tests/server/JobStoreTestSupport.h"
+#include "tests/server/ServerTestSupport.h"
+
+namespace nbflip::server::test {
+namespace {
+
+constexpr double kLeaseSeconds = 1.5;
+
+class Farm : public ::testing::Test {
+ protected:
+  static void TearDownTestSuite() { SharedPgCluster::stop(); }
+
+  void SetUp() override {
+    std::string why;
+    auto* cluster = SharedPgCluster::get(why);
+    if (!cluster) GTEST_SKIP() << "skipped: " << why;
+    url_ = cluster->freshSchema();
+  }
+  /// Starts node `name` on the shared database and data dir.
+  ChildDaemon& start(const std::string& name) {
+    nodes_[name] = std::make_unique<ChildDaemon>(
+        data(), dir.path() / (name + ".log"), "127.0.0.1:0", true, 1,
+        std::vector<std::string>{"--store", url_, "--node-name", name, "--lease-seconds",
+                                 std::to_string(kLeaseSeconds), "--keep-alive-seconds", "1"});
+    return *nodes_[name];
+  }
+  Api api(const std::string& name) { return Api(nodes_.at(name)->port()); }
+  std::filesystem::path data() const { return dir.path() / "data"; }
+
+  /// The job's events, as any node replays them (the stream ends at a terminal status).
+  std::vector<SseEvent> events(const std::string& node, const std::string& id) {
+    return parseSse(api(node).get("/v1/jobs/" + id + "/events")->body);
+  }
+
+  TempDir dir;
+  std::string url_;
+  std::map<std::string, std::unique_ptr<ChildDaemon>> nodes_;
+};
+
+TEST_F(Farm, ThreeNodesRunSixtyJobsEachExactlyOnceSpreadOverTheNodes) {
+  const std::vector<std::string> names = {"n0", "n1", "n2"};
+  for (const auto& n : names)
+    start(n);
+  std::vector<std::string> ids;
+  for (int i = 0; i < 60; ++i) {
+    // Submitted round robin: each node's POST wakes its own idle worker.
+    ids.push_back(api(names[i % 3]).submit(tinyScene(1, 8, "farm" + std::to_string(i))));
+    ASSERT_FALSE(ids.back().empty());
+  }
+  std::map<std::string, int> perNode;
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    // Any node answers for any job.
+    Api reader = api(names[(i + 1) % 3]);
+    const json job = reader.waitFor(ids[i], "succeeded", 120s);
+    ASSERT_EQ(job["status"], "succeeded") << job.dump();
+    EXPECT_EQ(job["attempts"], 1) << ids[i];
+    ++perNode[job["node"].get<std::string>()];
+    int running = 0;
+    for (const SseEvent& e : events(names[i % 3], ids[i]))
+      if (e.type == "status" && e.data["status"] == "running") ++running;
+    EXPECT_EQ(running, 1) << ids[i] << " started more than once";
+    EXPECT_EQ(body(reader.get("/v1/jobs/" + ids[i] + "/frames"))["count"], 2);
+  }
+  EXPECT_EQ(perNode.size(), 3u) << "the jobs did not spread over the nodes";
+  int total = 0;
+  for (const auto& [node, n] : perNode)
+    total += n;
+  EXPECT_EQ(total, 60);
+  const std::string metrics = api("n0").get("/metrics")->body;
+  EXPECT_NE(metrics.find("nbflip_jobs{status=\"succeeded\"} 60\n"), std::string::npos) << metrics;
+  const json health = body(api("n1").get("/healthz"));
+  EXPECT_EQ(health["store"]["kind"], "postgresql");
+  EXPECT_EQ(health["store"]["reachable"], true);
+}
+
+TEST_F(Farm, AKilledNodesJobIsTakenOverAndResumesFromItsCheckpoint) {
+  constexpr int kFrames = 16;
+  ChildDaemon& a = start("a");
+  const std::string id = api("a").submit(tinyScene(kFrames));
+  ASSERT_FALSE(id.empty());
+  ASSERT_GE(api("a").waitForFrames(id, 4), 4);
+  a.signal(SIGKILL);
+  EXPECT_EQ(a.wait(), 128 + SIGKILL);
+  const auto killed = std::chrono::steady_clock::now();
+  const auto before = frameFiles(data() / "jobs" / id / "frames");
+  int lastBefore = -1;
+  for (const auto& [name, bytes] : before)
+    lastBefore = std::max(lastBefore, frameOf(name));
+  ASSERT_GE(lastBefore, 3);
+  ASSERT_LT(lastBefore, kFrames) << "the job finished before the kill; the test proves nothing";
+
+  start("b");
+  start("c");
+  Api b = api("b");
+  // Taken over once the dead node's lease has expired, by b or c.
+  json job;
+  while (std::chrono::steady_clock::now() - killed < 30s) {
+    job = b.job(id);
+    if (job.value("node", json()).is_string() && job["node"] != "a") break;
+    std::this_thread::sleep_for(20ms);
+  }
+  const double takeoverSeconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
+  ASSERT_NE(job["node"], "a") << job.dump();
+  EXPECT_GE(takeoverSeconds, kLeaseSeconds * 0.5);
+  EXPECT_LT(takeoverSeconds, kLeaseSeconds + 5.0);
+  std::printf("death to takeover: %.2f s (lease %.1f s)\n", takeoverSeconds, kLeaseSeconds);
+
+  job = b.waitFor(id, "succeeded", 120s);
+  ASSERT_EQ(job["status"], "succeeded") << job.dump();
+  EXPECT_EQ(job["attempts"], 2);
+  EXPECT_EQ(body(b.get("/v1/jobs/" + id + "/frames"))["count"], kFrames + 1);
+  // Frames finished before the kill are byte for byte what they were; only the frame being
+  // written at the kill may be recomputed.
+  const auto after = frameFiles(data() / "jobs" / id / "frames");
+  int compared = 0;
+  for (const auto& [name, bytes] : before) {
+    if (frameOf(name) == lastBefore) continue;
+    ASSERT_TRUE(after.count(name)) << name;
+    EXPECT_TRUE(after.at(name) == bytes) << name << " changed";
+    ++compared;
+  }
+  EXPECT_GE(compared, 4);
+  std::vector<std::string> statuses;
+  std::map<int, int> frameEvents;
+  for (const SseEvent& e : events("c", id)) {
+    if (e.type == "status") statuses.push_back(e.data["status"]);
+    if (e.type == "frame") ++frameEvents[e.data["frame"].get<int>()];
+  }
+  EXPECT_EQ(statuses,
+            (std::vector<std::string>{"queued", "running", "queued", "running", "succeeded"}));
+  EXPECT_EQ(frameEvents.size(), static_cast<std::size_t>(kFrames + 1));
+  for (const auto& [frame, n] : frameEvents)
+    EXPECT_EQ(n, 1) << "frame " << frame;
+  const std::string metrics = b.get("/metrics")->body + api("c").get("/metrics")->body;
+  EXPECT_NE(metrics.find("nbflip_takeovers_total 1\n"), std::string::npos) << metrics;
+}
+
+TEST_F(Farm, EventsOnOneNodeStreamEveryFrameOfAJobRunningOnAnother) {
+  constexpr int kFrames = 30;
+  start("a");
+  const std::string id = api("a").submit(tinyScene(kFrames, 12));
+  ASSERT_EQ(api("a").waitFor(id, "running")["status"], "running");
+  start("b");
+  // Streamed live from b while a runs it: the frames arrive in several chunks over time.
+  httplib::Client client("127.0.0.1", nodes_.at("b")->port());
+  client.set_read_timeout(120, 0);
+  std::string text;
+  std::set<int> framesSeenAtChunks;
+  int chunks = 0;
+  const int frameAtStart = api("b").job(id)["progress"].value("frame", json(-1)).is_number()
+                               ? api("b").job(id)["progress"]["frame"].get<int>()
+                               : -1;
+  auto r =
+      client.Get(("/v1/jobs/" + id + "/events").c_str(), [&](const char* data, std::size_t length) {
+        text.append(data, length);
+        ++chunks;
+        return true;
+      });
+  ASSERT_TRUE(r);
+  EXPECT_LT(frameAtStart, kFrames - 5) << "the job was nearly done before the stream opened";
+  EXPECT_GT(chunks, 3);
+  std::vector<int> frames;
+  long long lastId = 0;
+  std::string lastStatus;
+  for (const SseEvent& e : parseSse(text)) {
+    EXPECT_GT(e.id, lastId);
+    lastId = e.id;
+    if (e.type == "frame") frames.push_back(e.data["frame"]);
+    if (e.type == "status") lastStatus = e.data["status"];
+  }
+  std::vector<int> expected(kFrames + 1);
+  for (int f = 0; f <= kFrames; ++f)
+    expected[f] = f;
+  EXPECT_EQ(frames, expected);
+  EXPECT_EQ(lastStatus, "succeeded");
+  EXPECT_EQ(api("b").job(id)["node"], "a");
+  // Last-Event-ID replays from b what came after it.
+  const auto replay = parseSse(
+      api("b")
+          .get("/v1/jobs/" + id + "/events", {{"Last-Event-ID", std::to_string(lastId - 1)}})
+          ->body);
+  ASSERT_EQ(replay.size(), 1u);
+  EXPECT_EQ(replay[0].id, lastId);
+}
+
+TEST_F(Farm, CancelThroughANodeThatDoesNotRunTheJobStopsIt) {
+  start("a");
+  const std::string id = api("a").submit(tinyScene(400));
+  ASSERT_EQ(api("a").waitFor(id, "running")["status"], "running");
+  start("b");
+  Api b = api("b");
+  const auto asked = std::chrono::steady_clock::now();
+  auto r = b.post("/v1/jobs/" + id + "/cancel", "");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 202) << r->body;
+  const json job = b.waitFor(id, "cancelled", 30s);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - asked).count();
+  EXPECT_EQ(job["status"], "cancelled") << job.dump();
+  EXPECT_EQ(job["node"], "a");
+  EXPECT_LT(seconds, 3.0) << "the cancel took " << seconds << " s to reach the running node";
+  EXPECT_LT(job["progress"]["frame"].get<int>(), 400);
+  // Delete through b of a job running on a: a stops it and removes its rows and files.
+  const std::string second = api("a").submit(tinyScene(400));
+  ASSERT_EQ(api("a").waitFor(second, "running")["status"], "running");
+  ASSERT_EQ(b.job(second)["node"], "a");
+  r = b.del("/v1/jobs/" + second);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 202) << r->body;
+  const auto deadline = std::chrono::steady_clock::now() + 10s;
+  while (std::filesystem::exists(data() / "jobs" / second) &&
+         std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(20ms);
+  EXPECT_FALSE(std::filesystem::exists(data() / "jobs" / second));
+  EXPECT_EQ(api("a").get("/v1/jobs/" + second)->status, 404);
+}
+
+}  // namespace
+}  // namespace nbflip::server::test
