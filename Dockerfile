@@ -28,7 +28,7 @@ ENV DEBIAN_FRONTEND=noninteractive
 RUN apt-get update -qq \
  && apt-get install -y -qq --no-install-recommends \
       libopenvdb10.0 libtbb12 libhdf5-103-1 libhdf5-cpp-103-1 libsqlite3-0 libpng16-16 \
-      libssl3 libassimp5 libboost-iostreams1.74.0 curl \
+      libssl3 libassimp5 libboost-iostreams1.74.0 libpq5 curl \
       libplplot17 plplot-driver-cairo \
  && rm -rf /var/lib/apt/lists/* \
  && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin nbflip \

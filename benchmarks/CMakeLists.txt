@@ -28,3 +28,11 @@ add_executable(bench_roofline bench_roofline.cpp)
 target_compile_options(bench_roofline PRIVATE ${NBFLIP_WARNINGS})
 target_compile_definitions(bench_roofline PRIVATE NBFLIP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(bench_roofline PRIVATE nbflip_solver benchmark::benchmark)
+
+# nbflip-store-bench: claim latency and throughput of a job store with K nodes and N queued jobs
+# (the solver left out); the closing measurements of the PostgreSQL store use it.
+if(TARGET nbflip_server)
+  add_executable(nbflip-store-bench store_bench.cpp)
+  target_compile_options(nbflip-store-bench PRIVATE ${NBFLIP_WARNINGS})
+  target_link_libraries(nbflip-store-bench PRIVATE nbflip_server)
+endif()

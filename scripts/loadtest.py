@@ -7,6 +7,7 @@ measures GET /v1/jobs/{id} latency meanwhile. Prints one JSON report on stdout:
 p50/p99/max latency, errors, streams that stayed open, and the daemon's peak RSS (VmHWM).
 
     scripts/loadtest.py BUILD_DIR [--queued 1000] [--streams 200] [--requests 8000]
+                        [--store postgresql://...]   (default: the embedded SQLite store)
 """
 
 import argparse
@@ -57,10 +58,10 @@ class Conn:
         return 0, b""
 
 
-def start_daemon(build, data, log):
+def start_daemon(build, data, log, store):
     exe = os.path.join(build, "server", "nbflipd")
     proc = subprocess.Popen([exe, "--listen", "127.0.0.1:0", "--data-dir", data, "--workers", "2",
-                             "--threads-per-job", "1", "--max-queued", "5000"],
+                             "--threads-per-job", "1", "--max-queued", "5000", "--store", store],
                             stderr=open(log, "wb"))
     deadline = time.time() + 30
     while time.time() < deadline:
@@ -101,12 +102,15 @@ def main():
     ap.add_argument("--streams", type=int, default=200)
     ap.add_argument("--requests", type=int, default=8000)
     ap.add_argument("--time-limit", type=float, default=300, help="seconds for the whole test")
+    ap.add_argument("--store", default="sqlite", help="sqlite, or a postgresql:// URL (an empty database)")
     args = ap.parse_args()
 
     work = tempfile.mkdtemp(prefix="nbflipd-load-")
     started = time.time()
-    proc, port = start_daemon(args.build, os.path.join(work, "data"), os.path.join(work, "log"))
-    report = {"port": port, "queued_target": args.queued, "streams_target": args.streams}
+    proc, port = start_daemon(args.build, os.path.join(work, "data"), os.path.join(work, "log"),
+                              args.store)
+    report = {"port": port, "store": args.store.split("://")[0], "queued_target": args.queued,
+              "streams_target": args.streams}
     try:
         main_conn = Conn(port)
         # Two long jobs keep both workers busy for the whole test.
