@@ -28,7 +28,7 @@ paths:
           description: The daemon is up but its job store (the PostgreSQL database) cannot be reached
           content:
             application/json:
-              schema: {$ref: "#/components/schemas/Health"}
+              schema: {$ref: "#/components/schemas/HealthStoreUnreachable"}
   /metrics:
     get:
       operationId: getMetrics
@@ -495,7 +495,16 @@ components:
     Health:
       type: object
       properties:
-        status: {type: string, enum: [ok, store-unreachable]}
+        status: {type: string, enum: [ok]}
+        store:
+          type: object
+          properties:
+            kind: {type: string, enum: [sqlite, postgresql]}
+            reachable: {type: boolean}
+    HealthStoreUnreachable:
+      type: object
+      properties:
+        status: {type: string, enum: [store-unreachable]}
         store:
           type: object
           properties:

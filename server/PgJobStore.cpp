@@ -333,6 +333,14 @@ std::vector<JobRecord> PgJobStore::list(std::optional<JobStatus> status, int lim
 
 std::optional<JobRecord> PgJobStore::claimNext() {
   bool takeover = false;
+  // The jobs this process runs are never its own takeovers, even when a starved lease thread
+  // let their lease lapse: they are still running here.
+  std::vector<std::string> mine;
+  {
+    const std::lock_guard lock(heldMutex_);
+    for (const auto& [id, attempt] : held_)
+      mine.push_back(id);
+  }
   auto job = write([&](PgConnection& c, Published& published) -> std::optional<JobRecord> {
     takeover = false;
     std::string id;
@@ -342,7 +350,10 @@ std::optional<JobRecord> PgJobStore::claimNext() {
       const PgResult r = c.exec(
           sql({"SELECT id, interruptions, cancel_requested, deleted FROM jobs WHERE status = "
                "'running' AND lease_expires_at < ",
-               kDbNow, " ORDER BY queue_pos LIMIT 1 FOR UPDATE SKIP LOCKED"}));
+               kDbNow,
+               " AND NOT (node = $1 AND id = ANY($2::text[])) ORDER BY queue_pos LIMIT 1 FOR "
+               "UPDATE SKIP LOCKED"}),
+          PgParams().add(options_.node).add(textArray(mine)));
       if (r.rows() == 0) break;
       const std::string expired = r.text(0, 0);
       if (r.boolean(0, 2) || r.boolean(0, 3)) {

@@ -25,12 +25,13 @@ class Farm : public ::testing::Test {
     if (!cluster) GTEST_SKIP() << "skipped: " << why;
     url_ = cluster->freshSchema();
   }
-  /// Starts node `name` on the shared database and data dir.
-  ChildDaemon& start(const std::string& name) {
+  /// Starts node `name` on the shared database and data dir. Only the takeover test needs a
+  /// short lease; the others keep the default, which no late renewal on a loaded machine lapses.
+  ChildDaemon& start(const std::string& name, double leaseSeconds = 10.0) {
     nodes_[name] = std::make_unique<ChildDaemon>(
         data(), dir.path() / (name + ".log"), "127.0.0.1:0", true, 1,
         std::vector<std::string>{"--store", url_, "--node-name", name, "--lease-seconds",
-                                 std::to_string(kLeaseSeconds), "--keep-alive-seconds", "1"});
+                                 std::to_string(leaseSeconds), "--keep-alive-seconds", "1"});
     return *nodes_[name];
   }
   Api api(const std::string& name) { return Api(nodes_.at(name)->port()); }
@@ -84,7 +85,7 @@ TEST_F(Farm, ThreeNodesRunSixtyJobsEachExactlyOnceSpreadOverTheNodes) {
 
 TEST_F(Farm, AKilledNodesJobIsTakenOverAndResumesFromItsCheckpoint) {
   constexpr int kFrames = 16;
-  ChildDaemon& a = start("a");
+  ChildDaemon& a = start("a", kLeaseSeconds);
   const std::string id = api("a").submit(tinyScene(kFrames));
   ASSERT_FALSE(id.empty());
   ASSERT_GE(api("a").waitForFrames(id, 4), 4);
@@ -98,8 +99,8 @@ TEST_F(Farm, AKilledNodesJobIsTakenOverAndResumesFromItsCheckpoint) {
   ASSERT_GE(lastBefore, 3);
   ASSERT_LT(lastBefore, kFrames) << "the job finished before the kill; the test proves nothing";
 
-  start("b");
-  start("c");
+  start("b", kLeaseSeconds);
+  start("c", kLeaseSeconds);
   Api b = api("b");
   // Taken over once the dead node's lease has expired, by b or c.
   json job;

@@ -35,8 +35,9 @@ class SharedJobStore : public ::testing::Test {
 };
 
 TEST_F(SharedJobStore, ConcurrentClaimsOnTwoNodesHandEachJobOutOnce) {
-  auto a = node("a");
-  auto b = node("b");
+  // Leases long enough that none can lapse while the claims run (this is about SKIP LOCKED).
+  auto a = node("a", 30, 10);
+  auto b = node("b", 30, 10);
   constexpr int kJobs = 60;
   for (int i = 0; i < kJobs; ++i)
     a->create(newJob("j" + std::to_string(i)), 1000);
@@ -65,13 +66,13 @@ TEST_F(SharedJobStore, ConcurrentClaimsOnTwoNodesHandEachJobOutOnce) {
 }
 
 TEST_F(SharedJobStore, RenewedLeasesKeepTheJobWithItsNode) {
-  auto a = node("a", 0.4, 0.1);
+  auto a = node("a", 1.0, 0.2);
   auto b = node("b");
   a->create(newJob("x"), 10);
   ASSERT_TRUE(a->claimNext());
-  std::this_thread::sleep_for(1200ms);  // three lease lengths
+  std::this_thread::sleep_for(3s);  // three lease lengths
   EXPECT_FALSE(b->claimNext());
-  EXPECT_GT(a->leaseCounters().renewals, 3u);
+  EXPECT_GT(a->leaseCounters().renewals, 5u);
   a->recordFrame("x", frameRecord(0));
   a->finish("x", JobStatus::Succeeded, "");
   EXPECT_EQ(b->get("x")->status, JobStatus::Succeeded);

@@ -55,8 +55,9 @@ class SharedPgCluster {
   }
 };
 
-/// Leases short enough for tests: a "dead" node's jobs move after a third of a second.
-inline constexpr double kTestLeaseSeconds = 0.3;
+/// Leases short enough for tests: a "dead" node's jobs move after a second. (Not shorter: on a
+/// loaded machine a renewal every third of the lease can come late.)
+inline constexpr double kTestLeaseSeconds = 1.0;
 
 inline StoreOptions storeOptions(const std::string& url, const std::filesystem::path& dataDir,
                                  const std::string& node, double leaseSeconds = kTestLeaseSeconds,
@@ -72,7 +73,7 @@ inline StoreOptions storeOptions(const std::string& url, const std::filesystem::
 
 /// Waits out a lease, so a store closed without releasing it looks like a dead node.
 inline void waitOutLease() {
-  std::this_thread::sleep_for(std::chrono::duration<double>(kTestLeaseSeconds * 2));
+  std::this_thread::sleep_for(std::chrono::duration<double>(kTestLeaseSeconds * 1.5));
 }
 
 }  // namespace nbflip::server::test
