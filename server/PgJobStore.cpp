@@ -431,6 +431,10 @@ void PgJobStore::recordFrame(const std::string& id, const FrameRecord& f) {
 }
 
 void PgJobStore::finish(const std::string& id, JobStatus status, const std::string& error) {
+  // The job ends here whether or not the write reaches the database: a node that cannot
+  // record the end stops renewing the lease, so the job is taken over (and resumed) once it
+  // lapses instead of being held forever.
+  const Releaser releaser{*this, id};
   fenced(id, [&](PgConnection& c, Published& published, int attempt) {
     const PgResult u = c.exec(
         "UPDATE jobs SET status = $2, finished_at = $3, error = $4, eta = NULL, "
@@ -446,10 +450,10 @@ void PgJobStore::finish(const std::string& id, JobStatus status, const std::stri
     if (u.affected() == 0) throw LeaseLost("job " + id + ": the lease was lost; not finished");
     appendEvent(c, published, id, "status", statusEventJson(status, error));
   });
-  release(id);
 }
 
 void PgJobStore::requeueFront(const std::string& id) {
+  const Releaser releaser{*this, id};  // as in finish()
   fenced(id, [&](PgConnection& c, Published& published, int attempt) {
     const PgResult u = c.exec(
         "UPDATE jobs SET status = 'queued', eta = NULL, node = NULL, lease_expires_at = NULL, "
@@ -459,10 +463,10 @@ void PgJobStore::requeueFront(const std::string& id) {
     if (u.affected() == 0) throw LeaseLost("job " + id + ": the lease was lost; not requeued");
     appendEvent(c, published, id, "status", statusEventJson(JobStatus::Queued));
   });
-  release(id);
 }
 
 bool PgJobStore::retryAfterCrash(const std::string& id, const std::string& reason) {
+  const Releaser releaser{*this, id};  // as in finish()
   const bool requeued = fenced(id, [&](PgConnection& c, Published& published, int attempt) {
     const PgResult bump = c.exec(
         "UPDATE jobs SET interruptions = interruptions + 1 WHERE id = $1 AND status = 'running' "
@@ -488,7 +492,6 @@ bool PgJobStore::retryAfterCrash(const std::string& id, const std::string& reaso
     appendEvent(c, published, id, "status", statusEventJson(JobStatus::Failed, error));
     return false;
   });
-  release(id);
   return requeued;
 }
 

@@ -78,6 +78,12 @@ class PgJobStore : public JobStore {
   bool requeueInterrupted(PgConnection& c, Published& published, const std::string& id,
                           std::int64_t interruptions);
   void release(const std::string& id);
+  /// Releases the job's lease when the scope ends, however it ends.
+  struct Releaser {
+    PgJobStore& store;
+    const std::string& id;
+    ~Releaser() { store.release(id); }
+  };
   void tell(const std::string& id, LeaseEvent event);
 
   void listenLoop();

@@ -295,45 +295,8 @@ TEST(JobLimitsTest, TheEstimateGrowsWithTheGridAndTheFlagsScaleOrReplaceIt) {
   EXPECT_EQ(formatBytes(350'000'000u), "350 MB");
 }
 
-/// Adds the queued job "j1".
-void addJob(JobStore& store) {
-  NewJob job;
-  job.id = "j1";
-  job.name = "crashy";
-  job.sceneJson = "{}";
-  job.frames = 4;
-  store.create(job, 10);
-}
-
-TEST(JobStoreCrashes, TheSameCrashTwiceFailsTheJob) {
-  TempDir dir;
-  JobStore store(dir.path() / "jobs.sqlite");
-  addJob(store);
-  ASSERT_TRUE(store.claimNext());
-  EXPECT_TRUE(store.retryAfterCrash("j1", "the solver crashed: signal 11 at frame 3"));
-  auto j = store.get("j1");
-  EXPECT_EQ(j->status, JobStatus::Queued);
-  EXPECT_EQ(j->error, "the solver crashed: signal 11 at frame 3");
-  ASSERT_TRUE(store.claimNext());
-  EXPECT_FALSE(store.retryAfterCrash("j1", "the solver crashed: signal 11 at frame 3"));
-  j = store.get("j1");
-  EXPECT_EQ(j->status, JobStatus::Failed);
-  EXPECT_EQ(j->error,
-            "the solver crashed: signal 11 at frame 3 (twice in a row; not retried again)");
-}
-
-TEST(JobStoreCrashes, DifferentCrashesStopAtTheInterruptionLimit) {
-  TempDir dir;
-  JobStore store(dir.path() / "jobs.sqlite");
-  addJob(store);
-  for (int i = 1; i < kMaxInterruptions; ++i) {
-    ASSERT_TRUE(store.claimNext());
-    EXPECT_TRUE(store.retryAfterCrash("j1", "crash " + std::to_string(i)));
-  }
-  ASSERT_TRUE(store.claimNext());
-  EXPECT_FALSE(store.retryAfterCrash("j1", "crash last"));
-  EXPECT_EQ(store.get("j1")->status, JobStatus::Failed);
-}
+// The store side of crash retries (retryAfterCrash) is in the job-store contract suite,
+// tests/server/JobStoreTest.cpp, for both stores.
 
 }  // namespace
 }  // namespace nbflip::server::test

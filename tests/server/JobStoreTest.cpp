@@ -137,6 +137,35 @@ TEST_P(JobStoreContract, AJobInterruptedAgainAndAgainFailsInsteadOfCrashLooping)
   EXPECT_EQ(store->get("b")->status, JobStatus::Queued);
 }
 
+TEST_P(JobStoreContract, TheSameCrashTwiceFailsTheJob) {
+  auto store = open();
+  store->create(newJob("j1"), 10);
+  ASSERT_TRUE(store->claimNext());
+  EXPECT_TRUE(store->retryAfterCrash("j1", "the solver crashed: signal 11 at frame 3"));
+  auto j = store->get("j1");
+  EXPECT_EQ(j->status, JobStatus::Queued);
+  EXPECT_EQ(j->node, "");
+  EXPECT_EQ(j->error, "the solver crashed: signal 11 at frame 3");
+  ASSERT_TRUE(store->claimNext());
+  EXPECT_FALSE(store->retryAfterCrash("j1", "the solver crashed: signal 11 at frame 3"));
+  j = store->get("j1");
+  EXPECT_EQ(j->status, JobStatus::Failed);
+  EXPECT_EQ(j->error,
+            "the solver crashed: signal 11 at frame 3 (twice in a row; not retried again)");
+}
+
+TEST_P(JobStoreContract, DifferentCrashesStopAtTheInterruptionLimit) {
+  auto store = open();
+  store->create(newJob("j1"), 10);
+  for (int i = 1; i < kMaxInterruptions; ++i) {
+    ASSERT_TRUE(store->claimNext());
+    EXPECT_TRUE(store->retryAfterCrash("j1", "crash " + std::to_string(i)));
+  }
+  ASSERT_TRUE(store->claimNext());
+  EXPECT_FALSE(store->retryAfterCrash("j1", "crash last"));
+  EXPECT_EQ(store->get("j1")->status, JobStatus::Failed);
+}
+
 TEST_P(JobStoreContract, IdempotencyKeyAndQueueLimit) {
   auto store = open();
   EXPECT_EQ(store->create(newJob("a", "k1", "h1"), 2).outcome, CreateResult::Outcome::Created);
