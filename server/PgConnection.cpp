@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <string_view>
 
 namespace nbflip::server {
 
@@ -138,6 +139,10 @@ PgResult PgConnection::exec(const std::string& sql, const PgParams& params) {
     throw StoreUnavailable("PostgreSQL job store: connection lost: " +
                            trimmed(PQerrorMessage(conn_)));
   const char* state = raw ? PQresultErrorField(raw, PG_DIAG_SQLSTATE) : nullptr;
+  // disk_full: like SQLite's SQLITE_FULL, nothing was stored and a retry works once space is
+  // freed (POST /v1/jobs answers 507).
+  if (state && std::string_view(state) == "53100")
+    throw StoreFullError("PostgreSQL job store: the database's disk is full");
   throw PgError(
       "PostgreSQL job store: " + trimmed(raw ? PQresultErrorMessage(raw) : PQerrorMessage(conn_)),
       state ? state : "");
