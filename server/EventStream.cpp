@@ -17,7 +17,8 @@ struct EventCursor {
   const ApiContext* c;
   std::string id;
   std::int64_t last = 0;
-  bool check = true;  ///< look in the store: something may be new
+  bool check = true;         ///< look in the store: something may be new
+  std::uint64_t missed = 0;  ///< the store's missedEventsGeneration at the last read
   std::chrono::steady_clock::time_point lastSent = std::chrono::steady_clock::now();
 };
 
@@ -30,9 +31,11 @@ bool pollEvents(EventCursor& s, std::string& out) {
   if (c.stopping) return false;
   const auto now = std::chrono::steady_clock::now();
   const bool keepAliveDue = now - s.lastSent >= std::chrono::seconds(c.config.keepAliveSeconds);
-  if (!s.check && !keepAliveDue &&
+  const std::uint64_t missed = c.store.missedEventsGeneration();
+  if (!s.check && !keepAliveDue && missed == s.missed &&
       !c.store.waitForEvent(s.id, s.last, std::chrono::milliseconds(0)))
     return true;
+  s.missed = missed;
   const auto events = c.store.eventsAfter(s.id, s.last, 256);
   if (!events.empty()) {
     for (const StoredEvent& e : events) {

@@ -35,6 +35,11 @@ void EventWaiters::wakeEveryoneOnce() {
   cv_.notify_all();
 }
 
+std::uint64_t EventWaiters::generation() {
+  const std::lock_guard lock(mutex_);
+  return generation_;
+}
+
 void EventWaiters::wakeAll() {
   {
     const std::lock_guard lock(mutex_);

@@ -21,6 +21,8 @@ class EventWaiters {
   /// Every current waiter returns true once (a shared store's notifications may have been
   /// missed, e.g. while its listening connection was down: each stream reads the log again).
   void wakeEveryoneOnce();
+  /// How many times wakeEveryoneOnce was called (for waiters that poll with a zero timeout).
+  std::uint64_t generation();
   /// Every waiter, now and later, returns at once (shutdown).
   void wakeAll();
 

@@ -206,6 +206,10 @@ class JobStore {
                             std::chrono::milliseconds timeout) = 0;
   /// Wakes every waiter for good (shutdown).
   virtual void wakeAll() = 0;
+  /// Grows each time the store may have missed events of other nodes (a shared store's
+  /// notifications while its listening connection was down). Event streams that poll with a zero
+  /// timeout compare it with the value at their last read and then read their log again.
+  virtual std::uint64_t missedEventsGeneration() { return 0; }
 };
 
 struct StoreOptions {

@@ -58,6 +58,7 @@ class PgJobStore : public JobStore {
   bool waitForEvent(const std::string& id, std::int64_t after,
                     std::chrono::milliseconds timeout) override;
   void wakeAll() override;
+  std::uint64_t missedEventsGeneration() override { return waiters_.generation(); }
 
  private:
   using Published = std::vector<std::pair<std::string, std::int64_t>>;

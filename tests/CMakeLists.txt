@@ -25,7 +25,7 @@ endif()
 if(TARGET nbflip_server)
   nbflip_test_if_present(server LIBS nbflip_server PkgConfig::HTTPLIB)
   # Several nbflipd processes on one PostgreSQL store (tests/farm).
-  nbflip_test_if_present(farm LIBS nbflip_server)
+  nbflip_test_if_present(farm LIBS nbflip_server PkgConfig::HTTPLIB)
   if(TARGET test_farm)
     add_dependencies(test_farm nbflipd)
   endif()

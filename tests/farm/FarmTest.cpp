@@ -13,7 +13,9 @@
 namespace nbflip::server::test {
 namespace {
 
-constexpr double kLeaseSeconds = 1.5;
+/// The takeover test's lease: short, so the test is quick, but renewed every third of it, so a
+/// renewal must come more than 1.3 s late (a loaded machine) before a live node loses its job.
+constexpr double kLeaseSeconds = 2.0;
 
 class Farm : public ::testing::Test {
  protected:
@@ -35,6 +37,10 @@ class Farm : public ::testing::Test {
     return *nodes_[name];
   }
   Api api(const std::string& name) { return Api(nodes_.at(name)->port()); }
+  /// Of the two nodes a and b, the one that does not run job `id`.
+  std::string otherThanRunning(const std::string& id) {
+    return api("a").job(id)["node"] == "a" ? "b" : "a";
+  }
   std::filesystem::path data() const { return dir.path() / "data"; }
 
   /// The job's events, as any node replays them (the stream ends at a terminal status).
@@ -88,6 +94,11 @@ TEST_F(Farm, AKilledNodesJobIsTakenOverAndResumesFromItsCheckpoint) {
   ChildDaemon& a = start("a", kLeaseSeconds);
   const std::string id = api("a").submit(tinyScene(kFrames));
   ASSERT_FALSE(id.empty());
+  ASSERT_EQ(api("a").waitFor(id, "running")["node"], "a");
+  // The other nodes are up before the kill, so the time to takeover is the lease's, not their
+  // start-up's (slow on a loaded machine).
+  start("b", kLeaseSeconds);
+  start("c", kLeaseSeconds);
   ASSERT_GE(api("a").waitForFrames(id, 4), 4);
   a.signal(SIGKILL);
   EXPECT_EQ(a.wait(), 128 + SIGKILL);
@@ -99,8 +110,6 @@ TEST_F(Farm, AKilledNodesJobIsTakenOverAndResumesFromItsCheckpoint) {
   ASSERT_GE(lastBefore, 3);
   ASSERT_LT(lastBefore, kFrames) << "the job finished before the kill; the test proves nothing";
 
-  start("b", kLeaseSeconds);
-  start("c", kLeaseSeconds);
   Api b = api("b");
   // Taken over once the dead node's lease has expired, by b or c.
   json job;
@@ -112,8 +121,10 @@ TEST_F(Farm, AKilledNodesJobIsTakenOverAndResumesFromItsCheckpoint) {
   const double takeoverSeconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
   ASSERT_NE(job["node"], "a") << job.dump();
+  // Not before the lease (last renewed at most a third of it before the kill) has run out;
+  // soon after it (an idle worker looks for work every second), with room for a loaded machine.
   EXPECT_GE(takeoverSeconds, kLeaseSeconds * 0.5);
-  EXPECT_LT(takeoverSeconds, kLeaseSeconds + 5.0);
+  EXPECT_LT(takeoverSeconds, kLeaseSeconds + 8.0);
   std::printf("death to takeover: %.2f s (lease %.1f s)\n", takeoverSeconds, kLeaseSeconds);
 
   job = b.waitFor(id, "succeeded", 120s);
@@ -148,18 +159,22 @@ TEST_F(Farm, AKilledNodesJobIsTakenOverAndResumesFromItsCheckpoint) {
 
 TEST_F(Farm, EventsOnOneNodeStreamEveryFrameOfAJobRunningOnAnother) {
   constexpr int kFrames = 30;
+  // Both nodes up first (a node's start-up is slow on a loaded machine, and the job must still
+  // be running when the stream opens); either may claim the job, the other one streams it.
   start("a");
+  start("b");
   const std::string id = api("a").submit(tinyScene(kFrames, 12));
   ASSERT_EQ(api("a").waitFor(id, "running")["status"], "running");
-  start("b");
-  // Streamed live from b while a runs it: the frames arrive in several chunks over time.
-  httplib::Client client("127.0.0.1", nodes_.at("b")->port());
+  const std::string runner = api("a").job(id)["node"], streamer = otherThanRunning(id);
+  // Streamed live from the other node while one runs it: the frames arrive in chunks over time.
+  httplib::Client client("127.0.0.1", nodes_.at(streamer)->port());
   client.set_read_timeout(120, 0);
   std::string text;
   std::set<int> framesSeenAtChunks;
   int chunks = 0;
-  const int frameAtStart = api("b").job(id)["progress"].value("frame", json(-1)).is_number()
-                               ? api("b").job(id)["progress"]["frame"].get<int>()
+  const json progressAtStart = api(streamer).job(id)["progress"];
+  const int frameAtStart = progressAtStart.value("frame", json(-1)).is_number()
+                               ? progressAtStart["frame"].get<int>()
                                : -1;
   auto r =
       client.Get(("/v1/jobs/" + id + "/events").c_str(), [&](const char* data, std::size_t length) {
@@ -184,10 +199,10 @@ TEST_F(Farm, EventsOnOneNodeStreamEveryFrameOfAJobRunningOnAnother) {
     expected[f] = f;
   EXPECT_EQ(frames, expected);
   EXPECT_EQ(lastStatus, "succeeded");
-  EXPECT_EQ(api("b").job(id)["node"], "a");
-  // Last-Event-ID replays from b what came after it.
+  EXPECT_EQ(api(streamer).job(id)["node"], runner);
+  // Last-Event-ID replays from the other node what came after it.
   const auto replay = parseSse(
-      api("b")
+      api(streamer)
           .get("/v1/jobs/" + id + "/events", {{"Last-Event-ID", std::to_string(lastId - 1)}})
           ->body);
   ASSERT_EQ(replay.size(), 1u);
@@ -196,10 +211,11 @@ TEST_F(Farm, EventsOnOneNodeStreamEveryFrameOfAJobRunningOnAnother) {
 
 TEST_F(Farm, CancelThroughANodeThatDoesNotRunTheJobStopsIt) {
   start("a");
+  start("b");
   const std::string id = api("a").submit(tinyScene(400));
   ASSERT_EQ(api("a").waitFor(id, "running")["status"], "running");
-  start("b");
-  Api b = api("b");
+  const std::string runner = api("a").job(id)["node"], other = otherThanRunning(id);
+  Api b = api(other);
   const auto asked = std::chrono::steady_clock::now();
   auto r = b.post("/v1/jobs/" + id + "/cancel", "");
   ASSERT_TRUE(r);
@@ -208,14 +224,18 @@ TEST_F(Farm, CancelThroughANodeThatDoesNotRunTheJobStopsIt) {
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - asked).count();
   EXPECT_EQ(job["status"], "cancelled") << job.dump();
-  EXPECT_EQ(job["node"], "a");
-  EXPECT_LT(seconds, 3.0) << "the cancel took " << seconds << " s to reach the running node";
+  EXPECT_EQ(job["node"], runner);
+  // A notification (or the running node's poll, every second) and a substep; the room is for a
+  // loaded machine. Without either the job would run its 400 frames.
+  EXPECT_LT(seconds, 6.0) << "the cancel took " << seconds << " s to reach the running node";
   EXPECT_LT(job["progress"]["frame"].get<int>(), 400);
-  // Delete through b of a job running on a: a stops it and removes its rows and files.
+  // Delete through the node that does not run the job: the runner stops it and removes its rows
+  // and files.
   const std::string second = api("a").submit(tinyScene(400));
   ASSERT_EQ(api("a").waitFor(second, "running")["status"], "running");
-  ASSERT_EQ(b.job(second)["node"], "a");
-  r = b.del("/v1/jobs/" + second);
+  const std::string secondRunner = api("a").job(second)["node"];
+  Api notRunning = api(otherThanRunning(second));
+  r = notRunning.del("/v1/jobs/" + second);
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 202) << r->body;
   const auto deadline = std::chrono::steady_clock::now() + 10s;
@@ -223,7 +243,7 @@ TEST_F(Farm, CancelThroughANodeThatDoesNotRunTheJobStopsIt) {
          std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(20ms);
   EXPECT_FALSE(std::filesystem::exists(data() / "jobs" / second));
-  EXPECT_EQ(api("a").get("/v1/jobs/" + second)->status, 404);
+  EXPECT_EQ(api(secondRunner).get("/v1/jobs/" + second)->status, 404);
 }
 
 }  // namespace

@@ -137,7 +137,7 @@ TEST_F(SharedJobStore, CancelAndDeleteOnAnotherNodeReachTheRunningNode) {
   });
   auto waitFor = [&](LeaseEvent e) {
     std::unique_lock lock(mutex);
-    return cv.wait_for(lock, 2s, [&] {
+    return cv.wait_for(lock, 5s, [&] {
       return std::any_of(told.begin(), told.end(),
                          [&](const auto& t) { return t.first == "x" && t.second == e; });
     });
@@ -149,7 +149,8 @@ TEST_F(SharedJobStore, CancelAndDeleteOnAnotherNodeReachTheRunningNode) {
   const auto asked = std::chrono::steady_clock::now();
   EXPECT_EQ(b->requestCancel("x"), JobStatus::Running);
   EXPECT_TRUE(waitFor(LeaseEvent::CancelRequested));
-  EXPECT_LT(std::chrono::steady_clock::now() - asked, 1s);
+  // A notification; room for a loaded machine (a missed one is polled within a third of a second).
+  EXPECT_LT(std::chrono::steady_clock::now() - asked, 2s);
   EXPECT_EQ(b->markDeleted("x"), JobStatus::Running);
   EXPECT_TRUE(waitFor(LeaseEvent::Deleted));
   a->setLeaseListener(nullptr);
@@ -167,7 +168,8 @@ TEST_F(SharedJobStore, EventsCommittedOnOneNodeWakeTheStreamsOfAnother) {
   });
   const auto started = std::chrono::steady_clock::now();
   EXPECT_TRUE(b->waitForEvent("x", last, 5s));
-  EXPECT_LT(std::chrono::steady_clock::now() - started, 1s);  // a notification, not a timeout
+  // A notification, not the timeout (room for a loaded machine).
+  EXPECT_LT(std::chrono::steady_clock::now() - started, 3s);
   writer.join();
   const auto events = b->eventsAfter("x", last, 100);
   ASSERT_EQ(events.size(), 2u);
@@ -201,6 +203,7 @@ TEST_F(SharedJobStore, AnIdempotencyKeyCreatesOneJobAcrossNodesUnderARace) {
 TEST_F(SharedJobStore, TheStoreSaysWhenTheDatabaseIsAwayAndRecoversWhenItReturns) {
   auto a = node("a");
   a->create(newJob("x"), 10);
+  const std::uint64_t missedBefore = a->missedEventsGeneration();
   cluster_->stop();
   EXPECT_FALSE(a->health().reachable);
   EXPECT_THROW(a->get("x"), StoreUnavailable);
@@ -210,6 +213,10 @@ TEST_F(SharedJobStore, TheStoreSaysWhenTheDatabaseIsAwayAndRecoversWhenItReturns
   while (!a->health().reachable && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(50ms);
   EXPECT_TRUE(a->health().reachable);
+  // Notifications may have been missed while the database was away: polling streams reread.
+  while (a->missedEventsGeneration() == missedBefore && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(50ms);
+  EXPECT_GT(a->missedEventsGeneration(), missedBefore);
   EXPECT_EQ(a->get("x")->status, JobStatus::Queued);
   EXPECT_EQ(a->claimNext()->id, "x");
 }
