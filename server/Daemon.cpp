@@ -1,5 +1,6 @@
 #include "server/Daemon.h"
 
+#include "server/JobProcess.h"
 #include "server/Log.h"
 
 namespace nbflip::server {
@@ -73,6 +74,10 @@ int Daemon::start() {
            {"requeued", recovered.requeued},
            {"failed_after_interruptions", recovered.failed},
            {"cancelled", recovered.cancelled}});
+  if (!jobMemoryLimitEnforced())
+    logLine(
+        "warn", "job memory limits are not enforced",
+        {{"why", "built with AddressSanitizer, whose shadow memory does not fit under RLIMIT_AS"}});
   workers_->start();
   return port_;
 }

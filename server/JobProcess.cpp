@@ -25,6 +25,23 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// AddressSanitizer reserves about 20 TB of address space for its shadow memory when a process
+// starts, so an ASan build of the job process aborts at exec under any RLIMIT_AS the daemon could
+// choose. A sanitizer build (make test-asan) therefore runs its jobs without the address-space
+// limit: the daemon warns once at start (Daemon.cpp), and the test of the limit itself is
+// labelled no-asan (tests/NoAsanTests.cmake).
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kAddressSpaceLimitWorks = false;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kAddressSpaceLimitWorks = false;
+#else
+constexpr bool kAddressSpaceLimitWorks = true;
+#endif
+#else
+constexpr bool kAddressSpaceLimitWorks = true;
+#endif
+
 std::string systemError(const std::string& what) {
   return what + ": " + std::strerror(errno);
 }
@@ -99,6 +116,10 @@ bool writeAll(int fd, std::string_view data, Clock::time_point deadline) {
 
 }  // namespace
 
+bool jobMemoryLimitEnforced() {
+  return kAddressSpaceLimitWorks;
+}
+
 std::string toJson(const JobSpec& spec) {
   return nlohmann::json{{"id", spec.id},           {"dir", spec.dir.string()},
                         {"scene", spec.sceneJson}, {"meshes", spec.meshesJson},
@@ -143,7 +164,7 @@ JobProcess::JobProcess(const std::filesystem::path& executable, const JobSpec& s
   std::string mode = "run-job";
   std::vector<char*> argv = {const_cast<char*>(exe.c_str()), mode.data(), nullptr};
   rlimit addressSpace{};
-  const bool limitMemory = limits.addressSpaceBytes > 0;
+  const bool limitMemory = kAddressSpaceLimitWorks && limits.addressSpaceBytes > 0;
   if (limitMemory) {
     ::getrlimit(RLIMIT_AS, &addressSpace);
     const rlim_t want = static_cast<rlim_t>(limits.addressSpaceBytes);

@@ -82,6 +82,10 @@ class JobProcess {
   std::string buffer_;  ///< report bytes after the last complete line
 };
 
+/// False in an AddressSanitizer build: its job processes run without RLIMIT_AS (ASan's shadow
+/// memory reservation does not fit under any limit).
+bool jobMemoryLimitEnforced();
+
 /// "signal 11 (Segmentation fault)" for a wait status that ended in a signal, "exit status 5"
 /// otherwise.
 std::string describeWaitStatus(int status);

@@ -42,3 +42,6 @@ if(TARGET nbflip AND TARGET nbflipd)
                    -DPREFIX=${CMAKE_BINARY_DIR}/install-test
                    -P "${CMAKE_CURRENT_SOURCE_DIR}/install/InstallTest.cmake")
 endif()
+# After every gtest_discover_tests above: labels discovered tests no-asan (make test-asan).
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES
+             "${CMAKE_CURRENT_SOURCE_DIR}/NoAsanTests.cmake")
