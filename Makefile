@@ -20,19 +20,17 @@ test: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
 
 # The unit suite built with AddressSanitizer + UndefinedBehaviorSanitizer (g++) in build-asan:
-# any sanitizer report aborts the test that triggered it. Tests labelled no-asan are skipped
-# (tests/CMakeLists.txt says why each is).
+# any sanitizer report aborts the test that triggered it, and every report (the test binaries'
+# and their nbflip/nbflipd children's) lands in build-asan/sanitizer-reports and fails the run
+# (scripts/test-asan.sh). Tests labelled no-asan are skipped and listed (tests/NoAsanTests.cmake
+# says why each is).
 ASAN_BUILD ?= build-asan
 ASAN_CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release -DNBFLIP_RELEASE_OPT=-O1 \
 	-DNBFLIP_SANITIZE=address,undefined -DNBFLIP_BUILD_BENCHMARKS=OFF
 test-asan:
 	cmake -S . -B $(ASAN_BUILD) -G Ninja $(ASAN_CMAKE_FLAGS)
 	cmake --build $(ASAN_BUILD) -j $(JOBS)
-	ASAN_OPTIONS=$${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1} \
-	  UBSAN_OPTIONS=$${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1} \
-	  LSAN_OPTIONS=$${LSAN_OPTIONS:-suppressions=$(CURDIR)/fuzz/lsan.supp} \
-	  ctest --test-dir $(ASAN_BUILD) --output-on-failure -j $(JOBS) -LE no-asan
-	@ctest --test-dir $(ASAN_BUILD) -N -L no-asan | sed -n 's/^ *Test *#[0-9]*: /not run under ASan (label no-asan): /p'
+	scripts/test-asan.sh $(ASAN_BUILD) $(JOBS)
 
 # libFuzzer targets (fuzz/) built with clang under ASan + UBSan in build-fuzz, each run for
 # FUZZ_SECONDS (FUZZ_TARGETS: a subset); prints executions, coverage and findings per target.
