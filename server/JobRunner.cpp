@@ -223,7 +223,9 @@ int runJobProcess() {
   }
   std::set_new_handler(onAllocationFailure);
   Reporter reporter;
-  ControlReader control;
+  // Process lifetime: its detached thread may still take a line (a "suspend" sent during the
+  // last frame) after this function has returned, which must not write into a dead stack frame.
+  static ControlReader control;
   control.start();
   try {
     SceneParseResult parsed = parseSceneText(spec.sceneJson);
