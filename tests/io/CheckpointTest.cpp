@@ -53,9 +53,12 @@ CheckpointData randomCheckpoint(bool withAffine) {
   return d;
 }
 
+/// Empty vectors are equal without memcmp: their data() may be null, which memcmp must not get
+/// even for 0 bytes (UBSan: "null pointer passed as argument 1").
 template <class T>
 bool sameBits(const std::vector<T>& a, const std::vector<T>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0;
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 
 void expectIdentical(const CheckpointData& a, const CheckpointData& b) {
