@@ -12,6 +12,12 @@ target_compile_options(nbflip_server PRIVATE ${NBFLIP_WARNINGS})
 # The dashboard's files (web/CMakeLists.txt) sit in share/nbflip/web, found from the executable.
 target_compile_definitions(nbflip_server PRIVATE
                            NBFLIP_WEB_DIR_FROM_BIN="${NBFLIP_DATA_DIR_FROM_BIN}/web")
+# g++ 12 with -fsanitize=address warns that std::regex's own NFA states (libstdc++'s
+# regex_automaton.h, instantiated by the route patterns) "may be used uninitialized": a false
+# positive of g++ 12 inside libstdc++ (widely reported for its std::regex), not our code.
+if(NBFLIP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(HttpApi.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+endif()
 target_link_libraries(nbflip_server PUBLIC nbflip_solver Boost::headers SQLite::SQLite3
                       PkgConfig::LIBPQ OpenSSL::Crypto nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
 
