@@ -3,12 +3,14 @@
 # with every sanitizer report fatal, then prints the reports and the tests left out.
 # Usage: scripts/test-asan.sh BUILD JOBS
 #
-# Every process of the run writes its report to BUILD/sanitizer-reports/report.<exe>.<pid>
-# (log_path), not to stderr: the test binaries, and the nbflip and nbflipd children they start
-# (job processes, nbflip compare's runs, daemons), whose stderr a test may send to a file it
-# deletes, or to nobody, when it expects that child to fail anyway. Any report fails the run,
-# even one from a child whose test passed. Tests labelled no-asan (tests/NoAsanTests.cmake says
-# why each is) are left out and listed at the end.
+# Every process of the run writes its AddressSanitizer and LeakSanitizer reports to
+# BUILD/sanitizer-reports/report.<pid> (log_path), not to stderr: the test binaries, and the
+# nbflip and nbflipd children they start (job processes, nbflip compare's runs, daemons), whose
+# stderr a test may send to a file it deletes, or to nobody, when it expects that child to fail
+# anyway. Any report fails the run, even one from a child whose test passed. UBSan's reports stay
+# on stderr (g++'s libubsan keeps its own report file and ignores log_path next to libasan), but
+# are fatal: the process aborts, so a child's shows as a crashed job or a failed command. Tests
+# labelled no-asan (tests/NoAsanTests.cmake says why each is) are left out and listed at the end.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${1:?usage: scripts/test-asan.sh BUILD JOBS}
@@ -17,9 +19,11 @@ case "$BUILD" in /*) ;; *) BUILD="$PWD/$BUILD" ;; esac
 reports="$BUILD/sanitizer-reports"
 rm -rf "$reports" && mkdir -p "$reports"
 
-log="log_path=$reports/report:log_exe_name=1"
+# Both carry the path: with g++, libubsan initialises after libasan and sets the report path the
+# two share, from UBSAN_OPTIONS; with clang, ASAN_OPTIONS's is the one.
+log="log_path=$reports/report"
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}:$log"
-export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}:$log"
+export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1:abort_on_error=1}:$log"
 # print_suppressions=0: a leak that fuzz/lsan.supp suppresses writes no report file.
 export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$PWD/fuzz/lsan.supp}:print_suppressions=0"
 
@@ -30,7 +34,7 @@ shopt -s nullglob
 files=("$reports"/report.*)
 if [ ${#files[@]} -gt 0 ]; then
   echo
-  echo "sanitizer reports: ${#files[@]} (report.<executable>.<pid>, in $reports)"
+  echo "sanitizer reports: ${#files[@]} (report.<pid>, in $reports)"
   for f in "${files[@]}"; do
     echo "=== ${f#"$reports"/}"
     cat "$f"
