@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -441,7 +442,15 @@ TEST_F(CliTest, AKilledRunLeavesOnlyCompleteFilesUnderFinalNames) {
           static_cast<char*>(nullptr));
     _exit(127);
   }
-  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  // Killed once two frames are listed (not after a fixed time, which a slow machine or a
+  // sanitizer build may not reach two frames in): the kill lands while later frames are written.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  for (;;) {
+    std::ifstream stats(out / "stats.jsonl");
+    const auto lines = std::count(std::istreambuf_iterator<char>(stats), {}, '\n');
+    if (lines >= 2 || std::chrono::steady_clock::now() > deadline) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
   kill(pid, SIGKILL);
   int status = 0;
   waitpid(pid, &status, 0);
