@@ -102,7 +102,12 @@ TEST(JobIsolation, ASegfaultingJobFailsAloneWhileAnotherSucceeds) {
   ASSERT_TRUE(health);
   EXPECT_EQ(health->status, 200);
   const std::size_t rssAfter = residentBytes(pid);
+#ifndef __SANITIZE_ADDRESS__
+  // Not under AddressSanitizer: its allocator keeps freed memory resident on purpose (the
+  // quarantine that catches a use after free, 256 MB by default), so RSS says nothing there;
+  // LeakSanitizer looks for leaks in that build instead.
   EXPECT_LT(rssAfter, rssBefore + (50u << 20)) << rssBefore << " -> " << rssAfter;
+#endif
   std::printf("daemon RSS: %zu kB before, %zu kB after a crashed and a finished job\n",
               rssBefore >> 10, rssAfter >> 10);
   EXPECT_TRUE(childProcesses(pid).empty());
