@@ -58,8 +58,11 @@ void sendStoredFile(const HttpRequest& req, HttpResponse& res, const std::filesy
   struct stat st {};
   if (file->fd < 0 || ::fstat(file->fd, &st) != 0 || !S_ISREG(st.st_mode)) throw missing;
   const auto size = static_cast<std::uint64_t>(st.st_size);
-  const std::string etag = "\"" + std::to_string(size) + "-" + std::to_string(st.st_mtim.tv_sec) +
-                           "." + std::to_string(st.st_mtim.tv_nsec) + "\"";
+  // Appended, not `"\"" + std::to_string(...)`: GCC 12 at -O3 warns falsely (-Wrestrict) on a
+  // literal plus a temporary string (GCC bug 105329).
+  std::string etag = "\"";
+  etag.append(std::to_string(size)).append("-").append(std::to_string(st.st_mtim.tv_sec));
+  etag.append(".").append(std::to_string(st.st_mtim.tv_nsec)).append("\"");
   res.setHeader("ETag", etag);
   res.setHeader("Accept-Ranges", "bytes");
   res.setHeader("Content-Disposition", "attachment; filename=\"" + path.filename().string() + "\"");

@@ -29,7 +29,10 @@ void writeMeshSdfVdb(const std::filesystem::path& mesh, double cellSize,
   if (!std::filesystem::is_directory(dir))
     throw Failure("sdf: output folder " + dir.string() + " does not exist");
   const std::filesystem::path tmp =
-      dir / ("." + outVdb.filename().string() + ".tmp" + std::to_string(::getpid()));
+      dir / std::string(".")
+                .append(outVdb.filename().string())
+                .append(".tmp")
+                .append(std::to_string(::getpid()));  // appended: GCC bug 105329 at -O3
   try {
     sdf.writeVdb(tmp, "sdf");
     std::filesystem::rename(tmp, outVdb);
