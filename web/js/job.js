@@ -200,17 +200,28 @@ export async function jobPage(main, {signal, params}) {
     }, 1000 / fps);
   });
 
-  // --- stats: reloaded when a frame finishes (the file is appended before the frame event)
+  // --- stats: reloaded when a frame finishes (the file is appended before the frame event).
+  // One request at a time; a frame that finishes while one is in flight asks for another after
+  // it, since the answer in flight may have been read before that frame's line was written (the
+  // last frames' points were lost that way on a loaded machine).
   let statsPending = null;
-  async function loadStats() {
-    if (statsPending) return;
+  let statsAgain = false;
+  function loadStats() {
+    if (statsPending) {
+      statsAgain = true;
+      return;
+    }
+    statsAgain = false;
     statsPending = getJson(`${base}/stats`, {signal}).then((rows) => {
       // A frame recomputed after a hard kill appears twice: the last line wins.
       const byFrame = new Map();
       for (const r of rows) byFrame.set(r.frame, r);
       const clean = [...byFrame.values()].sort((a, b) => a.frame - b.frame);
       for (const p of plots) p.setRows(clean);
-    }).catch(() => {}).finally(() => { statsPending = null; });
+    }).catch(() => {}).finally(() => {
+      statsPending = null;
+      if (statsAgain && !signal.aborted) loadStats();
+    });
   }
 
   function logEvent(ev) {
