@@ -25,7 +25,8 @@ fail() {
   exit 1
 }
 
-if ! command -v podman-compose >/dev/null || ! command -v debootstrap >/dev/null; then
+if ! command -v podman-compose >/dev/null || ! command -v debootstrap >/dev/null ||
+  [ ! -x /usr/lib/cni/dnsname ]; then
   log "installing podman, podman-compose and debootstrap"
   $SUDO apt-get update -qq
   # dnsname: with the CNI network backend the nodes find "db" only through it.
@@ -49,8 +50,9 @@ if [ -z "${REGISTRY:-}" ]; then
     $SUDO rm -rf "$work/rootfs"
   fi
 fi
-# runc: crun fails on rlimits and cgroups on such machines (docs/ARCHITECTURE.md section 9).
-# --format docker keeps the images' HEALTHCHECK. RUN_TESTS=0: ctest runs outside the image.
+# runc: crun fails on rlimits and cgroups in containers like this machine (and runc itself needs
+# the explicit ulimits compose.local.yaml sets). --format docker keeps the images' HEALTHCHECK.
+# RUN_TESTS=0: ctest runs outside the image.
 export NBFLIP_TOKEN="compose-test-$$-$RANDOM$RANDOM" NBFLIP_DB_PASSWORD="db-$$-$RANDOM$RANDOM"
 # -p: podman-compose 1.0.3 ignores compose.yaml's top-level name.
 compose=($SUDO env NBFLIP_TOKEN="$NBFLIP_TOKEN" NBFLIP_DB_PASSWORD="$NBFLIP_DB_PASSWORD"
