@@ -8,10 +8,10 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
-# Release optimisation (README.md, "Build flags": -O3 measured 6-18% faster on whole frames with
-# identical results; the default moves once the whole tree builds warning-free at -O3); no
-# -march: the binaries must run on any x86-64 the container lands on.
-set(NBFLIP_RELEASE_OPT "-O2" CACHE STRING "optimisation flags of Release builds")
+# Release optimisation, chosen by measurement (README.md, "Build flags": -O3 is 6-18% faster on
+# whole frames than -O2, with identical results); no -march: the binaries must run on any x86-64
+# the container lands on.
+set(NBFLIP_RELEASE_OPT "-O3" CACHE STRING "optimisation flags of Release builds")
 set(CMAKE_CXX_FLAGS_RELEASE "${NBFLIP_RELEASE_OPT} -DNDEBUG")
 
 option(NBFLIP_BUILD_TESTS "Build the unit tests" ON)

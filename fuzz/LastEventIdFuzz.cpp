@@ -20,6 +20,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::size_t digits = text.find_first_not_of('0');
   const std::string expected = digits == std::string::npos ? "0" : std::string(text.substr(digits));
   fuzz::check(std::to_string(*id) == expected,
-              "'" + std::string(text) + "' was read as " + std::to_string(*id));
+              std::string("'").append(text).append("' was read as ").append(std::to_string(*id)));
   return 0;
 }

@@ -40,7 +40,7 @@ TEST_F(SharedJobStore, ConcurrentClaimsOnTwoNodesHandEachJobOutOnce) {
   auto b = node("b", 30, 10);
   constexpr int kJobs = 60;
   for (int i = 0; i < kJobs; ++i)
-    a->create(newJob("j" + std::to_string(i)), 1000);
+    a->create(newJob(std::string("j").append(std::to_string(i))), 1000);
   std::mutex mutex;
   std::multiset<std::string> claimed;
   std::map<std::string, int> perNode;

@@ -102,7 +102,7 @@ TEST(Restart, QueuedJobsStayQueuedInOrder) {
     ids.push_back(api.submit(tinyScene(200)));
     ASSERT_EQ(api.waitFor(ids[0], "running")["status"], "running");
     for (int i = 0; i < 3; ++i)
-      ids.push_back(api.submit(tinyScene(1, 8, "q" + std::to_string(i))));
+      ids.push_back(api.submit(tinyScene(1, 8, std::string("q").append(std::to_string(i)))));
     daemon.signal(SIGKILL);
     daemon.wait();
   }

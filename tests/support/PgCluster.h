@@ -93,8 +93,11 @@ class PgCluster {
   /// A fresh, empty schema (each test's own store); returns its URI.
   std::string freshSchema() {
     static std::atomic<int> counter{0};
-    const std::string schema =
-        "t" + std::to_string(::getpid()) + "_" + std::to_string(counter.fetch_add(1));
+    // Appended: g++ 12 at -O3 warns falsely on a literal plus a temporary (GCC bug 105329).
+    const std::string schema = std::string("t")
+                                   .append(std::to_string(::getpid()))
+                                   .append("_")
+                                   .append(std::to_string(counter.fetch_add(1)));
     nbflip::server::PgConnection(url()).exec("CREATE SCHEMA " + schema);
     return url(schema);
   }
