@@ -22,8 +22,10 @@ std::runtime_error systemError(const std::string& what, const std::filesystem::p
 /// directory listings that users (and the daemon's frame listing) look at.
 std::filesystem::path temporarySibling(const std::filesystem::path& path) {
   static std::atomic<std::uint64_t> counter{0};
-  const std::string name = "." + path.filename().string() + ".tmp." + std::to_string(::getpid()) +
-                           "." + std::to_string(counter++);
+  // Appended: g++ 12 at -O3 warns falsely on a literal plus a temporary (GCC bug 105329).
+  std::string name = ".";
+  name.append(path.filename().string()).append(".tmp.").append(std::to_string(::getpid()));
+  name.append(".").append(std::to_string(counter++));
   return path.parent_path() / name;
 }
 
