@@ -23,9 +23,9 @@
 
 #include "benchmarks/BenchMain.h"
 #include "benchmarks/BenchScenes.h"
+#include "solver/LiquidSolver.h"
 #include "solver/levelset/Advection.h"
 #include "solver/levelset/LevelSet.h"
-#include "solver/LiquidSolver.h"
 #include "solver/shapes/MeshSdf.h"
 #include "solver/shapes/MeshSdfFile.h"
 #include "solver/transfer/GridToParticle.h"
@@ -70,11 +70,6 @@ double substepLength(const LiquidSolver& s) {
 /// Sphere radius of the particle level set: 0.5 sqrt(3) 1.01 h.
 double particleRadius(const LiquidSolver& s) {
   return 0.5 * std::sqrt(3.0) * 1.01 * s.geometry().h;
-}
-/// Redistancing and extrapolation band: ceil(R + cfl) + 2 cells.
-int bandCells(const LiquidSolver& s) {
-  const SolverSettings& st = s.scene().solver;
-  return static_cast<int>(std::ceil(st.narrowBand.width + st.cfl)) + 2;
 }
 
 std::size_t faceCount(const MacGrid& g) {
@@ -170,7 +165,7 @@ void advectLevelSetBench(benchmark::State& state, Method method, bool band) {
 
 void particleLevelSetBench(benchmark::State& state, Method method) {
   const LiquidSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
-  const float farValue = static_cast<float>(bandCells(s) * s.geometry().h);
+  const float farValue = static_cast<float>(s.levelSetReach().outside * s.geometry().h);
   CellField phi = makeCellField(s.geometry());
   for (auto _ : state) {
     particleLevelSet(s.particles(), particleRadius(s), farValue, phi);
@@ -186,18 +181,19 @@ void redistanceBench(benchmark::State& state, Method method) {
   const LiquidSolver& s = warmSolver(method, static_cast<int>(state.range(0)));
   const float h = static_cast<float>(s.geometry().h);
   CellField combined = makeCellField(s.geometry());
-  particleLevelSet(s.particles(), particleRadius(s), static_cast<float>(bandCells(s) * h),
-                   combined);
+  particleLevelSet(s.particles(), particleRadius(s),
+                   static_cast<float>(s.levelSetReach().outside * h), combined);
   if (method == Method::NbFlip)
     for (std::size_t c = 0; c < combined.size(); ++c)
       combined[c] = std::min(combined[c], s.liquidPhi()[c] + h);
   CellField phi;
   RedistanceResult r;
+  LevelSetWorkspace workspace;  // as the solver reuses its own
   for (auto _ : state) {
     state.PauseTiming();
     phi = combined;
     state.ResumeTiming();
-    r = redistance(phi, bandCells(s));
+    r = redistance(phi, s.levelSetReach(), workspace);
   }
   setItems(state, "cells", phi.size());
   state.counters["band_cells"] = static_cast<double>(r.interfaceCells + r.solvedCells);
@@ -226,7 +222,7 @@ void extrapolateBench(benchmark::State& state, Method method) {
     velocity = s.velocity();
     valid = liquidFaces;
     state.ResumeTiming();
-    extrapolate(velocity, valid, bandCells(s));
+    extrapolate(velocity, valid, s.velocityReachCells());
   }
   setItems(state, "faces", faceCount(velocity));
   state.counters["known_faces"] = static_cast<double>(known);

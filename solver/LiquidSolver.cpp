@@ -125,11 +125,24 @@ LiquidSolver::LiquidSolver(const Scene& scene, const ShapeBuildOptions& shapeOpt
   particles_.withAffine = scene.solver.method == Method::Apic;
 }
 
-int LiquidSolver::levelSetReachCells() const {
-  // What reads phi away from the surface: the particle band (R, plus a cell so that "deeper than
-  // R" is still told apart after phi^0 + h), and grid advection's region, cfl + 2 cells into the
-  // air (plus a cell so that its test sees a distance, not the clamp). Farther out only the sign
-  // matters. The same count bounds the velocity extrapolation: particles move at most cfl cells.
+RedistanceBand LiquidSolver::levelSetReach() const {
+  // In the liquid, what reads phi deepest is the particle band: R, plus a cell so that "deeper
+  // than R" is still told apart after phi^0 + h, plus one more for the deep tiles. In the air,
+  // three cells, as the reference NB-FLIP extrapolates its level set (extrapolateLsSimple with
+  // distance 3): the readers there are the CFL measure (phi < h), the outflow (dry beyond 2h),
+  // the union of spheres (0.875 h), the smoothing (one cell) and grid advection, which advects
+  // phi^0 only within this band. Farther into the air phi^0 cannot decide the surface: the new
+  // phi is min(phi^0 + h, phi^p), and wherever the liquid moves into the air the band's
+  // particles arrive with it and phi^p places the surface. Before, the air side reached cfl + 3
+  // cells (8 at cfl 5) for grid advection's region alone, and redistancing 16 rings cost twice
+  // what the 8 rings of this band do.
+  const double width = scene_.solver.narrowBand.width;
+  return RedistanceBand{static_cast<int>(std::ceil(width + 2.0)), 3};
+}
+
+int LiquidSolver::velocityReachCells() const {
+  // Particles and grid samples are traced at most cfl cells through the grid velocity, from
+  // anywhere phi < h, and the trilinear stencil reads one face farther (plus a cell of margin).
   const double width = scene_.solver.narrowBand.width, cfl = scene_.solver.cfl;
   return static_cast<int>(std::ceil(std::max(width + 2.0, cfl + 3.0)));
 }
@@ -150,7 +163,7 @@ void LiquidSolver::initialize() {
     const double fluid = minDistance(fluidShapes_, x, 0.0);
     liquidPhi_(i, j, k) = static_cast<float>(std::max(fluid, -double(solidPhiCells_(i, j, k))));
   });
-  redistance(liquidPhi_, levelSetReachCells(), levelSetWorkspace_);
+  redistance(liquidPhi_, levelSetReach(), levelSetWorkspace_);
 
   // Grid velocity: the velocity of the fluid shape each face lies in.
   for (int a = 0; a < 3; ++a) {
@@ -206,7 +219,7 @@ void LiquidSolver::initialize() {
       valid[a](i, j, k) = cellFieldAtFace(liquidPhi_, a, i, j, k) < h ? 1 : 0;
     });
   }
-  extrapolate(velocity_, valid, levelSetReachCells(), levelSetWorkspace_);
+  extrapolate(velocity_, valid, velocityReachCells(), levelSetWorkspace_);
   pressure_.fill(0.0f);
   volume_ = VolumeAccount{};
   volume_.initial = liquidVolume();
@@ -216,12 +229,12 @@ void LiquidSolver::initialize() {
 }
 
 void LiquidSolver::updateActiveTiles() {
-  // Air from the widest region anything reads (advectGrid's phi region, cfl + 2 cells; the CFL
-  // measure reads phi < h), deep at the redistancing clamp as the erosion leaves it.
+  // Air from the widest region anything reads (advectGrid's phi region; the CFL measure reads
+  // phi < h), deep at the redistancing clamp as the erosion leaves it.
   const double h = geometry_.h;
   const float deep =
-      -static_cast<float>(levelSetReachCells() * h) + static_cast<float>(surfaceErosion());
-  tiles_.build(liquidPhi_, static_cast<float>((scene_.solver.cfl + 2.0) * h), deep);
+      -static_cast<float>(levelSetReach().inside * h) + static_cast<float>(surfaceErosion());
+  tiles_.build(liquidPhi_, phiAdvectionLimit(), deep);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -260,7 +273,7 @@ double LiquidSolver::cflTimeStep() const {
   const auto larger = [](double a, double b) { return std::max(a, b); };
   double umax2 = 0.0;
   if (activeSet_) {
-    // Air tiles hold no cell with phi < h (they are built with cfl + 2 cells).
+    // Air tiles hold no cell with phi < h (they are built with phiAdvectionLimit() >= h).
     const auto& list = tiles_.nonAir();
     umax2 = tbb::parallel_reduce(
         tbb::blocked_range<std::size_t>(0, list.size()), 0.0,
@@ -486,15 +499,17 @@ void LiquidSolver::advectParticles(double dt) {
 }
 
 void LiquidSolver::advectGrid(double dt) {
-  // phi^0 is read wherever the liquid can be after this substep: within cfl cells of the current
-  // liquid, plus the interpolation stencil. u^0 is read only deeper than the combination band
-  // (combineVelocities), so where phi < (cfl + 1 - r) h now, plus one cell of margin. Outside
-  // these regions the fields keep their values.
+  // phi^0 is advected within the level set's band (phiAdvectionLimit). u^0 is read only deeper
+  // than the combination band (combineVelocities), so where phi < (cfl + 1 - r) h now, plus one
+  // cell of margin, and within the same band. Outside these regions the fields keep their values.
   const double h = geometry_.h, cfl = scene_.solver.cfl;
   const ActiveTiles* tiles = activeSet_ ? &tiles_ : nullptr;
-  const AdvectionRegion phiRegion{liquidPhi_, static_cast<float>((cfl + 2.0) * h), tiles};
+  const float phiLimit = phiAdvectionLimit();
+  const AdvectionRegion phiRegion{liquidPhi_, phiLimit, tiles};
   const AdvectionRegion velocityRegion{
-      liquidPhi_, static_cast<float>((cfl + 2.0 - scene_.solver.narrowBand.combination) * h),
+      liquidPhi_,
+      std::min(phiLimit,
+               static_cast<float>((cfl + 2.0 - scene_.solver.narrowBand.combination) * h)),
       tiles};
   advectScalar(liquidPhi_, velocity_, dt, phiAdvected_, &phiRegion);
   advectVelocity(velocity_, velocity_, dt, gridAdvected_, &velocityRegion);
@@ -601,19 +616,28 @@ void LiquidSolver::combineWithParticlePhi(const CellField* gridPhi, float gridSh
   // no hole can reopen), then erode by delta = radius - 0.64 spacing.
   const float delta = static_cast<float>(surfaceErosion());
   // The particles are still sorted as P2G left them (bins_).
-  const float far = static_cast<float>(levelSetReachCells() * geometry_.h);
+  const RedistanceBand reach = levelSetReach();
+  const float far = static_cast<float>(reach.outside * geometry_.h);
   if (gridPhi)
     particleLevelSetMin(particles_, bins_, particleRadius(), far, *gridPhi, gridShift - delta,
                         liquidPhi_);
   else
     particleLevelSet(particles_, bins_, particleRadius(), far, liquidPhi_);
   smoothSurface(liquidPhi_, phiScratch_);
-  redistance(liquidPhi_, levelSetReachCells(), levelSetWorkspace_);
+  redistance(liquidPhi_, reach, levelSetWorkspace_);
   // Erode, and no liquid inside solids: phi >= -solid_phi.
   forEachIndex(
       liquidPhi_.size(),
       [&](std::size_t c) { liquidPhi_[c] = std::max(liquidPhi_[c] + delta, -solidPhiCells_[c]); },
       8192);
+}
+
+float LiquidSolver::phiAdvectionLimit() const {
+  // phi^0 is needed wherever the liquid can be after this substep (within cfl cells of it, plus
+  // the interpolation stencil), but only within the level set's band: beyond it phi is the clamp
+  // and the particles carry the surface (levelSetReach).
+  const double h = geometry_.h;
+  return static_cast<float>(std::min(scene_.solver.cfl + 2.0, double(levelSetReach().outside)) * h);
 }
 
 double LiquidSolver::particleRadius() const {
@@ -700,7 +724,7 @@ PressureResult LiquidSolver::solvePressure(double dt) {
 }
 
 void LiquidSolver::extrapolateVelocity() {
-  extrapolate(velocity_, validFaces_, levelSetReachCells(), levelSetWorkspace_);
+  extrapolate(velocity_, validFaces_, velocityReachCells(), levelSetWorkspace_);
   // Faces farther from the liquid than the extrapolation reaches are never read by particles or
   // the band; zero them so they cannot accumulate gravity step after step.
   for (int a = 0; a < 3; ++a) {
@@ -834,12 +858,15 @@ void LiquidSolver::holdSurfaceVolume() {
   // Values at the redistancing clamp (more than the band from the surface, which d < h/2 cannot
   // reach) keep it, so that the active set still finds its air and deep tiles there.
   const float erosion = static_cast<float>(surfaceErosion());
-  const float clamp = static_cast<float>(0.999 * levelSetReachCells() * h);
+  const RedistanceBand reach = levelSetReach();
+  const float insideClamp = static_cast<float>(-0.999 * reach.inside * h);
+  const float outsideClamp = static_cast<float>(0.999 * reach.outside * h);
   forEachIndex(
       liquidPhi_.size(),
       [&](std::size_t c) {
         if (frozen && emitterCells_[c]) return;
-        if (std::fabs(liquidPhi_[c] - erosion) >= clamp) return;
+        const float distance = liquidPhi_[c] - erosion;
+        if (distance <= insideClamp || distance >= outsideClamp) return;
         liquidPhi_[c] = std::max(liquidPhi_[c] + d, -solidPhiCells_[c]);
       },
       8192);

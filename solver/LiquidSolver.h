@@ -108,10 +108,15 @@ class LiquidSolver {
   const ActiveTiles& activeTiles() const { return tiles_; }
   /// false: the dense loops the active set replaces, for comparing the two (tests, benchmarks).
   void setActiveSet(bool enabled) { activeSet_ = enabled; }
+  /// How far phi is a distance on each side of the surface (cells: redistancing's band), and
+  /// how far the velocity is extrapolated into the air.
+  RedistanceBand levelSetReach() const;
+  int velocityReachCells() const;
 
  private:
   bool narrowBand() const { return scene_.solver.method == Method::NbFlip; }
-  int levelSetReachCells() const;
+  /// Grid advection advects phi^0 where phi is below this (and the active set's air starts here).
+  float phiAdvectionLimit() const;
 
   // The phases of a substep, in order.
   void updateObstacles(double t);

@@ -16,9 +16,10 @@ namespace nbflip {
 /// parameter-free); cells with no particle near get `farValue`.
 /// `radius` is the sphere radius in metres. The solver uses 0.5 sqrt(3) 1.01 h = 0.875 h
 /// (LiquidSolver::particleRadius, as mantaflow's unionParticleLevelset): jittered particles leave
-/// gaps up to a sub-cell diagonal, which a smaller radius opens into air bubbles. Values are exact (to float round-off) at cells
-/// whose nearest particle is within radius + 2h of the cell centre; other cells get farValue.
-/// Throws on a cell field that is not cell-centred, a radius <= 0 or a non-finite particle.
+/// gaps up to a sub-cell diagonal, which a smaller radius opens into air bubbles. Values are exact
+/// (to float round-off) at cells whose nearest particle is within radius + 2h of the cell centre;
+/// other cells get farValue. Throws on a cell field that is not cell-centred, a radius <= 0 or a
+/// non-finite particle.
 void particleLevelSet(const Particles& particles, double radius, float farValue, CellField& phi);
 /// The same for particles already sorted by cell on phi's grid (sortParticlesByCell): no copy.
 void particleLevelSet(const Particles& particles, const ParticleBins& bins, double radius,
@@ -56,12 +57,23 @@ struct RedistanceResult {
   int sweeps = 0;                  ///< closest-point propagation sweeps until nothing changed
 };
 
+/// How far redistancing reaches on each side of the surface, in cells: a band may be deeper in the
+/// liquid than in the air, where fewer readers need a distance.
+struct RedistanceBand {
+  int inside = 1;   ///< cells on the liquid side (phi < 0)
+  int outside = 1;  ///< cells on the air side (phi >= 0)
+};
+
 /// Redistances phi to |grad phi| = 1 within `bandCells` cells of the zero crossing, keeping the
 /// crossing in place (sub-cell accurate); values beyond the band are clamped to +-bandCells*h
 /// with their sign kept. No cell changes sign. Throws on NaN or bandCells < 1.
 RedistanceResult redistance(CellField& phi, int bandCells);
 /// The same with reused memory (bit-identical results).
 RedistanceResult redistance(CellField& phi, int bandCells, LevelSetWorkspace& workspace);
+/// The same with a band of band.inside cells in the liquid (values clamped to -inside*h) and
+/// band.outside cells in the air (clamped to +outside*h); {n, n} is the symmetric band n, bit for
+/// bit. Throws if either is < 1.
+RedistanceResult redistance(CellField& phi, RedistanceBand band, LevelSetWorkspace& workspace);
 
 /// Extrapolates `field` from samples with valid != 0 into invalid ones, `layers` rings outward
 /// (each new value = mean of its valid face-neighbours). Marks the filled samples valid.

@@ -158,12 +158,15 @@ using Offer = LevelSetWorkspace::Buffers::Offer;
 // carry the points of the previous sweep, so the sweep reads only old choices. Returns the cells
 // whose choice changed, each once (claimed through `stamp`), with their new points. A cell no
 // point reached yet accepts one only while growing: propagation reaches ring L (L-infinity
-// distance L from the interface) at sweep L, so this bounds the band.
-void sweep(const std::vector<Offer>& offers, const Vec3i& n,
+// distance L from the interface) at sweep L, so this bounds the band; each side of the surface
+// (phi's sign, which redistancing never changes) grows for its own number of sweeps.
+void sweep(const std::vector<Offer>& offers, const CellField& phi,
            const std::vector<SurfacePoint>& points, const std::vector<unsigned char>& fixed,
            std::vector<Choice>& choice, std::vector<std::int32_t>& stamp, std::int32_t now,
-           bool growing, tbb::enumerable_thread_specific<std::vector<std::size_t>>& claimed,
+           bool growingInside, bool growingOutside,
+           tbb::enumerable_thread_specific<std::vector<std::size_t>>& claimed,
            std::vector<Offer>& changed) {
+  const Vec3i& n = phi.dims();
   for (auto& mine : claimed)
     mine.clear();
   tbb::parallel_for(
@@ -177,7 +180,7 @@ void sweep(const std::vector<Offer>& offers, const Vec3i& n,
             if (fixed[m]) return;
             std::atomic_ref<Choice> held(choice[m]);
             Choice current = held.load(std::memory_order_relaxed);
-            if (current == kUnreached && !growing) return;
+            if (current == kUnreached && !(inside(phi[m]) ? growingInside : growingOutside)) return;
             const Choice offered = makeChoice((p - x).squaredNorm(), o.point);
             while (offered < current)
               if (held.compare_exchange_weak(current, offered, std::memory_order_relaxed)) {
@@ -197,15 +200,24 @@ void sweep(const std::vector<Offer>& offers, const Vec3i& n,
 }  // namespace
 
 RedistanceResult redistance(CellField& phi, int bandCells, LevelSetWorkspace& workspace) {
-  if (phi.location() != Location::CellCenter)
-    throw std::runtime_error("redistance: phi must be a cell-centred field");
   if (bandCells < 1)
     throw std::runtime_error("redistance: bandCells must be >= 1, got " +
                              std::to_string(bandCells));
+  return redistance(phi, RedistanceBand{bandCells, bandCells}, workspace);
+}
+
+RedistanceResult redistance(CellField& phi, RedistanceBand band, LevelSetWorkspace& workspace) {
+  if (phi.location() != Location::CellCenter)
+    throw std::runtime_error("redistance: phi must be a cell-centred field");
+  if (band.inside < 1 || band.outside < 1)
+    throw std::runtime_error("redistance: the band must be >= 1 cell on each side, got " +
+                             std::to_string(band.inside) + " inside and " +
+                             std::to_string(band.outside) + " outside");
   const Vec3i n = phi.dims();
   const std::size_t cellCount = phi.size();
   const double h = phi.geometry().h;
-  const float limit = static_cast<float>(bandCells * h);
+  const float insideLimit = static_cast<float>(band.inside * h);
+  const float outsideLimit = static_cast<float>(band.outside * h);
   if (cellCount >= static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
     throw std::runtime_error("redistance: more than 2^31 cells");
   RedistanceResult result;
@@ -262,8 +274,8 @@ RedistanceResult redistance(CellField& phi, int bandCells, LevelSetWorkspace& wo
   // still finding nearer points. Only changed cells do work, so a cell costs a few visits.
   while (!offers.empty()) {
     ++result.sweeps;
-    sweep(offers, n, points, fixed, choice, stamp, ws.lastStamp + result.sweeps,
-          result.sweeps <= bandCells, ws.claimed, ws.changed);
+    sweep(offers, phi, points, fixed, choice, stamp, ws.lastStamp + result.sweeps,
+          result.sweeps <= band.inside, result.sweeps <= band.outside, ws.claimed, ws.changed);
     offers.swap(ws.changed);
   }
   ws.lastStamp += result.sweeps;
@@ -275,6 +287,7 @@ RedistanceResult redistance(CellField& phi, int bandCells, LevelSetWorkspace& wo
           const int j = row % n.y(), k = row / n.y();
           for (int i = 0; i < n.x(); ++i) {
             const std::size_t c = phi.index(i, j, k);
+            const float limit = inside(phi[c]) ? insideLimit : outsideLimit;
             float d = limit;
             if (choice[c] != kUnreached) {
               const SurfacePoint& p = points[pointOf(choice[c])];

@@ -211,6 +211,54 @@ TEST(Redistance, AReusedWorkspaceGivesTheSameAsAFreshOne) {
     });
 }
 
+// The solver's band is deeper in the liquid than in the air (LiquidSolver::levelSetReach): each
+// side is a distance within its own depth and clamped at it, the crossing stays where the
+// symmetric band puts it, and {n, n} is the symmetric band bit for bit.
+TEST(Redistance, AnAsymmetricBandClampsEachSideAtItsOwnDepth) {
+  const GridGeometry g = cubeGrid(32, 1.0 / 32);
+  const double r = 0.3, h = g.h;
+  auto exact = [&](const Vec3d& x) { return sphereDistance(x, r); };
+  const CellField steep = sample(g, [&](const Vec3d& x) { return 3.0 * exact(x); });
+  for (int threads : {1, 2})
+    withThreads(threads, [&] {
+      LevelSetWorkspace workspace;
+      CellField phi = steep;
+      const RedistanceResult res = redistance(phi, RedistanceBand{5, 3}, workspace);
+      EXPECT_GT(res.interfaceCells, 1000u);
+      int inside = 0, outside = 0;
+      double band = 0.0;
+      for (int k = 0; k < g.cells.z(); ++k)
+        for (int j = 0; j < g.cells.y(); ++j)
+          for (int i = 0; i < g.cells.x(); ++i) {
+            const double d = exact(g.cellCenter(i, j, k));
+            const float a = phi(i, j, k);
+            ASSERT_EQ(a < 0.0f, steep(i, j, k) < 0.0f) << "sign changed at " << i << " " << j;
+            if (d < 0.0 && d > -4.0 * h) band = std::max(band, std::fabs(a - d));
+            if (d > 0.0 && d < 2.0 * h) band = std::max(band, std::fabs(a - d));
+            ASSERT_GE(a, -static_cast<float>(5 * h)) << i << " " << j << " " << k;
+            ASSERT_LE(a, static_cast<float>(3 * h)) << i << " " << j << " " << k;
+            inside += d < -6.0 * h && a == -static_cast<float>(5 * h);
+            outside += d > 4.0 * h && a == static_cast<float>(3 * h);
+          }
+      EXPECT_LT(band, 0.1 * h);
+      // The sphere (radius 9.6 cells) holds cells deeper than 6 cells; the box corners lie far out.
+      EXPECT_GT(inside, 100);
+      EXPECT_GT(outside, 1000);
+
+      // Fewer sweeps than a symmetric band as deep as the inside.
+      CellField deep = steep;
+      EXPECT_LE(res.sweeps, redistance(deep, 5, workspace).sweeps);
+      CellField sym = steep, same = steep;
+      redistance(sym, 4, workspace);
+      redistance(same, RedistanceBand{4, 4}, workspace);
+      EXPECT_EQ(sym.array().values(), same.array().values());
+    });
+  CellField phi = steep;
+  LevelSetWorkspace workspace;
+  EXPECT_THROW(redistance(phi, RedistanceBand{0, 3}, workspace), std::runtime_error);
+  EXPECT_THROW(redistance(phi, RedistanceBand{3, 0}, workspace), std::runtime_error);
+}
+
 TEST(Redistance, RejectsBadInput) {
   CellField phi = makeCellField(cubeGrid(4, 0.25), 1.0f);
   EXPECT_THROW(redistance(phi, 0), std::runtime_error);
