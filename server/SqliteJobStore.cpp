@@ -145,30 +145,48 @@ sqlite3* SqliteJobStore::open(bool writer) {
     throw std::runtime_error("job store '" + file_.string() + "': " + why);
   }
   sqlite3_busy_timeout(db, 5000);
-  if (writer) {
-    // WAL: readers never block the writer. synchronous=FULL: a commit survives power loss too,
-    // not only a killed process (the write volume is a few rows per frame).
-    exec(db, "PRAGMA journal_mode=WAL");
-    exec(db, "PRAGMA synchronous=FULL");
+  try {
+    if (writer) {
+      // WAL: readers never block the writer. synchronous=FULL: a commit survives power loss
+      // too, not only a killed process (the write volume is a few rows per frame).
+      exec(db, "PRAGMA journal_mode=WAL");
+      exec(db, "PRAGMA synchronous=FULL");
+    }
+    exec(db, "PRAGMA foreign_keys=ON");
+  } catch (...) {
+    sqlite3_close(db);
+    throw;
   }
-  exec(db, "PRAGMA foreign_keys=ON");
   return db;
 }
 
 SqliteJobStore::SqliteJobStore(const std::filesystem::path& dbFile, std::string node)
     : file_(dbFile), node_(std::move(node)) {
-  db_ = open(true);
-  migrate();
-  for (int i = 0; i < 4; ++i) {
-    readers_.push_back(std::make_unique<Reader>());
-    readers_.back()->db = open(false);
+  // A constructor that throws runs no destructor: a refused database (a newer schema, a failed
+  // migration) must not leave its connections and their file descriptors open.
+  try {
+    db_ = open(true);
+    migrate();
+    for (int i = 0; i < 4; ++i) {
+      readers_.push_back(std::make_unique<Reader>());
+      readers_.back()->db = open(false);
+    }
+  } catch (...) {
+    closeAll();
+    throw;
   }
 }
 
 SqliteJobStore::~SqliteJobStore() {
+  closeAll();
+}
+
+void SqliteJobStore::closeAll() {
   for (auto& r : readers_)
-    sqlite3_close(r->db);
+    sqlite3_close(r->db);  // a no-op on null
+  readers_.clear();
   sqlite3_close(db_);
+  db_ = nullptr;
 }
 
 void SqliteJobStore::migrate() {

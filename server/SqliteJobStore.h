@@ -55,6 +55,7 @@ class SqliteJobStore : public JobStore {
  private:
   struct Reader;
   sqlite3* open(bool writer);
+  void closeAll();
   void exec(sqlite3* db, const char* sql);
   void migrate();
   std::int64_t appendEventLocked(const std::string& id, std::string_view type,

@@ -3,6 +3,8 @@
 // FIFO claims, restart recovery, the interruption cap, idempotency, the event log, deletes.
 #include <sqlite3.h>
 
+#include <filesystem>
+
 #include <gtest/gtest.h>
 
 #include "JobStoreTestSupport.h"
@@ -13,6 +15,13 @@
 
 namespace nbflip::server::test {
 namespace {
+
+std::size_t openDescriptorCount() {
+  std::size_t n = 0;
+  for ([[maybe_unused]] const auto& entry : std::filesystem::directory_iterator("/proc/self/fd"))
+    ++n;
+  return n;
+}
 
 class JobStoreContract : public ::testing::TestWithParam<std::string> {
  protected:
@@ -276,12 +285,16 @@ TEST_P(JobStoreContract, TheSchemaIsVersionedAndANewerDatabaseIsRefused) {
   // Opening again migrates nothing and keeps the data.
   EXPECT_EQ(open()->get("a")->id, "a");
   setSchemaVersion(999);
+  // The refusal closes what it opened (the constructor that throws runs no destructor): as many
+  // descriptors afterwards as before. Found by make test-asan as a leaked SQLite connection.
+  const std::size_t fdsBefore = openDescriptorCount();
   try {
     open();
     ADD_FAILURE() << "a database newer than this build was opened";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("schema version 999"), std::string::npos) << e.what();
   }
+  EXPECT_EQ(openDescriptorCount(), fdsBefore);
 }
 
 INSTANTIATE_TEST_SUITE_P(BothStores, JobStoreContract, ::testing::Values("sqlite", "postgresql"),
