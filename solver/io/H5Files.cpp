@@ -25,13 +25,24 @@ std::mutex& hdf5Mutex() {
   return m;
 }
 
+/// Empties the calling thread's HDF5 error stack when it goes out of scope. HDF5 1.10 (Debian
+/// 12's 1.10.8, built thread-safe) keeps one error stack per thread and, when a thread ends,
+/// frees the stack without its entries, so every error description a failed call left there
+/// leaks (HDFGroup/hdf5 pull request 4852 fixed it in 1.14.5). Found by make test-asan: 96
+/// strings from H5MM_xstrdup, once in a run, from a server thread that had read a bad file.
+struct ClearsHdf5Errors {
+  ~ClearsHdf5Errors() { H5::Exception::clearErrorStack(); }
+};
+
 /// Runs `body` under the HDF5 lock with the library's own error printing off, turning HDF5
-/// exceptions into runtime_errors that name the file and what was being done.
+/// exceptions into runtime_errors that name the file and what was being done, and leaves the
+/// thread's error stack empty.
 template <class Body>
 auto withHdf5(const std::string& what, const std::filesystem::path& path, const Body& body) {
   std::lock_guard<std::mutex> lock(hdf5Mutex());
   static std::once_flag quiet;
   std::call_once(quiet, [] { H5::Exception::dontPrint(); });
+  const ClearsHdf5Errors clears;  // destroyed before the lock is released
   try {
     return body();
   } catch (const H5::Exception& e) {

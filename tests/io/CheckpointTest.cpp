@@ -8,6 +8,7 @@
 #include <fstream>
 #include <limits>
 #include <random>
+#include <thread>
 
 #include "IoTestUtil.h"
 
@@ -148,6 +149,26 @@ TEST(Checkpoint, MissingCorruptAndTruncatedFilesAreClearErrors) {
   // A valid HDF5 file that is not a checkpoint.
   { H5::H5File other((dir / "other.h5").string(), H5F_ACC_TRUNC); }
   EXPECT_NE(errorOf(dir / "other.h5").find("not an nbflip checkpoint"), std::string::npos);
+}
+
+// HDF5 1.10 leaks the entries of a thread's error stack when the thread ends (see
+// ClearsHdf5Errors in H5Files.cpp), so a failed read leaves none behind, on any thread.
+TEST(Checkpoint, AFailedReadLeavesNoErrorOnTheThreadsHdf5Stack) {
+  testing::TempDir dir;
+  writeCheckpoint(dir / "good.h5", randomCheckpoint(false));
+  std::filesystem::copy_file(dir / "good.h5", dir / "cut.h5");
+  std::filesystem::resize_file(dir / "cut.h5", std::filesystem::file_size(dir / "good.h5") / 2);
+  { H5::H5File other((dir / "other.h5").string(), H5F_ACC_TRUNC); }
+  std::ofstream(dir / "text.h5") << "this is not HDF5\n";
+  for (const char* name : {"cut.h5", "other.h5", "text.h5", "nope.h5"}) {
+    ssize_t left = -1;
+    std::thread reader([&] {
+      EXPECT_FALSE(errorOf(dir / name).empty()) << name;
+      left = H5Eget_num(H5E_DEFAULT);
+    });
+    reader.join();
+    EXPECT_EQ(left, 0) << name;
+  }
 }
 
 TEST(Checkpoint, ShapeMismatchIsNamed) {
