@@ -11,6 +11,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
+#include "solver/grid/BufferGrowth.h"
 #include "solver/grid/ParallelLoops.h"
 #include "solver/levelset/Advection.h"
 #include "solver/levelset/LevelSet.h"
@@ -486,7 +487,7 @@ void LiquidSolver::closeThinSolids(double t) {
 
 void LiquidSolver::advectParticles(double dt) {
   // Only the solid push reads the positions before the step (copy-assignment reuses capacity).
-  if (!obstacles_.empty()) previousPositions_ = particles_.position;
+  if (!obstacles_.empty()) copyWithHeadroom(previousPositions_, particles_.position);
   forEachIndex(particles_.size(), [&](std::size_t p) {
     // A forward trace is a backtrace with negative time.
     const Vec3d x = particles_.position[p].cast<double>();
@@ -767,7 +768,7 @@ void LiquidSolver::resampleParticles(double t) {
   const std::size_t n = particles_.size();
 
   std::vector<unsigned char>& keep = scratch_.keep;
-  keep.assign(n, 1);
+  assignWithHeadroom(keep, n, static_cast<unsigned char>(1));
   forEachIndex(n, [&](std::size_t p) {
     if (liquidPhi_.interpolate(particles_.position[p].cast<double>()) < -band) keep[p] = 0;
   });
@@ -800,9 +801,9 @@ void LiquidSolver::resampleParticles(double t) {
   std::vector<Vec3f>& newPos = scratch_.newPositions;
   std::vector<Vec3f>& newVel = scratch_.newVelocities;
   std::vector<unsigned char>& newKeep = scratch_.newKeep;
-  newPos.resize(added);
-  newVel.resize(added);
-  newKeep.assign(added, 0);
+  resizeWithHeadroom(newPos, added);
+  resizeWithHeadroom(newVel, added);
+  assignWithHeadroom(newKeep, added, static_cast<unsigned char>(0));
   const ParticleSeeder seeder(g, scene_.solver.seed);
   forEachSample(liquidPhi_.dims(), [&](int i, int j, int k) {
     const std::size_t c = liquidPhi_.index(i, j, k);
@@ -969,7 +970,7 @@ void LiquidSolver::pushParticlesOutOfSolids(double t) {
   const double margin = 0.05 * h;
   const Vec3d lo = geometry_.origin, hi = geometry_.maxCorner();
   std::vector<unsigned char>& keep = scratch_.keep;
-  keep.assign(particles_.size(), 1);
+  assignWithHeadroom(keep, particles_.size(), static_cast<unsigned char>(1));
   forEachIndex(particles_.size(), [&](std::size_t p) {
     Vec3d x = particles_.position[p].cast<double>();
     if (!nearSolid(x)) return;
@@ -1012,7 +1013,7 @@ void LiquidSolver::keepParticlesInDomain() {
   const double margin = 1e-3 * g.h;
   const Vec3d lo = g.origin, hi = g.maxCorner();
   std::vector<unsigned char>& keep = scratch_.keep;
-  keep.assign(particles_.size(), 1);
+  assignWithHeadroom(keep, particles_.size(), static_cast<unsigned char>(1));
   bool anyLost = false;
   forEachIndex(particles_.size(), [&](std::size_t p) {
     Vec3f& x = particles_.position[p];

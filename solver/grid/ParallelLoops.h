@@ -11,6 +11,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "solver/grid/BufferGrowth.h"
 #include "solver/grid/Vec.h"
 
 namespace nbflip {
@@ -67,7 +68,7 @@ void gatherSamples(const Vec3i& dims, const Pick& pick, std::vector<std::size_t>
   });
   for (int r = 0; r < rows; ++r)
     rowOffset[r + 1] += rowOffset[r];
-  out.resize(rowOffset[rows]);
+  resizeWithHeadroom(out, rowOffset[rows]);
   parallelForRows(dims, [&](int j, int k) {
     const std::size_t base = nx * static_cast<std::size_t>(j + ny * k);
     std::size_t at = rowOffset[static_cast<std::size_t>(j + ny * k)];

@@ -10,6 +10,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "solver/grid/BufferGrowth.h"
 #include "solver/grid/ParallelLoops.h"
 #include "solver/levelset/LevelSet.h"
 #include "solver/levelset/LevelSetWorkspace.h"
@@ -59,7 +60,7 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
   std::vector<unsigned char>& queued = ws.queued;
   if (queued.size() < valid.size()) queued.resize(valid.size(), 0);  // the largest grid seen
   for (int layer = 0; layer < layers && !front.empty(); ++layer) {
-    value.resize(front.size());
+    resizeWithHeadroom(value, front.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t f = r.begin(); f < r.end(); ++f) {
@@ -100,7 +101,11 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
                           });
                       });
     std::vector<std::size_t>& ring = ws.ring;
+    std::size_t found = 0;
+    for (const auto& mine : ws.found)
+      found += mine.size();
     ring.clear();
+    reserveWithHeadroom(ring, found);
     for (const auto& mine : ws.found)
       ring.insert(ring.end(), mine.begin(), mine.end());
     front.swap(ring);

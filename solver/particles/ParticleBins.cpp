@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include <tbb/parallel_for.h>
+#include "solver/grid/BufferGrowth.h"
 
 namespace nbflip {
 
@@ -24,8 +25,8 @@ void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBi
   auto& key = bins.scratch.key;
   auto& order = bins.scratch.order;
   auto& cursor = bins.scratch.cursor;
-  key.resize(n);
-  order.resize(n);
+  resizeWithHeadroom(key, n);
+  resizeWithHeadroom(order, n);
   bins.cells = g.cells;
   bins.start.assign(cellCount + 1, 0);
 
@@ -54,7 +55,7 @@ void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBi
   });
 
   auto permute = [&](auto& values, auto& sorted) {
-    sorted.resize(values.size());
+    resizeWithHeadroom(sorted, values.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
       for (std::size_t p = r.begin(); p < r.end(); ++p)
         sorted[p] = values[order[p]];

@@ -7,6 +7,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include "solver/grid/BufferGrowth.h"
 
 namespace nbflip {
 namespace {
@@ -352,7 +353,7 @@ void MultigridPreconditioner::build(const PoissonSystem& sys) {
   if (levels_.empty()) levels_.resize(1);
   Level& fine = levels_.front();
   resetLevel(fine, sys.cells);
-  rowStorage_.resize(sys.size());
+  resizeWithHeadroom(rowStorage_, sys.size());
   // Row by row of cells: storage and cell indices both advance by 1 along x.
   const int nx = sys.cells.x(), ny = sys.cells.y();
   forEachPlane(fine, [&](int k) {
@@ -415,7 +416,7 @@ void MultigridPreconditioner::apply(const std::vector<double>& r, std::vector<do
   // (Q M^-1 Q), which keeps it symmetric and keeps CG off the null vector.
   const std::vector<double>* in = &r;
   if (sys_->floatingComponentCount > 0) {
-    projected_ = r;
+    copyWithHeadroom(projected_, r);
     sys_->removeFloatingMeans(projected_);
     in = &projected_;
   }
@@ -426,7 +427,7 @@ void MultigridPreconditioner::apply(const std::vector<double>& r, std::vector<do
                         fine.b[rowStorage_[i]] = (*in)[i];
                     });
   cycle(0);
-  z.resize(n);
+  resizeWithHeadroom(z, n);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
                     [&](const tbb::blocked_range<std::size_t>& range) {
                       for (std::size_t i = range.begin(); i < range.end(); ++i)

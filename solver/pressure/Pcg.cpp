@@ -12,6 +12,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
+#include "solver/grid/BufferGrowth.h"
 #include "solver/pressure/Multigrid.h"
 #include "solver/pressure/PcgWorkspace.h"
 #include "solver/pressure/PoissonSystem.h"
@@ -53,8 +54,8 @@ class Mic0 {
   /// Factorises `sys` into `pivots` and keeps `scratch` for the sweeps (both resized).
   Mic0(const PoissonSystem& sys, std::vector<double>& pivots, std::vector<double>& scratch)
       : sys_(sys), precon_(pivots), q_(scratch) {
-    precon_.resize(sys.size());
-    q_.resize(sys.size());
+    resizeWithHeadroom(precon_, sys.size());
+    resizeWithHeadroom(q_, sys.size());
     // Each pivot needs the finished pivots of its lower neighbours: sequential by nature.
     for (std::size_t r = 0; r < sys.size(); ++r) {
       double e = sys.diag[r];
@@ -139,7 +140,7 @@ PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const Press
   if (n == 0 || bNorm == 0.0) {
     // A is nonsingular off the floating components and b = 0 on them after compatibility, so
     // the (zero-mean) solution is exactly 0.
-    x.assign(n, 0.0);
+    assignWithHeadroom(x, n, 0.0);
     result.converged = true;
     return result;
   }
@@ -149,11 +150,11 @@ PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const Press
   std::vector<double>& z = ws.z;
   std::vector<double>& p = ws.p;
   std::vector<double>& t = ws.t;
-  r.resize(n);
-  z.resize(n);
+  resizeWithHeadroom(r, n);
+  resizeWithHeadroom(z, n);
   if (std::all_of(x.begin(), x.end(), [](double v) { return v == 0.0; })) {
     // The usual zero start (projectPressure's): r = b exactly, without the product.
-    r = sys.rhs;
+    copyWithHeadroom(r, sys.rhs);
   } else {
     sys.multiply(x, t);
     tbb::parallel_for(Range(0, n, kGrain), [&](const Range& range) {
@@ -178,11 +179,11 @@ PcgResult solvePcg(const PoissonSystem& sys, std::vector<double>& x, const Press
       } else if (multigrid) {
         multigrid->apply(r, z);
       } else {
-        z = r;
+        copyWithHeadroom(z, r);
       }
     };
     precondition();
-    p = z;
+    copyWithHeadroom(p, z);
     double rz = dot(r, z);
     for (int it = 1; it <= s.maxIterations; ++it) {
       sys.multiply(p, t);

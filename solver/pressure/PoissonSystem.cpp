@@ -9,6 +9,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "solver/grid/BufferGrowth.h"
 #include "solver/pressure/PressureStencil.h"
 
 namespace nbflip {
@@ -113,7 +114,7 @@ std::int32_t findRoot(std::vector<std::int32_t>& parent, std::int32_t x) {
 void makeFloatingComponentsCompatible(PoissonSystem& sys, std::vector<char>& anchored) {
   const std::size_t n = sys.size();
   std::vector<std::int32_t>& parent = sys.floatingComponent;
-  parent.resize(n);
+  resizeWithHeadroom(parent, n);
   for (std::size_t r = 0; r < n; ++r)
     parent[r] = static_cast<std::int32_t>(r);
   for (std::size_t r = 0; r < n; ++r)
@@ -191,7 +192,7 @@ void PoissonSystem::multiply(const std::vector<double>& x, std::vector<double>& 
   if (x.size() != size())
     throw std::runtime_error("PoissonSystem::multiply: x has " + std::to_string(x.size()) +
                              " entries, the system " + std::to_string(size()));
-  y.resize(size());
+  resizeWithHeadroom(y, size());
   const std::size_t sy = stride(1), sz = stride(2);
   const std::size_t n = size();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
@@ -287,14 +288,14 @@ void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSy
     planeRows[k + 1] += planeRows[k];
 
   const std::size_t rows = planeRows.back();
-  sys.cellOfUnknown.resize(rows);
-  sys.diag.resize(rows);
-  sys.offX.resize(rows);
-  sys.offY.resize(rows);
-  sys.offZ.resize(rows);
-  sys.rhs.resize(rows);
+  resizeWithHeadroom(sys.cellOfUnknown, rows);
+  resizeWithHeadroom(sys.diag, rows);
+  resizeWithHeadroom(sys.offX, rows);
+  resizeWithHeadroom(sys.offY, rows);
+  resizeWithHeadroom(sys.offZ, rows);
+  resizeWithHeadroom(sys.rhs, rows);
   std::vector<char>& anchored = sys.scratch.anchored;
-  anchored.resize(rows);
+  resizeWithHeadroom(anchored, rows);
   const std::array<double*, 3> off = {sys.offX.data(), sys.offY.data(), sys.offZ.data()};
   const double scale = in.dt / (in.density * h * h);
 

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "solver/grid/BufferGrowth.h"
 #include "solver/grid/ParallelLoops.h"
 #include "solver/pressure/PcgWorkspace.h"
 #include "solver/pressure/PoissonSystem.h"
@@ -168,7 +169,7 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
   PressureWorkspace::Buffers& ws = workspace.buffers();
   PoissonSystem& sys = ws.system;
   assemblePoisson(velocity, in, sys);
-  ws.solution.assign(sys.size(), 0.0);
+  assignWithHeadroom(ws.solution, sys.size(), 0.0);
   const PcgResult pcg = solvePcg(sys, ws.solution, in.settings, ws.pcg);
 
   const GridGeometry& g = in.liquidPhi.geometry();
