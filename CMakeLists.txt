@@ -25,6 +25,12 @@ if(NBFLIP_SANITIZE)
   add_compile_options(-fsanitize=${NBFLIP_SANITIZE} -fno-sanitize-recover=all
                       -fno-omit-frame-pointer -g1)
   add_link_options(-fsanitize=${NBFLIP_SANITIZE})
+  # g++'s libubsan ignores log_path beside libasan: every executable sets it from UBSAN_OPTIONS
+  # (the file says why), so make test-asan collects UBSan's reports as it does ASan's.
+  if(NBFLIP_SANITIZE MATCHES "undefined" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    add_library(nbflip_ubsan_report_path OBJECT cmake/UbsanReportPath.cpp)
+    link_libraries(nbflip_ubsan_report_path ${CMAKE_DL_LIBS})
+  endif()
 endif()
 if(NBFLIP_BUILD_FUZZERS)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")

@@ -7,10 +7,11 @@
 # BUILD/sanitizer-reports/report.<pid> (log_path), not to stderr: the test binaries, and the
 # nbflip and nbflipd children they start (job processes, nbflip compare's runs, daemons), whose
 # stderr a test may send to a file it deletes, or to nobody, when it expects that child to fail
-# anyway. Any report fails the run, even one from a child whose test passed. UBSan's reports stay
-# on stderr (g++'s libubsan keeps its own report file and ignores log_path next to libasan), but
-# are fatal: the process aborts, so a child's shows as a crashed job or a failed command. Tests
-# labelled no-asan (tests/NoAsanTests.cmake says why each is) are left out and listed at the end.
+# anyway. UBSan's reports land there too (g++'s libubsan ignores log_path beside libasan, so
+# every executable sets it itself: cmake/UbsanReportPath.cpp, checked by the test
+# Sanitizers.UbsanReportsLandInTheirLogPath). Any report fails the run, even one from a child
+# whose test passed. Tests labelled no-asan (tests/NoAsanTests.cmake says why each is) are left
+# out and listed at the end.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${1:?usage: scripts/test-asan.sh BUILD JOBS}
@@ -19,8 +20,8 @@ case "$BUILD" in /*) ;; *) BUILD="$PWD/$BUILD" ;; esac
 reports="$BUILD/sanitizer-reports"
 rm -rf "$reports" && mkdir -p "$reports"
 
-# Both carry the path: with g++, libubsan initialises after libasan and sets the report path the
-# two share, from UBSAN_OPTIONS; with clang, ASAN_OPTIONS's is the one.
+# Both carry the path: ASAN_OPTIONS's for libasan (and clang's single runtime), UBSAN_OPTIONS's
+# for g++'s libubsan (cmake/UbsanReportPath.cpp applies it).
 log="log_path=$reports/report"
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}:$log"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1:abort_on_error=1}:$log"

@@ -42,6 +42,14 @@ if(TARGET nbflip AND TARGET nbflipd)
                    -DPREFIX=${CMAKE_BINARY_DIR}/install-test
                    -P "${CMAKE_CURRENT_SOURCE_DIR}/install/InstallTest.cmake")
 endif()
+# make test-asan's own check (g++ only, CMakeLists.txt): a UBSan report lands in its log_path.
+if(TARGET nbflip_ubsan_report_path)
+  add_executable(ubsan_probe sanitizer/UbsanProbe.cpp)
+  add_test(NAME Sanitizers.UbsanReportsLandInTheirLogPath
+           COMMAND "${CMAKE_COMMAND}" -DPROBE=$<TARGET_FILE:ubsan_probe>
+                   -DDIR=${CMAKE_CURRENT_BINARY_DIR}/ubsan-probe-reports
+                   -P "${CMAKE_CURRENT_SOURCE_DIR}/sanitizer/UbsanLogPathTest.cmake")
+endif()
 # After every gtest_discover_tests above: labels discovered tests no-asan (make test-asan).
 set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES
              "${CMAKE_CURRENT_SOURCE_DIR}/NoAsanTests.cmake")

@@ -1,0 +1,20 @@
+# Runs PROBE (tests/sanitizer/UbsanProbe.cpp) with UBSAN_OPTIONS's log_path in DIR and passes
+# when UBSan's report is in DIR/report.<pid>, not on stderr: without cmake/UbsanReportPath.cpp,
+# g++'s libubsan beside libasan writes it to stderr, where make test-asan can lose a child's.
+file(REMOVE_RECURSE "${DIR}")
+file(MAKE_DIRECTORY "${DIR}")
+set(ENV{UBSAN_OPTIONS} "halt_on_error=1:abort_on_error=1:log_path=${DIR}/report")
+set(ENV{ASAN_OPTIONS} "abort_on_error=1:log_path=${DIR}/asan")
+execute_process(COMMAND "${PROBE}" RESULT_VARIABLE status ERROR_VARIABLE stderr)
+file(GLOB reports "${DIR}/report.*")
+if(status EQUAL 0)
+  message(FATAL_ERROR "the probe's signed overflow was not caught (exit 0)")
+endif()
+if(NOT reports)
+  message(FATAL_ERROR "UBSan's report is not in ${DIR} (exit ${status}); stderr:\n${stderr}")
+endif()
+file(READ ${reports} text)
+if(NOT text MATCHES "signed integer overflow")
+  message(FATAL_ERROR "the report in ${DIR} is not the probe's:\n${text}")
+endif()
+file(REMOVE_RECURSE "${DIR}")
