@@ -15,6 +15,8 @@ nbflip_test_if_present(transfer LIBS nbflip_transfer)
 nbflip_test_if_present(io LIBS nbflip_io)
 nbflip_test_if_present(sim LIBS nbflip_solver)
 nbflip_test_if_present(solver LIBS nbflip_solver)
+# Counts a substep's heap allocations by replacing operator new: a binary of its own.
+nbflip_test_if_present(allocation LIBS nbflip_solver)
 nbflip_test_if_present(cli LIBS nbflip_solver)
 # Simulated runs read back by the tools users open them with (mesh checks, ParaView, Blender).
 nbflip_test_if_present(outputs LIBS nbflip_solver)

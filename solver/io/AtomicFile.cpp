@@ -6,7 +6,6 @@
 #include <atomic>
 #include <cerrno>
 #include <cstring>
-#include <fstream>
 #include <stdexcept>
 #include <system_error>
 
@@ -74,14 +73,28 @@ std::uint64_t writeAtomically(const std::filesystem::path& path,
   return std::filesystem::file_size(path);
 }
 
+void writeFileBytes(const std::filesystem::path& path, const std::string& contents) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw systemError("cannot create", path);
+  std::size_t done = 0;
+  while (done < contents.size()) {
+    const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      // write(2) returns 0 only for a zero-length request, so n <= 0 here carries an errno.
+      const int savedErrno = n < 0 ? errno : EIO;
+      ::close(fd);
+      errno = savedErrno;
+      throw systemError("cannot write", path);
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  if (::close(fd) != 0) throw systemError("cannot write", path);
+}
+
 std::uint64_t writeFileAtomically(const std::filesystem::path& path, const std::string& contents) {
-  return writeAtomically(path, [&](const std::filesystem::path& tmp) {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw systemError("cannot create", tmp);
-    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
-    out.close();
-    if (!out) throw systemError("cannot write", tmp);
-  });
+  return writeAtomically(path,
+                         [&](const std::filesystem::path& tmp) { writeFileBytes(tmp, contents); });
 }
 
 void appendLine(const std::filesystem::path& path, const std::string& line) {
@@ -95,14 +108,22 @@ void appendLine(const std::filesystem::path& path, const std::string& line) {
     written = ::write(fd, record.data(), record.size());
   } while (written < 0 && errno == EINTR);
   const int savedErrno = errno;
+  if (written >= 0 && static_cast<std::size_t>(written) != record.size()) {
+    // A short write (a full disk): cut the torn line off again, so the file keeps whole lines
+    // and a later append (after space is freed) does not glue its line to the fragment. The
+    // fragment is the file's last `written` bytes when this is the file's only writer, as a
+    // run's stats.jsonl is.
+    const off_t end = ::lseek(fd, 0, SEEK_END);
+    const bool cut = end >= written && ::ftruncate(fd, end - written) == 0;
+    ::close(fd);
+    throw std::runtime_error("short append to '" + path.string() + "' (" + std::to_string(written) +
+                             " of " + std::to_string(record.size()) + " bytes; disk full?)" +
+                             (cut ? "" : "; the partial line is left in the file"));
+  }
   ::close(fd);
   if (written < 0) {
     errno = savedErrno;
     throw systemError("cannot append to", path);
-  }
-  if (static_cast<std::size_t>(written) != record.size()) {
-    throw std::runtime_error("short append to '" + path.string() + "' (" + std::to_string(written) +
-                             " of " + std::to_string(record.size()) + " bytes; disk full?)");
   }
 }
 

@@ -8,7 +8,9 @@
 #include <cmath>
 #include <mutex>
 #include <stdexcept>
+#include <string>
 
+#include "solver/io/AtomicFile.h"
 #include "solver/io/OutputFrame.h"
 #include "solver/scene/SceneJson.h"
 
@@ -50,6 +52,37 @@ auto withHdf5(const std::string& what, const std::filesystem::path& path, const 
                              e.getDetailMsg());
   } catch (const std::runtime_error& e) {
     throw std::runtime_error(what + " '" + path.string() + "': " + e.what());
+  }
+}
+
+/// Builds an HDF5 file in memory (the core driver without a backing store) and then writes its
+/// image to `path` with plain checked writes, outside the HDF5 lock. Why not let HDF5 write to
+/// disk: when a write of the library's fails (a full disk), H5Fclose fails too and leaves the
+/// file's ID open in a half-closed state, and the library's own cleanup at process exit then
+/// crashes on it (`nbflip run` on a full disk printed its error and died of SIGSEGV, exit 139).
+/// In memory nothing of HDF5's can fail that way; our write fails with the errno and the file
+/// named. Costs one image of the file in memory while it is written (a checkpoint: about
+/// 20 bytes a cell and 28 a particle, twice while the image is copied out).
+template <class Body>
+void writeHdf5File(const std::string& what, const std::filesystem::path& path, const Body& body) {
+  std::string image;
+  withHdf5(what, path, [&] {
+    H5::FileAccPropList access;
+    access.setCore(std::size_t{1} << 20, false);  // grows by 1 MiB, never touches the disk
+    H5::H5File file(path.string(), H5F_ACC_TRUNC, H5::FileCreatPropList::DEFAULT, access);
+    body(file);
+    file.flush(H5F_SCOPE_GLOBAL);
+    const ssize_t size = H5Fget_file_image(file.getId(), nullptr, 0);
+    if (size < 0) throw std::runtime_error("HDF5 gave no image of the file");
+    image.resize(static_cast<std::size_t>(size));
+    if (H5Fget_file_image(file.getId(), image.data(), image.size()) != size)
+      throw std::runtime_error("HDF5 gave a short image of the file");
+  });
+  try {
+    writeFileBytes(path, image);
+  } catch (const std::runtime_error& e) {
+    // "cannot write checkpoint: cannot write '…': No space left on device"
+    throw std::runtime_error(what + ": " + e.what());
   }
 }
 
@@ -447,8 +480,7 @@ void writeFieldsH5(const std::filesystem::path& path, const FrameInfo& info, con
   const FaceField v = toOutputFrame(data.velocity[zUp ? 2 : 1], up, zUp ? -1.0f : 1.0f);
   const FaceField w = toOutputFrame(data.velocity[zUp ? 1 : 2], up);
   const FaceField* faces[3] = {&u, &v, &w};
-  withHdf5("cannot write fields file", path, [&] {
-    H5::H5File file(path.string(), H5F_ACC_TRUNC);
+  writeHdf5File("cannot write fields file", path, [&](H5::H5File& file) {
     writeFrameAttributes(file, info, up);
     writeScalarAttribute(file, "cell_size", g.h);
     writeArrayAttribute(file, "origin", toArray(g.origin));
@@ -479,8 +511,7 @@ void writeParticlesH5(const std::filesystem::path& path, const FrameInfo& info,
                              "': " + std::to_string(particles.size()) + " positions but " +
                              std::to_string(particles.velocity.size()) + " velocities");
   }
-  withHdf5("cannot write particles file", path, [&] {
-    H5::H5File file(path.string(), H5F_ACC_TRUNC);
+  writeHdf5File("cannot write particles file", path, [&](H5::H5File& file) {
     writeFrameAttributes(file, info, up);
     writeScalarAttribute(file, "count", static_cast<std::uint64_t>(particles.size()));
     writeStringAttribute(file, "units", "SI: position m, velocity m/s");
@@ -497,8 +528,7 @@ void writeParticlesH5(const std::filesystem::path& path, const FrameInfo& info,
 namespace nbflip {
 
 void writeCheckpointH5(const std::filesystem::path& file, const CheckpointData& data) {
-  withHdf5("cannot write checkpoint", file, [&] {
-    H5::H5File h5(file.string(), H5F_ACC_TRUNC);
+  writeHdf5File("cannot write checkpoint", file, [&](H5::H5File& h5) {
     writeStringAttribute(h5, "format", kCheckpointFormat);
     writeScalarAttribute(h5, "version", kCheckpointVersion);
     writeScalarAttribute(h5, "frame", data.frame);

@@ -16,6 +16,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <sstream>
 #include <stdexcept>
 #include <unordered_map>
 
@@ -214,16 +215,30 @@ void addFrameMetadata(openvdb::GridBase& grid, const char* units, UpAxis up,
   grid.insertMeta("method", openvdb::StringMetadata(info->method));
 }
 
+/// The .vdb file format (what io::File writes: the archive on a seekable stream) into memory.
+/// Why not io::File: it writes through an std::ofstream of its own and never checks it, so on a
+/// full disk a .vdb cut at the disk's last byte was renamed into place and the run carried on
+/// (exit 0, every surface_NNNN.vdb 65536 bytes under a 64 kB file-size limit). From memory, our
+/// own write fails with the reason.
+class VdbImage : public openvdb::io::Archive {
+ public:
+  std::string of(const openvdb::GridPtrVec& grids) const {
+    std::ostringstream out(std::ios_base::out | std::ios_base::binary);
+    Archive::write(out, grids, /*seekable=*/true);
+    if (!out) throw std::runtime_error("the archive's stream failed");
+    return std::move(out).str();
+  }
+};
+
 std::uint64_t writeGrids(const std::filesystem::path& path, const openvdb::GridPtrVec& grids) {
-  return writeAtomically(path, [&](const std::filesystem::path& tmp) {
-    try {
-      openvdb::io::File file(tmp.string());
-      file.write(grids);
-      file.close();
-    } catch (const openvdb::Exception& e) {
-      throw std::runtime_error("cannot write VDB '" + path.string() + "': " + e.what());
-    }
-  });
+  std::string image;
+  try {
+    image = VdbImage().of(grids);
+  } catch (const openvdb::Exception& e) {
+    throw std::runtime_error("cannot write VDB '" + path.string() + "': " + e.what());
+  }
+  return writeAtomically(path,
+                         [&](const std::filesystem::path& tmp) { writeFileBytes(tmp, image); });
 }
 
 /// The 8 corner values of the dual voxel whose lowest sample is c (samples c .. c + 1).

@@ -34,9 +34,8 @@ struct Result {
   std::string output;  // stdout + stderr
 };
 
-Result run(const std::string& args) {
-  // A command that would hang (a blocking read) fails its test instead, with code 124.
-  const std::string cmd = "timeout 60 " + kNbflip + " " + args + " 2>&1";
+/// `sh -c command`, its stdout + stderr and exit code (-1 when a signal ended it).
+Result runShell(const std::string& cmd) {
   FILE* pipe = popen(cmd.c_str(), "r");
   std::string out;
   std::array<char, 4096> buf{};
@@ -44,6 +43,18 @@ Result run(const std::string& args) {
     out.append(buf.data(), n);
   const int status = pclose(pipe);
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+Result run(const std::string& args) {
+  // A command that would hang (a blocking read) fails its test instead, with code 124.
+  return runShell("timeout 60 " + kNbflip + " " + args + " 2>&1");
+}
+
+/// run() on a disk that is full after `kilobytes` per file: RLIMIT_FSIZE (ulimit -f) with
+/// SIGXFSZ ignored, so a write past it fails with EFBIG as on a full disk, without root.
+Result runOnAFullDisk(int kilobytes, const std::string& args) {
+  return runShell("bash -c \"trap '' XFSZ; ulimit -f " + std::to_string(kilobytes) +
+                  "; exec timeout 60 " + kNbflip + " " + args + "\" 2>&1");
 }
 
 class CliTest : public ::testing::Test {
@@ -321,6 +332,27 @@ TEST_F(CliTest, EmptyOutAndZeroOverridesAreErrors) {
   EXPECT_NE(res.output.find("--resolution must be an integer between 4 and 1024 (got 0)"),
             std::string::npos)
       << res.output;
+}
+
+// Every file of a run is written through our own checked writes: on a full disk the run stops
+// with exit 1 and the file and reason named, and leaves no temporary behind. Before: HDF5 wrote
+// its files itself, and a failed write left a file open that crashed the process at exit (the
+// error, then HDF5's error stacks, then exit 139, at 24 and 48 kB); and OpenVDB's writer never
+// checked its stream, so at 64 kB every surface_NNNN.vdb (80 kB) was cut at 64 kB, renamed
+// into place, and the run exited 0.
+TEST_F(CliTest, ARunOnAFullDiskStopsWithExit1AndTheReason) {
+  const fs::path scene = smallDamBreak(
+      R"(, "fields_h5": true, "particles_h5": true, "surface_vdb": true, "velocity_vdb": true)");
+  for (const int kb : {8, 24, 48, 64}) {
+    const fs::path out = dir_ / ("full" + std::to_string(kb));
+    const Result r =
+        runOnAFullDisk(kb, "run " + scene.string() + " --quiet --frames 6 --out " + out.string());
+    EXPECT_EQ(r.exitCode, 1) << kb << " kB: " << r.output;
+    EXPECT_NE(r.output.find("File too large"), std::string::npos) << kb << " kB: " << r.output;
+    EXPECT_EQ(r.output.find("H5"), std::string::npos) << kb << " kB: " << r.output;
+    for (const auto& e : fs::recursive_directory_iterator(out))
+      EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+  }
 }
 
 TEST_F(CliTest, RunWritesTheContractOutputs) {

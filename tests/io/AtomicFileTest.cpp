@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "IoTestUtil.h"
+#include "tests/support/FileSizeLimit.h"
 #include "tests/support/Files.h"
 
 namespace nbflip {
@@ -120,6 +121,29 @@ TEST(AtomicFile, AppendLineFromTwoThreadsKeepsLinesWhole) {
   }
   EXPECT_EQ(countA, kLines);
   EXPECT_EQ(countB, kLines);
+}
+
+// A line the disk has room for only in part is taken off again: the file keeps whole lines, and
+// the next append after space is freed starts a line of its own instead of gluing onto a torn
+// one (a run's stats.jsonl on a full disk lost the next frame's line that way).
+TEST(AtomicFile, AShortAppendLeavesOnlyWholeLines) {
+  testing::TempDir dir;
+  const auto path = dir / "stats.jsonl";
+  appendLine(path, "first");
+  std::string error;
+  {
+    const testing::FileSizeLimit fullDisk(std::filesystem::file_size(path) + 10);
+    try {
+      appendLine(path, std::string(100, 'x'));
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+  }
+  EXPECT_NE(error.find("short append"), std::string::npos) << error;
+  EXPECT_EQ(error.find("partial line is left"), std::string::npos) << error;
+  EXPECT_EQ(testing::readFile(path), "first\n");
+  appendLine(path, "third");
+  EXPECT_EQ(testing::readFile(path), "first\nthird\n");
 }
 
 TEST(AtomicFile, AppendLineToMissingDirectoryThrows) {

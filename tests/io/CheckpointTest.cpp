@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "IoTestUtil.h"
+#include "tests/support/FileSizeLimit.h"
 
 namespace nbflip {
 namespace {
@@ -169,6 +170,32 @@ TEST(Checkpoint, AFailedReadLeavesNoErrorOnTheThreadsHdf5Stack) {
     reader.join();
     EXPECT_EQ(left, 0) << name;
   }
+}
+
+// A write the disk refuses fails with the reason, leaves neither the file nor its temporary, and
+// leaves no HDF5 file open. When HDF5 wrote to the disk itself, its H5Fclose failed after the
+// failed write and kept the file's ID open, and the library's cleanup at exit crashed on that
+// ID: `nbflip run` on a full disk printed its error and then died of SIGSEGV (exit 139).
+TEST(Checkpoint, AWriteTheDiskRefusesFailsCleanlyAndLeavesNoFileOpen) {
+  testing::TempDir dir;
+  const CheckpointData data = randomCheckpoint(true);
+  std::string error;
+  {
+    const testing::FileSizeLimit fullDisk(2048);
+    try {
+      writeCheckpoint(dir / "checkpoint.h5", data);
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+  }
+  EXPECT_NE(error.find("File too large"), std::string::npos) << error;
+  EXPECT_EQ(
+      H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_FILE | H5F_OBJ_DATASET | H5F_OBJ_GROUP | H5F_OBJ_ATTR),
+      0);
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+  // With room again, the same write works.
+  writeCheckpoint(dir / "checkpoint.h5", data);
+  EXPECT_EQ(readCheckpoint(dir / "checkpoint.h5").substepCount, data.substepCount);
 }
 
 TEST(Checkpoint, ShapeMismatchIsNamed) {

@@ -1,7 +1,10 @@
 // A substep in steady state allocates nothing: every buffer a phase needs lives in the solver
 // (or its workspaces) and keeps its capacity from the last substep. Counted by replacing the
-// global operator new of this test binary (every std container of the solver goes through it;
-// TBB's task memory does not, and is not the solver's).
+// global operator new of this test binary, which is why it is a binary of its own (every std
+// container of the solver goes through it; TBB's task memory does not, and is not the solver's).
+// Every form that pairs with the replaced delete is replaced, the nothrow ones included
+// (std::stable_sort's temporary buffer): under ASan a new of the runtime's freed by ours is an
+// alloc-dealloc mismatch.
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
@@ -9,8 +12,8 @@
 #include <cstdlib>
 #include <new>
 
-#include "SolverTestScenes.h"
 #include "solver/LiquidSolver.h"
+#include "tests/solver/SolverTestScenes.h"
 
 namespace {
 
@@ -34,6 +37,26 @@ void* operator new(std::size_t size) {
 }
 void* operator new[](std::size_t size) {
   return allocate(size);
+}
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+  try {
+    return allocate(size);
+  } catch (const std::bad_alloc&) {
+    return nullptr;
+  }
+}
+void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
+  try {
+    return allocate(size);
+  } catch (const std::bad_alloc&) {
+    return nullptr;
+  }
+}
+void operator delete(void* p, const std::nothrow_t&) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, const std::nothrow_t&) noexcept {
+  std::free(p);
 }
 void operator delete(void* p) noexcept {
   std::free(p);
