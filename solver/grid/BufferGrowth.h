@@ -3,7 +3,7 @@
 // step (particles, band cells, pressure unknowns), and std::vector's assign(), copy-assignment
 // and reserve() grow it to exactly the size asked: such a buffer would reallocate at nearly
 // every substep while the liquid spreads. These grow a quarter beyond the request instead, so a
-// run reallocates each buffer a few times (tests/solver/SubstepAllocationTest.cpp counts a
+// run reallocates each buffer a few times (tests/allocation/SubstepAllocationTest.cpp counts a
 // steady substep's allocations: none).
 #include <cstddef>
 #include <vector>

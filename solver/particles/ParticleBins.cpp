@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include <tbb/parallel_for.h>
+
 #include "solver/grid/BufferGrowth.h"
 
 namespace nbflip {

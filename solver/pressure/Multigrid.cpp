@@ -7,6 +7,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+
 #include "solver/grid/BufferGrowth.h"
 
 namespace nbflip {

@@ -4,8 +4,7 @@
 #include <chrono>
 #include <map>
 #include <string>
-#include <utility>
-#include <vector>
+#include <string_view>
 
 namespace nbflip {
 
@@ -16,7 +15,7 @@ class PhaseTimer {
     Scope(PhaseTimer& timer, const char* name)
         : timer_(timer), name_(name), start_(std::chrono::steady_clock::now()) {}
     ~Scope() {
-      timer_.slot(name_) +=
+      timer_.entry(name_) +=
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
     }
     Scope(const Scope&) = delete;
@@ -29,27 +28,19 @@ class PhaseTimer {
   };
 
   Scope phase(const char* name) { return Scope(*this, name); }
-  const std::map<std::string, double>& seconds() const { return seconds_; }
-  void reset() {
-    seconds_.clear();
-    slots_.clear();  // keeps its capacity
-  }
+  /// Ordered by name; std::less<> finds a phase by its literal without building a std::string
+  /// (an allocation for names past the small-string buffer, such as "advect_particles").
+  using Seconds = std::map<std::string, double, std::less<>>;
+  const Seconds& seconds() const { return seconds_; }
+  void reset() { seconds_.clear(); }
 
  private:
-  // The entry of a phase, found by its name's address first: phase names are literals, and a
-  // map lookup by const char* would build a std::string per call (an allocation for names past
-  // the small-string buffer, such as "advect_particles", twice per phase and substep). Map
-  // nodes stay put until reset().
-  double& slot(const char* name) {
-    for (const auto& [literal, entry] : slots_)
-      if (literal == name) return *entry;
-    double& entry = seconds_[name];
-    slots_.emplace_back(name, &entry);
-    return entry;
+  double& entry(std::string_view name) {
+    const auto it = seconds_.find(name);
+    return it != seconds_.end() ? it->second : seconds_.emplace(name, 0.0).first->second;
   }
 
-  std::map<std::string, double> seconds_;
-  std::vector<std::pair<const char*, double*>> slots_;
+  Seconds seconds_;
 };
 
 }  // namespace nbflip

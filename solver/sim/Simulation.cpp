@@ -9,12 +9,12 @@
 #include <tbb/task_arena.h>
 #include <nlohmann/json.hpp>
 
+#include "solver/LiquidSolver.h"
 #include "solver/errors/Errors.h"
 #include "solver/io/AtomicFile.h"
 #include "solver/io/Checkpoint.h"
 #include "solver/io/FrameWriter.h"
 #include "solver/io/RunLayout.h"
-#include "solver/LiquidSolver.h"
 #include "solver/scene/SceneJson.h"
 
 namespace nbflip {
@@ -210,7 +210,8 @@ class FrameLoop {
     st.substeps = adv.substeps;
     st.pcgIterations = adv.maxPcgIterations;
     st.pcgResidual = adv.maxPcgResidual;
-    st.phaseSeconds = solver_.timer().seconds();
+    const PhaseTimer::Seconds& phases = solver_.timer().seconds();
+    st.phaseSeconds = {phases.begin(), phases.end()};
 
     const auto outStart = std::chrono::steady_clock::now();
     const OutputSettings& out = scene_.output;
