@@ -395,6 +395,18 @@ SubstepResult LiquidSolver::substep(double dt) {
     if (scene_.solver.volumeCorrection) holdSurfaceVolume();
   }
   {
+    // The level set is final for this substep from here on: the tiles built on it serve the
+    // grid velocity's advection and the combination now, and the next substep's CFL measure and
+    // phi advection.
+    auto p = timer_.phase("active_set");
+    updateActiveTiles();
+  }
+  if (narrowBand()) {
+    auto p = timer_.phase("advect_grid");
+    advectGridVelocity(dt);
+    imposeEmitterVelocity(t1);
+  }
+  {
     auto p = timer_.phase("combine_velocity");
     combineVelocities();
   }
@@ -417,10 +429,6 @@ SubstepResult LiquidSolver::substep(double dt) {
   if (narrowBand()) {
     auto p = timer_.phase("resample");
     resampleParticles(t1);
-  }
-  {
-    auto p = timer_.phase("active_set");
-    updateActiveTiles();
   }
   checkFinite("g2p");
   time_ = t1;
@@ -500,20 +508,22 @@ void LiquidSolver::advectParticles(double dt) {
 }
 
 void LiquidSolver::advectGrid(double dt) {
-  // phi^0 is advected within the level set's band (phiAdvectionLimit). u^0 is read only deeper
-  // than the combination band (combineVelocities), so where phi < (cfl + 1 - r) h now, plus one
-  // cell of margin, and within the same band. Outside these regions the fields keep their values.
-  const double h = geometry_.h, cfl = scene_.solver.cfl;
+  // phi^0 is advected within the level set's band (phiAdvectionLimit); outside it phi keeps its
+  // value. u^0 waits for the new level set (advectGridVelocity).
   const ActiveTiles* tiles = activeSet_ ? &tiles_ : nullptr;
-  const float phiLimit = phiAdvectionLimit();
-  const AdvectionRegion phiRegion{liquidPhi_, phiLimit, tiles};
-  const AdvectionRegion velocityRegion{
-      liquidPhi_,
-      std::min(phiLimit,
-               static_cast<float>((cfl + 2.0 - scene_.solver.narrowBand.combination) * h)),
-      tiles};
+  const AdvectionRegion phiRegion{liquidPhi_, phiAdvectionLimit(), tiles};
   advectScalar(liquidPhi_, velocity_, dt, phiAdvected_, &phiRegion);
-  advectVelocity(velocity_, velocity_, dt, gridAdvected_, &velocityRegion);
+}
+
+void LiquidSolver::advectGridVelocity(double dt) {
+  // u^0 is read as a valid velocity only deeper than the combination band of the new level set
+  // (combineVelocities), so it is advected exactly there, through u^n (velocity_ is untouched
+  // until the forces). Elsewhere it keeps u^n, which the combination marks invalid. Advecting
+  // before the level set was known took every face within phi^n < 3h: the whole band, the air
+  // shell and where the liquid left, 40% more faces on a 10-cell-deep basin.
+  const ActiveTiles* tiles = activeSet_ ? &tiles_ : nullptr;
+  const AdvectionRegion region{liquidPhi_, -static_cast<float>(combinationWidth()), tiles};
+  advectVelocity(velocity_, velocity_, dt, gridAdvected_, &region);
 }
 
 bool LiquidSolver::emitterActive(std::size_t e, double t) const {
@@ -574,7 +584,8 @@ void LiquidSolver::emitLiquid(double t) {
             ++have;
           }
         }
-    // The grid level set and velocity know the emitter too (NB-FLIP's interior has no particles).
+    // The grid level set knows the emitter too (NB-FLIP's interior has no particles); the grid
+    // velocity learns it once u^0 is advected (imposeEmitterVelocity).
     if (narrowBand()) {
       for (int k = lo.z(); k <= hi.z(); ++k)
         for (int j = lo.y(); j <= hi.y(); ++j)
@@ -582,13 +593,22 @@ void LiquidSolver::emitLiquid(double t) {
             const double d = shape.signedDistance(g.cellCenter(i, j, k), t);
             phiAdvected_(i, j, k) = std::min(phiAdvected_(i, j, k), static_cast<float>(d));
           }
-      for (int a = 0; a < 3; ++a) {
-        auto& f = gridAdvected_[a];
-        for (int k = lo.z(); k <= std::min(hi.z() + 1, f.dims().z() - 1); ++k)
-          for (int j = lo.y(); j <= std::min(hi.y() + 1, f.dims().y() - 1); ++j)
-            for (int i = lo.x(); i <= std::min(hi.x() + 1, f.dims().x() - 1); ++i)
-              if (shape.signedDistance(f.position(i, j, k), t) < 0.0) f(i, j, k) = v[a];
-      }
+    }
+  });
+}
+
+void LiquidSolver::imposeEmitterVelocity(double t) {
+  // The grid velocity knows the emitters too (NB-FLIP's interior has no particles): u^0 is the
+  // emitter's velocity on the faces inside its shape.
+  forEachActiveEmitter(t, [&](const EmitterSettings& em, const PlacedShape& shape, const Vec3i& lo,
+                              const Vec3i& hi) {
+    for (int a = 0; a < 3; ++a) {
+      auto& f = gridAdvected_[a];
+      const float v = static_cast<float>(em.velocity[a]);
+      for (int k = lo.z(); k <= std::min(hi.z() + 1, f.dims().z() - 1); ++k)
+        for (int j = lo.y(); j <= std::min(hi.y() + 1, f.dims().y() - 1); ++j)
+          for (int i = lo.x(); i <= std::min(hi.x() + 1, f.dims().x() - 1); ++i)
+            if (shape.signedDistance(f.position(i, j, k), t) < 0.0) f(i, j, k) = v;
     }
   });
 }
@@ -666,33 +686,49 @@ double LiquidSolver::surfaceErosion() const {
 void LiquidSolver::combineVelocities() {
   const double r = combinationWidth();
   const bool nb = narrowBand();
+  // In an air tile (phi >= phiAdvectionLimit() > -r on every cell of it and its neighbours, so no
+  // particle within a face's P2G reach either) every face takes the second branch below: u^0,
+  // invalid; in FLIP, zero, invalid.
+  const ActiveTiles* tiles = activeSet_ ? &tiles_ : nullptr;
   for (int a = 0; a < 3; ++a) {
     auto& out = intermediateVelocity_[a];
     auto& valid = validFaces_[a];
     const auto& up = particleVelocity_[a];
     const auto& mask = particleMask_[a];
     const auto& u0 = gridAdvected_[a];
-    forEachSample(out.dims(), [&](int i, int j, int k) {
-      const std::size_t f = out.index(i, j, k);
-      if (nb) {
-        // The sharp switch of NB-FLIP (paper Eq. 5): particle velocity in the combination band,
-        // the advected grid velocity deeper inside. A smooth blend would inject energy.
-        const double phiFace = cellFieldAtFace(liquidPhi_, a, i, j, k);
-        if (phiFace >= -r && mask[f]) {
-          out[f] = up[f];
-          valid[f] = 1;
-        } else if (phiFace < -r) {
-          out[f] = u0[f];
-          valid[f] = 1;
-        } else {
-          out[f] = u0[f];
-          valid[f] = 0;
-        }
-      } else {
-        out[f] = mask[f] ? up[f] : 0.0f;
-        valid[f] = mask[f];
-      }
-    });
+    forEachSampleByTile(
+        out.dims(), tiles,
+        [&](int i0, int i1, int j, int k) {
+          const std::size_t f0 = out.index(i0, j, k), f1 = f0 + static_cast<std::size_t>(i1 - i0);
+          float* o = out.array().data();
+          if (nb)
+            std::copy(u0.array().data() + f0, u0.array().data() + f1, o + f0);
+          else
+            std::fill(o + f0, o + f1, 0.0f);
+          std::fill(valid.array().data() + f0, valid.array().data() + f1,
+                    static_cast<unsigned char>(0));
+        },
+        [&](int i, int j, int k) {
+          const std::size_t f = out.index(i, j, k);
+          if (nb) {
+            // The sharp switch of NB-FLIP (paper Eq. 5): particle velocity in the combination
+            // band, the advected grid velocity deeper inside. A smooth blend would inject energy.
+            const double phiFace = cellFieldAtFace(liquidPhi_, a, i, j, k);
+            if (phiFace >= -r && mask[f]) {
+              out[f] = up[f];
+              valid[f] = 1;
+            } else if (phiFace < -r) {
+              out[f] = u0[f];
+              valid[f] = 1;
+            } else {
+              out[f] = u0[f];
+              valid[f] = 0;
+            }
+          } else {
+            out[f] = mask[f] ? up[f] : 0.0f;
+            valid[f] = mask[f];
+          }
+        });
   }
   // Faces next to the liquid without particle data get their neighbours' velocity.
   extrapolate(intermediateVelocity_, validFaces_, 2, levelSetWorkspace_);

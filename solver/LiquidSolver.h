@@ -122,7 +122,9 @@ class LiquidSolver {
   void updateObstacles(double t);
   void advectParticles(double dt);
   void advectGrid(double dt);
+  void advectGridVelocity(double dt);
   void emitLiquid(double t);
+  void imposeEmitterVelocity(double t);
   void transferParticlesToGrid();
   void updateLevelSet();
   void combineVelocities();

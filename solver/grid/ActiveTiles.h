@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "solver/grid/Field3.h"
+#include "solver/grid/ParallelLoops.h"
 
 namespace nbflip {
 
@@ -52,5 +53,34 @@ class ActiveTiles {
   std::vector<std::uint32_t> nonAir_;
   std::size_t nonAirCells_ = 0;
 };
+
+/// Visits the samples of a field with `dims` (cells or faces of the tiles' grid) row by row, each
+/// row cut at tile borders: a stretch [i0, i1) of row (j, k) that lies in an air tile goes to
+/// air(i0, i1, j, k) in one call, every other sample to each(i, j, k). Without tiles (the dense
+/// path) every sample goes to each. Parallel over rows.
+template <class Air, class Each>
+void forEachSampleByTile(const Vec3i& dims, const ActiveTiles* tiles, const Air& air,
+                         const Each& each) {
+  const int nx = dims.x();
+  parallelForRows(dims, [&](int j, int k) {
+    if (!tiles) {
+      for (int i = 0; i < nx; ++i)
+        each(i, j, k);
+      return;
+    }
+    const int tj = tiles->tileOf(j, 1), tk = tiles->tileOf(k, 2);
+    for (int i = 0; i < nx;) {
+      const int ti = tiles->tileOf(i, 0);
+      const int end = ti + 1 == tiles->tiles().x() ? nx : (ti + 1) * ActiveTiles::kTile;
+      if (tiles->kind(ti, tj, tk) == ActiveTiles::Kind::Air) {
+        air(i, end, j, k);
+        i = end;
+        continue;
+      }
+      for (; i < end; ++i)
+        each(i, j, k);
+    }
+  });
+}
 
 }  // namespace nbflip

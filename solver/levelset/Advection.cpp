@@ -99,32 +99,21 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
   const ActiveTiles* tiles = sameGrid ? region->tiles : nullptr;
   if (tiles && tiles->cells() != region->phi.dims())
     throw std::runtime_error("advect: the region's tiles were built on another grid");
-  const int nx = dst.dims().x();
-  parallelForRows(dst.dims(), [&](int j, int k) {
-    int i = 0;
-    while (i < nx) {
-      // With tiles, a row is cut at tile borders and an air tile's stretch is a plain copy.
-      int end = nx;
-      if (tiles) {
-        const int ti = tiles->tileOf(i, 0);
-        end = ti + 1 == tiles->tiles().x() ? nx : (ti + 1) * ActiveTiles::kTile;
-        if (tiles->kind(ti, tiles->tileOf(j, 1), tiles->tileOf(k, 2)) == ActiveTiles::Kind::Air) {
-          std::copy(&src(i, j, k), &src(i, j, k) + (end - i), &dst(i, j, k));
-          i = end;
-          continue;
-        }
-      }
-      for (; i < end; ++i) {
+  // With tiles, an air tile's stretch of a row is a plain copy.
+  forEachSampleByTile(
+      dst.dims(), tiles,
+      [&](int i0, int i1, int j, int k) {
+        std::copy(&src(i0, j, k), &src(i0, j, k) + (i1 - i0), &dst(i0, j, k));
+      },
+      [&](int i, int j, int k) {
         const Vec3d x = dst.position(i, j, k);
         if (region && regionPhi(i, j, k, x) >= region->maxPhi) {
           dst(i, j, k) = src(i, j, k);
-          continue;
+          return;
         }
         const Vec3d k1 = onVelocityGrid ? velocity.atSample(loc, Vec3i(i, j, k)) : velocity(x);
         dst(i, j, k) = static_cast<float>(sample(midpoint2(velocity, x, k1, dt)));
-      }
-    }
-  });
+      });
 }
 
 void requireFinite(double dt, const char* who) {

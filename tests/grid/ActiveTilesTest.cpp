@@ -91,6 +91,46 @@ TEST(ActiveTiles, DeepInteriorAndAirNeedTheirNeighboursToo) {
       }
 }
 
+TEST(ActiveTiles, ARowWalkVisitsEverySampleOnceAndHandsOverExactlyTheAirTilesStretches) {
+  // 20^3 cells (tiles of 8, 8 and 4 along each axis, so a short last tile) with the liquid in
+  // the low corner; walked on the cells and on the x faces, whose last face belongs to the last
+  // tile: every sample is visited once, by the air callback exactly when its tile is air.
+  const GridGeometry g = box(20, 1.0);
+  const CellField phi = sphere(g, Vec3d(0, 0, 0), 5, 6);
+  ActiveTiles tiles;
+  tiles.build(phi, 3.0f, -6.0f);
+  ASSERT_GT(tiles.count(ActiveTiles::Kind::Air), 0u);
+  ASSERT_GT(tiles.nonAir().size(), 0u);
+  for (const Vec3i& dims : {Vec3i(20, 20, 20), Vec3i(21, 20, 20)}) {
+    Array3<int> visits(dims, 0), byAir(dims, 0);
+    forEachSampleByTile(
+        dims, &tiles,
+        [&](int i0, int i1, int j, int k) {
+          ASSERT_LT(i0, i1);
+          for (int i = i0; i < i1; ++i) {
+            ++visits(i, j, k);
+            ++byAir(i, j, k);
+          }
+        },
+        [&](int i, int j, int k) { ++visits(i, j, k); });
+    for (int k = 0; k < dims.z(); ++k)
+      for (int j = 0; j < dims.y(); ++j)
+        for (int i = 0; i < dims.x(); ++i) {
+          ASSERT_EQ(visits(i, j, k), 1) << i << " " << j << " " << k;
+          const bool air = tiles.kind(tiles.tileOf(i, 0), tiles.tileOf(j, 1), tiles.tileOf(k, 2)) ==
+                           ActiveTiles::Kind::Air;
+          ASSERT_EQ(byAir(i, j, k), air ? 1 : 0) << i << " " << j << " " << k;
+        }
+    // Without tiles (the dense path) every sample goes to the per-sample callback.
+    Array3<int> dense(dims, 0);
+    forEachSampleByTile(
+        dims, nullptr, [&](int, int, int, int) { FAIL() << "no air stretch without tiles"; },
+        [&](int i, int j, int k) { ++dense(i, j, k); });
+    EXPECT_EQ(*std::min_element(dense.values().begin(), dense.values().end()), 1);
+    EXPECT_EQ(*std::max_element(dense.values().begin(), dense.values().end()), 1);
+  }
+}
+
 TEST(ActiveTiles, RejectsAFieldThatIsNotCellCentred) {
   ActiveTiles tiles;
   const Field3<float> nodes(box(8, 1.0), Location::Node, 0.0f);
