@@ -23,19 +23,26 @@ namespace {
 struct Offset {
   Vec3i d;
   double boxDistance2;  ///< squared distance from a cell centre to the box of the cell at +d, h=1
+  std::ptrdiff_t delta = 0;  ///< linear index step to the cell at +d on the grid of the last search
 };
 
 // The neighbour cells whose box comes within `reach` (in cells) of a cell centre, nearest box
 // first, so that the search can stop once the next box is farther than the best particle so far.
+// `extent` is the largest offset along an axis in the list: a cell farther than that from every
+// cell holding particles finds none (the box of a cell m cells away along an axis is m - 1/2
+// away), so only cells within it of an occupied one are searched.
 std::vector<Offset> searchOffsets(double reach, int& extent) {
-  extent = static_cast<int>(std::ceil(reach + 0.5));
+  const int scan = static_cast<int>(std::ceil(reach + 0.5));
   std::vector<Offset> offsets;
-  for (int k = -extent; k <= extent; ++k)
-    for (int j = -extent; j <= extent; ++j)
-      for (int i = -extent; i <= extent; ++i) {
+  extent = 0;
+  for (int k = -scan; k <= scan; ++k)
+    for (int j = -scan; j <= scan; ++j)
+      for (int i = -scan; i <= scan; ++i) {
         const Vec3d gap = (Vec3i(i, j, k).cwiseAbs().cast<double>().array() - 0.5).cwiseMax(0.0);
         const double d2 = gap.squaredNorm();
-        if (d2 < reach * reach) offsets.push_back({Vec3i(i, j, k), d2});
+        if (d2 >= reach * reach) continue;
+        offsets.push_back({Vec3i(i, j, k), d2});
+        extent = std::max(extent, Vec3i(i, j, k).cwiseAbs().maxCoeff());
       }
   std::stable_sort(offsets.begin(), offsets.end(), [](const Offset& a, const Offset& b) {
     return a.boxDistance2 < b.boxDistance2;
@@ -43,16 +50,22 @@ std::vector<Offset> searchOffsets(double reach, int& extent) {
   return offsets;
 }
 
-// searchOffsets for the reach of the last call on this thread (a run keeps one reach), so a
-// substep does not rebuild and sort the list. Returned by reference: parallel loops must capture
-// it, since a thread_local named inside them would be each worker's own.
-const std::vector<Offset>& cachedSearchOffsets(double reach, int& extent) {
+// searchOffsets for the reach and grid of the last call on this thread (a run keeps one of each),
+// with each offset's linear index step on that grid, so a substep does not rebuild and sort the
+// list. Returned by reference: parallel loops must capture it, since a thread_local named inside
+// them would be each worker's own.
+const std::vector<Offset>& cachedSearchOffsets(double reach, const Vec3i& dims, int& extent) {
   static thread_local std::vector<Offset> offsets;
   static thread_local double cachedReach = -1.0;
+  static thread_local Vec3i cachedDims = Vec3i::Zero();
   static thread_local int cachedExtent = 0;
-  if (reach != cachedReach) {
+  if (reach != cachedReach || dims != cachedDims) {
     offsets = searchOffsets(reach, cachedExtent);
+    const std::ptrdiff_t sy = dims.x(), sz = sy * dims.y();
+    for (Offset& o : offsets)
+      o.delta = o.d.x() + sy * o.d.y() + sz * o.d.z();
     cachedReach = reach;
+    cachedDims = dims;
   }
   extent = cachedExtent;
   return offsets;
@@ -76,7 +89,7 @@ void unionOfSpheres(const Vec3f* binned, const std::uint32_t* start, Array3<unsi
   // combination band phi^p is used in (phi = min(phi^0 + h, phi^p)), farther cells get farValue.
   const double reach = radius / h + 2.0;
   int extent = 0;
-  const std::vector<Offset>& offsets = cachedSearchOffsets(reach, extent);
+  const std::vector<Offset>& offsets = cachedSearchOffsets(reach, n, extent);
   dilateBox(near, extent);
   const double reach2 = reach * reach * h * h;
   const double h2 = h * h;
@@ -94,12 +107,18 @@ void unionOfSpheres(const Vec3f* binned, const std::uint32_t* start, Array3<unsi
       const double capReach = static_cast<double>(bound) + radius;
       double best2 = std::min(reach2, capReach * capReach);
       bool hit = false;  // a particle nearer than both reach and the cap
+      // Away from the grid's sides every offset is in the grid: no bounds test per offset.
+      const bool interior = i >= extent && i + extent < n.x() && j >= extent &&
+                            j + extent < n.y() && k >= extent && k + extent < n.z();
       for (const Offset& o : offsets) {
         if (o.boxDistance2 * h2 >= best2) break;
-        const Vec3i c = Vec3i(i, j, k) + o.d;
-        if (!phi.inBounds(c.x(), c.y(), c.z())) continue;
-        const std::size_t b = phi.index(c.x(), c.y(), c.z());
-        for (std::uint32_t p = start[b]; p < start[b + 1]; ++p) {
+        if (!interior) {
+          const Vec3i c = Vec3i(i, j, k) + o.d;
+          if (!phi.inBounds(c.x(), c.y(), c.z())) continue;
+        }
+        const std::size_t b = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(cell) + o.delta);
+        const std::uint32_t end = start[b + 1];
+        for (std::uint32_t p = start[b]; p < end; ++p) {
           const double d2 = (binned[p] - x).squaredNorm();
           if (d2 < best2) {
             best2 = d2;
