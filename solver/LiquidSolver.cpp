@@ -812,7 +812,11 @@ void LiquidSolver::resampleParticles(double t) {
   const std::size_t cellCount = g.cellCount();
   std::vector<int>& toAdd = scratch_.toAdd;
   toAdd.assign(cellCount, 0);
-  forEachSample(liquidPhi_.dims(), [&](int i, int j, int k) {
+  // Air tiles (phi >= phiAdvectionLimit() > -h, on the level set as it is now) hold no cell of
+  // the resampling band (-R <= phi <= -h): both cell loops skip them.
+  const ActiveTiles* tiles = activeSet_ ? &tiles_ : nullptr;
+  const auto nothingInAir = [](int, int, int, int) {};
+  forEachSampleByTile(liquidPhi_.dims(), tiles, nothingInAir, [&](int i, int j, int k) {
     const std::size_t c = liquidPhi_.index(i, j, k);
     const double phi = liquidPhi_[c];
     if (phi < -band || phi > -h) return;
@@ -841,7 +845,7 @@ void LiquidSolver::resampleParticles(double t) {
   resizeWithHeadroom(newVel, added);
   assignWithHeadroom(newKeep, added, static_cast<unsigned char>(0));
   const ParticleSeeder seeder(g, scene_.solver.seed);
-  forEachSample(liquidPhi_.dims(), [&](int i, int j, int k) {
+  forEachSampleByTile(liquidPhi_.dims(), tiles, nothingInAir, [&](int i, int j, int k) {
     const std::size_t c = liquidPhi_.index(i, j, k);
     for (int s = 0; s < toAdd[c]; ++s) {
       const std::size_t slot = offset[c] + s;

@@ -31,6 +31,87 @@ void forEachNeighbour(std::size_t n, const Vec3i& dims, const Visit& visit) {
   }
 }
 
+// The first ring: the invalid samples with a valid face neighbour, in increasing index order
+// (as gatherSamples would give them). Per row, the first and last valid sample among the row's
+// inner ones (all but the two at each end) bound where the ring can be: x-neighbours reach one
+// beyond them, and the four neighbouring rows' inner spans hold every inner sample whose y or z
+// neighbour is valid. The two samples at each end of a row are always tested, which keeps the
+// walls' closed faces (valid on every row's ends for the velocity along x) from widening every
+// row to its full length. So a row far from the liquid costs a scan for a set byte.
+void firstRing(const Field3<unsigned char>& valid, LevelSetWorkspace::Buffers& ws,
+               std::vector<std::size_t>& front) {
+  const Vec3i dims = valid.dims();
+  const int nx = dims.x(), ny = dims.y(), nz = dims.z(), rows = ny * nz;
+  const std::size_t sy = static_cast<std::size_t>(nx), sz = sy * ny;
+  const unsigned char* v = valid.array().data();
+  std::vector<int>& first = ws.rowFirst;
+  std::vector<int>& last = ws.rowLast;
+  resizeWithHeadroom(first, static_cast<std::size_t>(rows));
+  resizeWithHeadroom(last, static_cast<std::size_t>(rows));
+  parallelForRows(dims, [&](int j, int k) {
+    const std::size_t row = static_cast<std::size_t>(j + ny * k);
+    first[row] = nx;  // no inner valid sample: first > last
+    last[row] = -1;
+    if (nx < 3) return;
+    const unsigned char* begin = v + row * sy + 1;
+    const unsigned char* end = v + row * sy + (nx - 1);
+    const unsigned char* hit = std::find_if(begin, end, [](unsigned char b) { return b != 0; });
+    if (hit == end) return;
+    const unsigned char* back = end - 1;
+    while (*back == 0)
+      --back;
+    first[row] = static_cast<int>(hit - begin) + 1;
+    last[row] = static_cast<int>(back - begin) + 1;
+  });
+  // Calls test(i) for the samples of row (j, k) that can be in the ring, in increasing order.
+  const auto forCandidates = [&](int j, int k, const auto& test) {
+    const std::size_t row = static_cast<std::size_t>(j + ny * k);
+    int lo = first[row] - 1, hi = last[row] + 1;
+    const auto widen = [&](int jj, int kk) {
+      if (jj < 0 || jj >= ny || kk < 0 || kk >= nz) return;
+      const std::size_t r = static_cast<std::size_t>(jj + ny * kk);
+      lo = std::min(lo, first[r]);
+      hi = std::max(hi, last[r]);
+    };
+    widen(j - 1, k);
+    widen(j + 1, k);
+    widen(j, k - 1);
+    widen(j, k + 1);
+    for (int i = 0; i < std::min(2, nx); ++i)
+      test(i);
+    for (int i = std::max(lo, 2); i <= std::min(hi, nx - 3); ++i)
+      test(i);
+    for (int i = std::max(2, nx - 2); i < nx; ++i)
+      test(i);
+  };
+  const auto pick = [&](int i, int j, int k, std::size_t n) {
+    if (v[n]) return false;
+    return (i > 0 && v[n - 1]) || (i + 1 < nx && v[n + 1]) || (j > 0 && v[n - sy]) ||
+           (j + 1 < ny && v[n + sy]) || (k > 0 && v[n - sz]) || (k + 1 < nz && v[n + sz]);
+  };
+  // Two passes over the rows as in gatherSamples: count, then write at the row's offset.
+  std::vector<std::size_t>& offset = ws.rowOffset;
+  offset.assign(static_cast<std::size_t>(rows) + 1, 0);
+  parallelForRows(dims, [&](int j, int k) {
+    const std::size_t base = sy * static_cast<std::size_t>(j + ny * k);
+    std::size_t count = 0;
+    forCandidates(j, k, [&](int i) { count += pick(i, j, k, base + i) ? 1 : 0; });
+    offset[static_cast<std::size_t>(j + ny * k) + 1] = count;
+  });
+  for (int r = 0; r < rows; ++r)
+    offset[r + 1] += offset[r];
+  resizeWithHeadroom(front, offset[rows]);
+  parallelForRows(dims, [&](int j, int k) {
+    const std::size_t row = static_cast<std::size_t>(j + ny * k);
+    std::size_t at = offset[row];
+    if (at == offset[row + 1]) return;
+    const std::size_t base = sy * row;
+    forCandidates(j, k, [&](int i) {
+      if (pick(i, j, k, base + i)) front[at++] = base + i;
+    });
+  });
+}
+
 }  // namespace
 
 void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
@@ -44,18 +125,8 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
   LevelSetWorkspace::Buffers& ws = workspace.buffers();
 
   // Each ring reads only values valid before it, so the result is independent of visiting order.
-  // The first ring scans every sample, so its neighbour test works from (i, j, k) directly.
-  const std::size_t sy = static_cast<std::size_t>(dims.x()), sz = sy * dims.y();
   std::vector<std::size_t>& front = ws.front;
-  gatherSamples(
-      dims,
-      [&](int i, int j, int k, std::size_t n) {
-        if (valid[n]) return false;
-        return (i > 0 && valid[n - 1]) || (i + 1 < dims.x() && valid[n + 1]) ||
-               (j > 0 && valid[n - sy]) || (j + 1 < dims.y() && valid[n + sy]) ||
-               (k > 0 && valid[n - sz]) || (k + 1 < dims.z() && valid[n + sz]);
-      },
-      ws.rowOffset, front);
+  firstRing(valid, ws, front);
   std::vector<float>& value = ws.value;
   std::vector<unsigned char>& queued = ws.queued;
   if (queued.size() < valid.size()) queued.resize(valid.size(), 0);  // the largest grid seen

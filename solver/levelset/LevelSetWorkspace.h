@@ -13,8 +13,10 @@
 namespace nbflip {
 
 struct LevelSetWorkspace::Buffers {
-  // gatherSamples' per-row offsets.
+  // gatherSamples' per-row offsets; extrapolate's first ring also keeps each row's first and
+  // last valid sample.
   std::vector<std::size_t> rowOffset;
+  std::vector<int> rowFirst, rowLast;
 
   // extrapolate: the current ring and its values, the next ring, and the claim flags of samples
   // queued for the next ring (all zero between calls: each ring clears its own).

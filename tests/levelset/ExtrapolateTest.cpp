@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 #include <tuple>
 
@@ -137,6 +139,89 @@ TEST(Extrapolate, AReusedWorkspaceGivesTheSameAsAFreshOne) {
         EXPECT_EQ(valid.array().values(), freshValid.array().values());
       }
     });
+}
+
+TEST(Extrapolate, MatchesABruteForceRingByRingReferenceOnScatteredMasks) {
+  // The first ring is found only within each row's reach of valid samples; a plain scan of
+  // every sample for "invalid with a valid face neighbour", then ring-by-ring means, must give
+  // the same values bit for bit. Masks: scattered blobs, whole wall planes (as the pressure
+  // solve marks them) and single samples at the grid's corners and edges; 1 and 2 threads.
+  GridGeometry g = cubeGrid(1, 1.0);
+  std::uint32_t seed = 12345;
+  const auto next = [&seed] {
+    seed = seed * 1664525u + 1013904223u;
+    return seed >> 8;
+  };
+  for (int variant = 0; variant < 24; ++variant) {
+    // Rows of 23 samples, and short rows (1 to 4) where the end tests cover the whole row.
+    const Vec3i sizes[4] = {Vec3i(23, 17, 11), Vec3i(1, 6, 5), Vec3i(3, 5, 4), Vec3i(4, 7, 3)};
+    g.cells = sizes[variant / 6];
+    CellField f = makeCellField(g, 0.0f);
+    CellFlags valid(g, Location::CellCenter, 0);
+    const Vec3i n = g.cells;
+    for (int b = 0; b < 3 + variant % 6; ++b) {
+      const Vec3i c(next() % n.x(), next() % n.y(), next() % n.z());
+      const int r = static_cast<int>(next() % 3);
+      for (int k = std::max(0, c.z() - r); k <= std::min(n.z() - 1, c.z() + r); ++k)
+        for (int j = std::max(0, c.y() - r); j <= std::min(n.y() - 1, c.y() + r); ++j)
+          for (int i = std::max(0, c.x() - r); i <= std::min(n.x() - 1, c.x() + r); ++i)
+            valid(i, j, k) = (next() % 4) != 0;
+    }
+    if (variant % 2 == 1)  // wall planes at both x ends (every row's ends) and the far z side
+      for (int k = 0; k < n.z(); ++k)
+        for (int j = 0; j < n.y(); ++j) {
+          valid(0, j, k) = 1;
+          valid(n.x() - 1, j, k) = variant % 6 == 3 ? 0 : 1;
+          valid((j * 7) % n.x(), j, n.z() - 1) = 1;
+        }
+    if (variant % 6 == 4 &&
+        n.x() >= 3)  // samples next to the row ends, which sit between the end tests and a span
+      for (int k = 0; k < n.z(); k += 2) {
+        valid(1, k % n.y(), k) = 1;
+        valid(n.x() - 2, (k + 3) % n.y(), k) = 1;
+        valid(2, (k + 5) % n.y(), k) = 1;
+      }
+    valid(n.x() - 1, n.y() - 1, 0) = 1;
+    valid(0, n.y() - 1, n.z() - 1) = 1;
+    for (std::size_t c = 0; c < f.size(); ++c)
+      f[c] = valid[c] ? static_cast<float>(next() % 1000) * 0.01f : -1.0f;
+
+    // The reference: every ring from a full scan, each value the mean of valid neighbours.
+    CellField want = f;
+    CellFlags wantValid = valid;
+    const int layers = 4;
+    for (int layer = 0; layer < layers; ++layer) {
+      CellField before = want;
+      CellFlags validBefore = wantValid;
+      for (int k = 0; k < n.z(); ++k)
+        for (int j = 0; j < n.y(); ++j)
+          for (int i = 0; i < n.x(); ++i) {
+            if (validBefore(i, j, k)) continue;
+            double sum = 0.0;
+            int count = 0;
+            const int d[6][3] = {{-1, 0, 0}, {1, 0, 0},  {0, -1, 0},
+                                 {0, 1, 0},  {0, 0, -1}, {0, 0, 1}};
+            for (const auto& o : d) {
+              const int a = i + o[0], b = j + o[1], c = k + o[2];
+              if (a < 0 || b < 0 || c < 0 || a >= n.x() || b >= n.y() || c >= n.z()) continue;
+              if (!validBefore(a, b, c)) continue;
+              sum += before(a, b, c);
+              ++count;
+            }
+            if (count == 0) continue;
+            want(i, j, k) = static_cast<float>(sum / count);
+            wantValid(i, j, k) = 1;
+          }
+    }
+    for (int threads : {1, 2}) {
+      CellField got = f;
+      CellFlags gotValid = valid;
+      withThreads(threads, [&] { extrapolate(got, gotValid, layers); });
+      EXPECT_EQ(got.array().values(), want.array().values()) << variant << ", " << threads;
+      EXPECT_EQ(gotValid.array().values(), wantValid.array().values())
+          << variant << ", " << threads;
+    }
+  }
 }
 
 TEST(Extrapolate, RejectsBadInput) {
