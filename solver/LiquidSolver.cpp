@@ -62,21 +62,34 @@ void cellsOverlapping(const GridGeometry& g, const Aabb& box, Vec3i& lo, Vec3i& 
 
 /// One pass of the separable [1 2 1]/4 filter along each axis: damps the cell-scale bumps that
 /// jittered particles leave in the union of spheres (they would drive spurious currents of about
-/// sqrt(g * bump)) while moving a smooth surface by O(h^2 curvature) only.
+/// sqrt(g * bump)) while moving a smooth surface by O(h^2 curvature) only. The border cells
+/// repeat themselves as their missing neighbour.
 void smoothSurface(CellField& phi, CellField& scratch) {
-  // The passes alternate between the two fields instead of copying phi before each one.
+  // The passes alternate between the two fields instead of copying phi before each one, and
+  // work on whole rows through pointers: along y and z a row's three inputs are three rows.
   const Vec3i n = phi.dims();
+  const std::ptrdiff_t stride[3] = {1, n.x(), static_cast<std::ptrdiff_t>(n.x()) * n.y()};
   const CellField* src = &phi;
   CellField* dst = &scratch;
   for (int axis = 0; axis < 3; ++axis) {
-    const CellField& in = *src;
-    CellField& out = *dst;
-    forEachSample(out.dims(), [&](int i, int j, int k) {
-      Vec3i lo(i, j, k), hi(i, j, k);
-      lo[axis] = std::max(0, lo[axis] - 1);
-      hi[axis] = std::min(n[axis] - 1, hi[axis] + 1);
-      out(i, j, k) = 0.25f * in(lo.x(), lo.y(), lo.z()) + 0.5f * in(i, j, k) +
-                     0.25f * in(hi.x(), hi.y(), hi.z());
+    const float* in = src->array().data();
+    float* out = dst->array().data();
+    parallelForRows(n, [&](int j, int k) {
+      const std::ptrdiff_t row = stride[1] * j + stride[2] * k;
+      const float* mid = in + row;
+      float* o = out + row;
+      const int nx = n.x();
+      if (axis == 0) {
+        for (int i = 0; i < nx; ++i)
+          o[i] = 0.25f * mid[std::max(0, i - 1)] + 0.5f * mid[i] +
+                 0.25f * mid[std::min(nx - 1, i + 1)];
+        return;
+      }
+      const int at = axis == 1 ? j : k;
+      const float* lo = at > 0 ? mid - stride[axis] : mid;
+      const float* hi = at + 1 < n[axis] ? mid + stride[axis] : mid;
+      for (int i = 0; i < nx; ++i)
+        o[i] = 0.25f * lo[i] + 0.5f * mid[i] + 0.25f * hi[i];
     });
     src = dst;
     dst = dst == &scratch ? &phi : &scratch;
@@ -749,6 +762,8 @@ PressureResult LiquidSolver::solvePressure(double dt) {
   PressureInput in{pressurePhi_,           faceOpen_, solidVelocity_,
                    scene_.domain.boundary, dt,        scene_.solver.density,
                    scene_.solver.pressure};
+  // The last substep's pressure (kept in checkpoints, so a resumed run starts the same way).
+  in.initialGuess = &pressure_;
   if (scene_.solver.volumeCorrection) {
     auto p = timer_.phase("volume");
     // On the volume the particles and the advected grid gave, before the surface was moved to

@@ -1,6 +1,7 @@
 #include "solver/pressure/PressureSolver.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <stdexcept>
@@ -169,10 +170,24 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
   PressureWorkspace::Buffers& ws = workspace.buffers();
   PoissonSystem& sys = ws.system;
   assemblePoisson(velocity, in, sys);
-  assignWithHeadroom(ws.solution, sys.size(), 0.0);
+  const GridGeometry& g = in.liquidPhi.geometry();
+  if (in.initialGuess && hasGrid(*in.initialGuess, g, Location::CellCenter)) {
+    resizeWithHeadroom(ws.solution, sys.size());
+    const CellField& guess = *in.initialGuess;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, g.cellCount(), 4096),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                        for (std::size_t c = range.begin(); c < range.end(); ++c) {
+                          const std::int32_t row = sys.unknownOfCell[c];
+                          if (row < 0) continue;
+                          const double v = guess[c];
+                          ws.solution[row] = std::isfinite(v) ? v : 0.0;
+                        }
+                      });
+  } else {
+    assignWithHeadroom(ws.solution, sys.size(), 0.0);
+  }
   const PcgResult pcg = solvePcg(sys, ws.solution, in.settings, ws.pcg);
 
-  const GridGeometry& g = in.liquidPhi.geometry();
   if (!hasGrid(pressure, g, Location::CellCenter)) pressure = makeCellField(g, 0.0f);
   bool validFits = true;
   for (int a = 0; a < 3; ++a)

@@ -107,6 +107,47 @@ TEST(Projection, HydrostaticTankHasRhoGDepthPressureAndNoVelocity) {
   EXPECT_LT(e.maxSpeed, 1e-6);
 }
 
+TEST(Projection, StartingFromTheLastPressureNeedsFewerIterationsForTheSameAnswer) {
+  // The still tank after a gravity step, solved from zero and then again from that answer (as
+  // the solver starts each substep from the last one's pressure): the answer, stored in float,
+  // is off by its rounding only, so the second solve needs at most one iteration for the same,
+  // hydrostatic, pressure. A guess that is off (half the pressure) still converges to it, in no
+  // more iterations than from zero.
+  PressureScene s = stillTank();
+  s.settings.tolerance = 1e-8;
+  s.applyGravityStep();
+  const MacGrid gravityStep = s.velocity;
+  const Projected cold = project(s);
+  ASSERT_TRUE(cold.result.converged);
+  ASSERT_GT(cold.result.iterations, 1);
+
+  s.velocity = gravityStep;
+  PressureInput warm = s.input();
+  warm.initialGuess = &cold.pressure;
+  CellField pressure;
+  FaceMask valid;
+  const PressureResult again = projectPressure(s.velocity, warm, pressure, valid);
+  EXPECT_TRUE(again.converged);
+  EXPECT_LE(again.iterations, 1);
+  EXPECT_LT(again.iterations, cold.result.iterations);
+  const Projected warmProjected{again, pressure, valid, gravityStep};
+  const HydrostaticErrors e = hydrostaticErrors(s, warmProjected, kTankDepth);
+  EXPECT_LT(e.worstRelative, 1e-5);
+  EXPECT_LT(e.maxSpeed, 1e-6);
+
+  // Half the answer as the guess, and the guess as the output field itself.
+  s.velocity = gravityStep;
+  CellField half = cold.pressure;
+  for (std::size_t c = 0; c < half.size(); ++c)
+    half[c] *= 0.5f;
+  warm.initialGuess = &half;
+  const PressureResult fromHalf = projectPressure(s.velocity, warm, half, valid);
+  EXPECT_TRUE(fromHalf.converged);
+  EXPECT_LE(fromHalf.iterations, cold.result.iterations);
+  for (std::size_t c = 0; c < half.size(); ++c)
+    EXPECT_NEAR(half[c], cold.pressure[c], 1e-3 + 1e-6 * std::fabs(cold.pressure[c])) << c;
+}
+
 TEST(Projection, DivergenceSourceIsTheDivergenceLeftOnEveryLiquidCell) {
   // The volume correction's term (PressureInput::divergenceSource): the projected velocity has
   // div u = s on every unknown, so the liquid's volume changes at the rate s V. s < 0 shrinks it:
