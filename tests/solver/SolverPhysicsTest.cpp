@@ -172,9 +172,10 @@ TEST(Solver, EmitterAddsLiquidAtItsFlowRate) {
 }
 
 TEST(Solver, TheActiveSetGivesTheDenseSolversSimulation) {
-  // The phases that skip air tiles (the CFL measure, grid advection) do exactly what the dense
-  // loops did there, so whole runs agree bit for bit: NB-FLIP and FLIP, on 1 and 2 threads,
-  // with an obstacle so that the liquid's neighbourhood is not a box.
+  // The phases that skip air tiles (the CFL measure, grid advection, the combination,
+  // resampling) do exactly what the dense loops did there, so whole runs agree bit for bit:
+  // NB-FLIP and FLIP, on 1 and 2 threads, with an obstacle so that the liquid's neighbourhood is
+  // not a box, and an emitter, whose velocity the grid takes after u^0 is advected.
   for (Method m : {Method::NbFlip, Method::Flip})
     for (int threads : {1, 2}) {
       auto run = [&](bool active) {
@@ -183,6 +184,8 @@ TEST(Solver, TheActiveSetGivesTheDenseSolversSimulation) {
         ObstacleSettings o;
         o.shape = sphere(Vec3d(0.55, 0.1, 0.125), 0.1);
         s.obstacles.push_back(o);
+        s.emitters.push_back(
+            testing::boxEmitter(Vec3d(0.8, 0.5, 0.05), Vec3d(0.9, 0.6, 0.2), Vec3d(-0.5, -1, 0)));
         LiquidSolver solver(s, {});
         solver.setActiveSet(active);
         solver.initialize();
