@@ -143,7 +143,9 @@ export async function jobPage(main, {signal, params}) {
     frameLabel.textContent = `frame ${f.frame} · t = ${Number(f.time).toFixed(3)} s`;
     if (f.files["preview.png"]) {
       const url = await previewUrl(f).catch(() => null);
-      if (url && index === Number(scrub.value)) {
+      // Left while the preview loaded: its blob URL is revoked by now, and an image pointed at a
+      // revoked URL logs a failed load (net::ERR_FILE_NOT_FOUND).
+      if (url && !signal.aborted && index === Number(scrub.value)) {
         preview.src = url;
         preview.dataset.frame = String(f.frame);
       }
@@ -243,6 +245,7 @@ export async function jobPage(main, {signal, params}) {
   signal.addEventListener("abort", () => {
     stop();
     view.dispose();
+    preview.removeAttribute("src");  // before its blob URL goes
     for (const p of previewUrls.values()) p.then((u) => URL.revokeObjectURL(u)).catch(() => {});
   }, {once: true});
 
