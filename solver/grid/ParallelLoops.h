@@ -48,22 +48,23 @@ void parallelForRows(const Vec3i& dims, const Body& body) {
                     });
 }
 
-/// The linear indices n (x fastest) for which pick(i, j, k, n) is true, in increasing order
-/// whatever the thread count, written to `out` (resized; its capacity is reused, so a caller
-/// that keeps `out` and `rowOffset` allocates nothing once they have grown). Two parallel passes
-/// over the rows (count, then write at the row's offset): pick runs twice per sample (it must be
-/// a pure test), which is cheaper than a vector per row (tens of thousands of small allocations).
-template <class Pick>
-void gatherSamples(const Vec3i& dims, const Pick& pick, std::vector<std::size_t>& rowOffset,
-                   std::vector<std::size_t>& out) {
+/// The linear indices n (x fastest) for which pick(i, j, k, n) is true, among the samples that
+/// candidates(j, k, test) offers of each row (it calls test(i) for them, i increasing; samples
+/// it skips count as not picked), in increasing order whatever the thread count, written to
+/// `out` (resized; its capacity is reused, so a caller that keeps `out` and `rowOffset`
+/// allocates nothing once they have grown). Two parallel passes over the rows (count, then
+/// write at the row's offset): pick and candidates run twice per row (they must be pure), which
+/// is cheaper than a vector per row (tens of thousands of small allocations).
+template <class Candidates, class Pick>
+void gatherSamplesAmong(const Vec3i& dims, const Candidates& candidates, const Pick& pick,
+                        std::vector<std::size_t>& rowOffset, std::vector<std::size_t>& out) {
   const int ny = dims.y(), rows = dims.y() * dims.z();
   const std::size_t nx = static_cast<std::size_t>(dims.x());
   rowOffset.assign(static_cast<std::size_t>(rows) + 1, 0);
   parallelForRows(dims, [&](int j, int k) {
     const std::size_t base = nx * static_cast<std::size_t>(j + ny * k);
     std::size_t count = 0;
-    for (int i = 0; i < dims.x(); ++i)
-      count += pick(i, j, k, base + i) ? 1 : 0;
+    candidates(j, k, [&](int i) { count += pick(i, j, k, base + i) ? 1 : 0; });
     rowOffset[static_cast<std::size_t>(j + ny * k) + 1] = count;
   });
   for (int r = 0; r < rows; ++r)
@@ -73,9 +74,24 @@ void gatherSamples(const Vec3i& dims, const Pick& pick, std::vector<std::size_t>
     const std::size_t base = nx * static_cast<std::size_t>(j + ny * k);
     std::size_t at = rowOffset[static_cast<std::size_t>(j + ny * k)];
     if (at == rowOffset[static_cast<std::size_t>(j + ny * k) + 1]) return;
-    for (int i = 0; i < dims.x(); ++i)
+    candidates(j, k, [&](int i) {
       if (pick(i, j, k, base + i)) out[at++] = base + i;
+    });
   });
+}
+
+/// The same over every sample of every row.
+template <class Pick>
+void gatherSamples(const Vec3i& dims, const Pick& pick, std::vector<std::size_t>& rowOffset,
+                   std::vector<std::size_t>& out) {
+  const int nx = dims.x();
+  gatherSamplesAmong(
+      dims,
+      [nx](int, int, const auto& test) {
+        for (int i = 0; i < nx; ++i)
+          test(i);
+      },
+      pick, rowOffset, out);
 }
 
 /// The same, returned in a new vector.

@@ -89,27 +89,7 @@ void firstRing(const Field3<unsigned char>& valid, LevelSetWorkspace::Buffers& w
     return (i > 0 && v[n - 1]) || (i + 1 < nx && v[n + 1]) || (j > 0 && v[n - sy]) ||
            (j + 1 < ny && v[n + sy]) || (k > 0 && v[n - sz]) || (k + 1 < nz && v[n + sz]);
   };
-  // Two passes over the rows as in gatherSamples: count, then write at the row's offset.
-  std::vector<std::size_t>& offset = ws.rowOffset;
-  offset.assign(static_cast<std::size_t>(rows) + 1, 0);
-  parallelForRows(dims, [&](int j, int k) {
-    const std::size_t base = sy * static_cast<std::size_t>(j + ny * k);
-    std::size_t count = 0;
-    forCandidates(j, k, [&](int i) { count += pick(i, j, k, base + i) ? 1 : 0; });
-    offset[static_cast<std::size_t>(j + ny * k) + 1] = count;
-  });
-  for (int r = 0; r < rows; ++r)
-    offset[r + 1] += offset[r];
-  resizeWithHeadroom(front, offset[rows]);
-  parallelForRows(dims, [&](int j, int k) {
-    const std::size_t row = static_cast<std::size_t>(j + ny * k);
-    std::size_t at = offset[row];
-    if (at == offset[row + 1]) return;
-    const std::size_t base = sy * row;
-    forCandidates(j, k, [&](int i) {
-      if (pick(i, j, k, base + i)) front[at++] = base + i;
-    });
-  });
+  gatherSamplesAmong(dims, forCandidates, pick, ws.rowOffset, front);
 }
 
 }  // namespace
