@@ -9,6 +9,7 @@
 #include <tbb/parallel_for.h>
 
 #include "solver/grid/BufferGrowth.h"
+#include "solver/grid/PlanePipeline.h"
 
 namespace nbflip {
 namespace {
@@ -214,11 +215,6 @@ void computeProlongationWeights(Level& f, const Level& c) {
   });
 }
 
-/// Forward = red then black; reverse = black then red, the adjoint, so pre- and post-smoothing
-/// together are symmetric.
-/// x = 0 beforehand when zeroGuess (x itself is then never read).
-void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess);
-
 /// Red-black Gauss-Seidel update of the cells of one colour ((i + j + k) % 2 == colour) on plane
 /// k: each update reads only cells of the other colour.
 /// With zeroGuess the update acts as if x were 0 beforehand (the first sweep of a cycle), which
@@ -248,51 +244,42 @@ void relaxPlane(Level& L, int k, int colour, bool zeroGuess) {
   }
 }
 
-/// Planes per chunk of a pipelined sweep (see sweep()): long enough that the deferred planes
-/// (2 per chunk) are a small share, short enough that a 64^3 level still has 8 chunks to share.
-constexpr int kSweepChunk = 8;
-
-/// One red-black sweep, colour `first` then the other, with the second colour on plane k - 1
-/// following the first on plane k at once, while those planes are still in cache: one pass over
-/// the level instead of two. Chunks of planes run in parallel; the second colour on a chunk's
-/// first and last planes needs the neighbouring chunks' first colour, so it waits for a short
-/// second pass. Every cell is updated from the same values as in two separate half sweeps (first
-/// colour from the old second, second from the new first), so the result is that of the plain
-/// sweep, on any number of threads.
-void sweep(Level& L, int first, bool zeroGuess) {
-  const int nz = L.cells.z();
-  const int chunks = (nz + kSweepChunk - 1) / kSweepChunk;
-  const int second = 1 - first;
-  tbb::parallel_for(0, chunks, [&](int chunk) {
-    const int k0 = chunk * kSweepChunk, k1 = std::min(nz, k0 + kSweepChunk);
-    for (int k = k0; k < k1; ++k) {
-      relaxPlane(L, k, first, zeroGuess);
-      if (k - 1 > k0) relaxPlane(L, k - 1, second, false);
-    }
-  });
-  tbb::parallel_for(0, chunks, [&](int chunk) {
-    const int k0 = chunk * kSweepChunk, k1 = std::min(nz, k0 + kSweepChunk);
-    relaxPlane(L, k0, second, false);
-    if (k1 - 1 > k0) relaxPlane(L, k1 - 1, second, false);
-  });
-}
-
-void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess) {
-  for (int s = 0; s < sweeps; ++s)
-    sweep(level, reverse ? 1 : 0, zeroGuess && s == 0);
-}
-
-/// scaled = (b - A x) / (prolongation weight sum), 0 off the unknowns (scaled must be zero
-/// outside the spans already).
-void residual(const Level& L, std::vector<double>& scaled) {
+/// scaled = (b - A x) / (prolongation weight sum) on plane k, 0 off the unknowns (scaled must be
+/// zero outside the spans already).
+void residualPlane(const Level& L, int k, std::vector<double>& scaled) {
   const std::size_t sy = L.sy, sz = L.sz;
-  forEachSpanCell(L, [&](std::size_t c) {
-    const std::vector<double>& x = L.x;
-    const double r = L.b[c] - L.diag[c] * x[c] - L.off[0][c - 1] * x[c - 1] -
-                     L.off[0][c] * x[c + 1] - L.off[1][c - sy] * x[c - sy] -
-                     L.off[1][c] * x[c + sy] - L.off[2][c - sz] * x[c - sz] -
-                     L.off[2][c] * x[c + sz];
-    scaled[c] = r * L.invWeight[c];
+  const std::vector<double>& x = L.x;
+  for (int j = 0; j < L.cells.y(); ++j) {
+    const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
+    const std::size_t row = L.index(0, j, k);
+    for (int i = L.spanBegin[line]; i < L.spanEnd[line]; ++i) {
+      const std::size_t c = row + static_cast<std::size_t>(i);
+      const double r = L.b[c] - L.diag[c] * x[c] - L.off[0][c - 1] * x[c - 1] -
+                       L.off[0][c] * x[c + 1] - L.off[1][c - sy] * x[c - sy] -
+                       L.off[1][c] * x[c + sy] - L.off[2][c - sz] * x[c - sz] -
+                       L.off[2][c] * x[c + sz];
+      scaled[c] = r * L.invWeight[c];
+    }
+  }
+}
+
+/// `sweeps` red-black sweeps, each red then black, or with `reverse` black then red (the adjoint,
+/// so that pre- and post-smoothing together are symmetric); x = 0 beforehand when zeroGuess (x
+/// itself is then never read). With `scaledResidual`, the residual (residualPlane) of the result
+/// follows as the last stage. All of it is one pipelined pass over the level's planes
+/// (PlanePipeline), each half sweep and the residual reading the previous one's result on three
+/// planes: the same values, in the same order per cell, as the plain sequence of passes on any
+/// number of threads.
+void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess,
+            std::vector<double>* scaledResidual = nullptr) {
+  const int halfSweeps = 2 * sweeps;
+  const int first = reverse ? 1 : 0;
+  const int stages = halfSweeps + (scaledResidual ? 1 : 0);
+  PlanePipeline::run(level.cells.z(), stages, [&](int h, int k) {
+    if (h < halfSweeps)
+      relaxPlane(level, k, (first + h) & 1, zeroGuess && h == 0);
+    else
+      residualPlane(level, k, *scaledResidual);
   });
 }
 
@@ -395,10 +382,9 @@ void MultigridPreconditioner::cycle(int l) {
     smooth(L, kCoarsestSweeps, true, false);
     return;
   }
-  smooth(L, kSmoothingSweeps, false, true);
   // One scratch serves every level (each uses it only between its residual and restriction);
   // restriction reads cells off the spans too, so each level clears what it wrote.
-  residual(L, scaledResidual_);
+  smooth(L, kSmoothingSweeps, false, true, &scaledResidual_);
   Level& C = levels_[l + 1];
   restrictResidual(L, scaledResidual_, C);
   forEachSpanCell(L, [&](std::size_t c) { scaledResidual_[c] = 0.0; });

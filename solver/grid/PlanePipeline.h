@@ -1,0 +1,92 @@
+#pragma once
+// Several passes over the z-planes of a grid, each reading the previous pass's result on the
+// plane itself and its two neighbours (red-black Gauss-Seidel half-sweeps, then a residual),
+// run as one pass over memory: a wavefront where pass h works on plane f - h while pass 0 works
+// on plane f, so the planes one pass leaves are still in cache when the next reads them. Run
+// one after another over the whole grid, the passes read every level several times from main
+// memory; at 128^3 that was half the multigrid V-cycle's time.
+//
+// In parallel, the planes are cut into one chunk per thread, of at least minimumChunk(stages)
+// planes (each chunk boundary costs a fill, whose planes are read by every pass in turn). First
+// every chunk runs the wavefront on what it can compute alone: pass h on its planes but the h
+// nearest each neighbouring chunk (a trapezoid). Then, around every boundary between two chunks,
+// the missing triangle of (pass, plane) pairs is filled, again as a wavefront. Every pair runs
+// exactly once and sees exactly the inputs it sees when the passes run one after another, so
+// the result is that of the plain sequence on any number of threads.
+#include <algorithm>
+#include <cstddef>
+
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+namespace nbflip {
+
+/// Contract of `stage(h, k)`, for h in [0, stages) and k in [0, planes): it writes only on plane
+/// k, and reads on planes k - 1, k and k + 1 what stage h - 1 left there (for h = 0, what was
+/// there before). The pipeline runs it after stage(h - 1, k') and before stage(h + 1, k') for
+/// every |k' - k| <= 1. Calls of one stage on different planes must commute, reading nothing
+/// that another call of the same stage writes (a red-black half-sweep writes one colour and
+/// reads the other): neighbouring chunks run them concurrently, and in another order than the
+/// plain sequence.
+class PlanePipeline {
+ public:
+  /// Planes per chunk below which the fill regions of two neighbouring boundaries would meet.
+  static int minimumChunk(int stages) { return std::max(1, 2 * stages); }
+
+  /// Runs stage(h, k) for every pass h and plane k as described above, in up to `maxChunks`
+  /// chunks (as many as threads by default); with one chunk, in one wavefront on the calling
+  /// thread. The result does not depend on the number of chunks.
+  template <class Stage>
+  static void run(int planes, int stages, const Stage& stage, int maxChunks = threads()) {
+    if (planes <= 0 || stages <= 0) return;
+    const int chunks = std::max(1, std::min(maxChunks, planes / minimumChunk(stages)));
+    const int chunk = planes / chunks;  // the last chunk takes the remainder
+    if (chunks < 2) {
+      wavefront(
+          0, planes - 1, stages, [&](int) { return 0; }, [&](int) { return planes - 1; }, stage);
+      return;
+    }
+    const auto begin = [&](int c) { return c * chunk; };
+    const auto end = [&](int c) { return c + 1 == chunks ? planes : (c + 1) * chunk; };
+    // Pass h on a chunk's planes, less h planes at each side where another chunk lies.
+    tbb::parallel_for(0, chunks, [&](int c) {
+      const int k0 = begin(c), k1 = end(c) - 1;
+      const int lowMargin = c > 0 ? 1 : 0, highMargin = c + 1 < chunks ? 1 : 0;
+      wavefront(
+          k0, k1, stages, [&](int h) { return k0 + lowMargin * h; },
+          [&](int h) { return k1 - highMargin * h; }, stage);
+    });
+    // Around the boundary b between two chunks, pass h on planes [b - h, b + h - 1]: those the
+    // trapezoids left out.
+    tbb::parallel_for(1, chunks, [&](int c) {
+      const int b = begin(c);
+      wavefront(
+          b - stages, b + stages - 1, stages, [&](int h) { return b - h; },
+          [&](int h) { return b + h - 1; }, stage);
+    });
+  }
+
+ private:
+  /// The threads a parallel loop here can use: the arena's (nbflip runs each job in its own),
+  /// capped by a tbb::global_control (the benchmarks' --threads).
+  static int threads() {
+    return static_cast<int>(std::min<std::size_t>(
+        static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()),
+        tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
+  }
+
+  /// stage(h, k) for k in [lo(h), hi(h)] (within [first, last]), fronts f = first .. last +
+  /// stages - 1 in order, at each front pass h on plane f - h for h = 0, 1, ...
+  template <class Lo, class Hi, class Stage>
+  static void wavefront(int first, int last, int stages, const Lo& lo, const Hi& hi,
+                        const Stage& stage) {
+    for (int f = first; f <= last + stages - 1; ++f)
+      for (int h = 0; h < stages; ++h) {
+        const int k = f - h;
+        if (k >= std::max(first, lo(h)) && k <= std::min(last, hi(h))) stage(h, k);
+      }
+  }
+};
+
+}  // namespace nbflip
