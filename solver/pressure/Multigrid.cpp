@@ -4,6 +4,7 @@
 #include <array>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -44,18 +45,22 @@ void forEachPlane(const Level& level, const F& f) {
                     });
 }
 
-/// Calls f(c) for every storage index of a span cell (unknowns and the gaps between them) in
-/// parallel over z-planes.
+/// Calls f(c) for every storage index of a span cell (unknowns and the gaps between them) on
+/// plane k.
+template <class F>
+void forEachSpanCellOfPlane(const Level& level, int k, const F& f) {
+  for (int j = 0; j < level.cells.y(); ++j) {
+    const std::size_t line = static_cast<std::size_t>(j + k * level.cells.y());
+    const std::size_t row = level.index(0, j, k);
+    for (int i = level.spanBegin[line]; i < level.spanEnd[line]; ++i)
+      f(row + static_cast<std::size_t>(i));
+  }
+}
+
+/// forEachSpanCellOfPlane over every plane, in parallel.
 template <class F>
 void forEachSpanCell(const Level& level, const F& f) {
-  forEachPlane(level, [&](int k) {
-    for (int j = 0; j < level.cells.y(); ++j) {
-      const std::size_t line = static_cast<std::size_t>(j + k * level.cells.y());
-      const std::size_t row = level.index(0, j, k);
-      for (int i = level.spanBegin[line]; i < level.spanEnd[line]; ++i)
-        f(row + static_cast<std::size_t>(i));
-    }
-  });
+  forEachPlane(level, [&](int k) { forEachSpanCellOfPlane(level, k, f); });
 }
 
 /// Sizes `L` for `cells` with every coefficient and vector zero, reusing its memory. Everything a
@@ -263,23 +268,32 @@ void residualPlane(const Level& L, int k, std::vector<double>& scaled) {
   }
 }
 
+/// No extra stage in smooth().
+struct NoStage {};
+
 /// `sweeps` red-black sweeps, each red then black, or with `reverse` black then red (the adjoint,
 /// so that pre- and post-smoothing together are symmetric); x = 0 beforehand when zeroGuess (x
-/// itself is then never read). With `scaledResidual`, the residual (residualPlane) of the result
-/// follows as the last stage. All of it is one pipelined pass over the level's planes
-/// (PlanePipeline), each half sweep and the residual reading the previous one's result on three
-/// planes: the same values, in the same order per cell, as the plain sequence of passes on any
-/// number of threads.
-void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess,
-            std::vector<double>* scaledResidual = nullptr) {
+/// itself is then never read). before(k) and after(k), unless NoStage, are per-plane passes run
+/// ahead of the sweeps (writing plane k of x, as the prolongation does) and after them (reading
+/// x on planes k - 1 .. k + 1, as the residual does). All of it is one pipelined pass over the
+/// level's planes (PlanePipeline): the same values, in the same order per cell, as the plain
+/// sequence of passes, on any number of threads.
+template <class Before = NoStage, class After = NoStage>
+void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess, const Before& before = {},
+            const After& after = {}) {
+  constexpr int offset = std::is_same_v<Before, NoStage> ? 0 : 1;
   const int halfSweeps = 2 * sweeps;
   const int first = reverse ? 1 : 0;
-  const int stages = halfSweeps + (scaledResidual ? 1 : 0);
-  PlanePipeline::run(level.cells.z(), stages, [&](int h, int k) {
-    if (h < halfSweeps)
+  const int stages = offset + halfSweeps + (std::is_same_v<After, NoStage> ? 0 : 1);
+  PlanePipeline::run(level.cells.z(), stages, [&](int stage, int k) {
+    const int h = stage - offset;
+    if (h >= 0 && h < halfSweeps) {
       relaxPlane(level, k, (first + h) & 1, zeroGuess && h == 0);
-    else
-      residualPlane(level, k, *scaledResidual);
+    } else if (h < 0) {
+      if constexpr (offset == 1) before(k);
+    } else {
+      if constexpr (!std::is_same_v<After, NoStage>) after(k);
+    }
   });
 }
 
@@ -304,30 +318,28 @@ void restrictResidual(const Level& f, const std::vector<double>& scaled, Level& 
   });
 }
 
-/// f.x += P c.x (trilinear from the 8 nearest coarse centres; missing parents hold x = 0 and
-/// invWeight rescales the rest).
-void prolongAdd(const Level& c, Level& f) {
-  forEachPlane(f, [&](int k) {
-    for (int j = 0; j < f.cells.y(); ++j) {
-      const std::size_t line = static_cast<std::size_t>(j + k * f.cells.y());
-      for (int i = f.spanBegin[line]; i < f.spanEnd[line]; ++i) {
-        const std::size_t fc = f.index(i, j, k);
-        if (f.invWeight[fc] == 0.0) continue;
-        const std::size_t own = c.index(i >> 1, j >> 1, k >> 1);
-        const std::ptrdiff_t dx = (i & 1) ? 1 : -1;
-        const std::ptrdiff_t dy = ((j & 1) ? 1 : -1) * static_cast<std::ptrdiff_t>(c.sy);
-        const std::ptrdiff_t dz = ((k & 1) ? 1 : -1) * static_cast<std::ptrdiff_t>(c.sz);
-        const double* x = c.x.data() + own;
-        const double near = 0.75 * x[0] + 0.25 * x[dx];
-        const double nearY = 0.75 * x[dy] + 0.25 * x[dy + dx];
-        const double nearZ = 0.75 * x[dz] + 0.25 * x[dz + dx];
-        const double farYZ = 0.75 * x[dz + dy] + 0.25 * x[dz + dy + dx];
-        const double planeK = 0.75 * near + 0.25 * nearY;
-        const double planeOther = 0.75 * nearZ + 0.25 * farYZ;
-        f.x[fc] += f.invWeight[fc] * (0.75 * planeK + 0.25 * planeOther);
-      }
+/// f.x += P c.x on plane k of f (trilinear from the 8 nearest coarse centres; missing parents
+/// hold x = 0 and invWeight rescales the rest).
+void prolongAddPlane(const Level& c, Level& f, int k) {
+  for (int j = 0; j < f.cells.y(); ++j) {
+    const std::size_t line = static_cast<std::size_t>(j + k * f.cells.y());
+    for (int i = f.spanBegin[line]; i < f.spanEnd[line]; ++i) {
+      const std::size_t fc = f.index(i, j, k);
+      if (f.invWeight[fc] == 0.0) continue;
+      const std::size_t own = c.index(i >> 1, j >> 1, k >> 1);
+      const std::ptrdiff_t dx = (i & 1) ? 1 : -1;
+      const std::ptrdiff_t dy = ((j & 1) ? 1 : -1) * static_cast<std::ptrdiff_t>(c.sy);
+      const std::ptrdiff_t dz = ((k & 1) ? 1 : -1) * static_cast<std::ptrdiff_t>(c.sz);
+      const double* x = c.x.data() + own;
+      const double near = 0.75 * x[0] + 0.25 * x[dx];
+      const double nearY = 0.75 * x[dy] + 0.25 * x[dy + dx];
+      const double nearZ = 0.75 * x[dz] + 0.25 * x[dz + dx];
+      const double farYZ = 0.75 * x[dz + dy] + 0.25 * x[dz + dy + dx];
+      const double planeK = 0.75 * near + 0.25 * nearY;
+      const double planeOther = 0.75 * nearZ + 0.25 * farYZ;
+      f.x[fc] += f.invWeight[fc] * (0.75 * planeK + 0.25 * planeOther);
     }
-  });
+  }
 }
 
 }  // namespace
@@ -383,14 +395,15 @@ void MultigridPreconditioner::cycle(int l) {
     return;
   }
   // One scratch serves every level (each uses it only between its residual and restriction);
-  // restriction reads cells off the spans too, so each level clears what it wrote.
-  smooth(L, kSmoothingSweeps, false, true, &scaledResidual_);
+  // restriction reads cells off the spans too, so each level clears what it wrote before the
+  // next level uses it.
+  std::vector<double>& scaled = scaledResidual_;
+  smooth(L, kSmoothingSweeps, false, true, NoStage{}, [&](int k) { residualPlane(L, k, scaled); });
   Level& C = levels_[l + 1];
-  restrictResidual(L, scaledResidual_, C);
-  forEachSpanCell(L, [&](std::size_t c) { scaledResidual_[c] = 0.0; });
+  restrictResidual(L, scaled, C);
+  forEachSpanCell(L, [&](std::size_t c) { scaled[c] = 0.0; });
   cycle(l + 1);
-  prolongAdd(C, L);
-  smooth(L, kSmoothingSweeps, true, false);
+  smooth(L, kSmoothingSweeps, true, false, [&](int k) { prolongAddPlane(C, L, k); });
 }
 
 void MultigridPreconditioner::apply(const std::vector<double>& r, std::vector<double>& z) {
