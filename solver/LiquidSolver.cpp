@@ -509,11 +509,7 @@ void LiquidSolver::closeThinSolids(double t) {
 void LiquidSolver::advectParticles(double dt) {
   // Only the solid push reads the positions before the step (copy-assignment reuses capacity).
   if (!obstacles_.empty()) copyWithHeadroom(previousPositions_, particles_.position);
-  forEachIndex(particles_.size(), [&](std::size_t p) {
-    // A forward trace is a backtrace with negative time.
-    const Vec3d x = particles_.position[p].cast<double>();
-    particles_.position[p] = backtrace(velocity_, x, -dt).cast<float>();
-  });
+  tracePoints(velocity_, dt, particles_.position);
   // Solids first, while particle indices still match previousPositions_; the push keeps
   // particles inside the domain box itself.
   pushParticlesOutOfSolids(time_ + dt);

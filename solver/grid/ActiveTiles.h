@@ -54,32 +54,43 @@ class ActiveTiles {
   std::size_t nonAirCells_ = 0;
 };
 
-/// Visits the samples of a field with `dims` (cells or faces of the tiles' grid) row by row, each
-/// row cut at tile borders: a stretch [i0, i1) of row (j, k) that lies in an air tile goes to
-/// air(i0, i1, j, k) in one call, every other sample to each(i, j, k). Without tiles (the dense
-/// path) every sample goes to each. Parallel over rows.
-template <class Air, class Each>
-void forEachSampleByTile(const Vec3i& dims, const ActiveTiles* tiles, const Air& air,
-                         const Each& each) {
+/// Visits the rows of a field with `dims` (cells or faces of the tiles' grid), each row cut at
+/// tile borders: a stretch [i0, i1) of row (j, k) that lies in an air tile goes to
+/// air(i0, i1, j, k), every other tile's stretch to other(i0, i1, j, k) (neighbouring non-air
+/// stretches of a row may come in one call). Without tiles (the dense path) each row is one
+/// `other` stretch. Parallel over rows.
+template <class Air, class Other>
+void forEachStretchByTile(const Vec3i& dims, const ActiveTiles* tiles, const Air& air,
+                          const Other& other) {
   const int nx = dims.x();
   parallelForRows(dims, [&](int j, int k) {
     if (!tiles) {
-      for (int i = 0; i < nx; ++i)
-        each(i, j, k);
+      other(0, nx, j, k);
       return;
     }
     const int tj = tiles->tileOf(j, 1), tk = tiles->tileOf(k, 2);
+    int open = 0;  // start of the non-air stretch not yet handed over
     for (int i = 0; i < nx;) {
       const int ti = tiles->tileOf(i, 0);
       const int end = ti + 1 == tiles->tiles().x() ? nx : (ti + 1) * ActiveTiles::kTile;
       if (tiles->kind(ti, tj, tk) == ActiveTiles::Kind::Air) {
+        if (open < i) other(open, i, j, k);
         air(i, end, j, k);
-        i = end;
-        continue;
+        open = end;
       }
-      for (; i < end; ++i)
-        each(i, j, k);
+      i = end;
     }
+    if (open < nx) other(open, nx, j, k);
+  });
+}
+
+/// forEachStretchByTile with every sample of a non-air stretch going to each(i, j, k).
+template <class Air, class Each>
+void forEachSampleByTile(const Vec3i& dims, const ActiveTiles* tiles, const Air& air,
+                         const Each& each) {
+  forEachStretchByTile(dims, tiles, air, [&](int i0, int i1, int j, int k) {
+    for (int i = i0; i < i1; ++i)
+      each(i, j, k);
   });
 }
 

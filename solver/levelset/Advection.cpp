@@ -8,9 +8,11 @@
 #include <cstddef>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "solver/grid/MacStencil.h"
 #include "solver/grid/ParallelLoops.h"
+#include "solver/grid/PointBatch.h"
 
 namespace nbflip {
 namespace {
@@ -33,6 +35,17 @@ class Sampler {
       s[a] = axisStencil(world[a] * invH_ - shift_[a], n_[a]);
     return trilinear(data_, sy_, sz_, s[0], s[1], s[2]);
   }
+  /// The same at every lane's point, into out.
+  void operator()(const PointLanes& world, double* out) const {
+    AxisLanes s[3];
+    for (int a = 0; a < 3; ++a) {
+      double q[kLanes];
+      for (int l = 0; l < kLanes; ++l)
+        q[l] = world.x[a][l] * invH_ - shift_[a];
+      axisLanes(q, n_[a], s[a]);
+    }
+    trilinearLanes(data_, sy_, sz_, s[0], s[1], s[2], out);
+  }
 
  private:
   const float* data_;
@@ -47,6 +60,9 @@ class VelocitySampler {
  public:
   explicit VelocitySampler(const MacGrid& v) : grid_(v), layout_(v.geometry()) {}
   Vec3d operator()(const Vec3d& x) const { return MacStencil(layout_, x).sample(layout_, grid_); }
+  void operator()(const PointLanes& x, PointLanes& out) const {
+    sampleMacLanes(layout_, grid_, x, out);
+  }
   /// The velocity at sample idx of a field at `loc` on the velocity's own grid.
   Vec3d atSample(Location loc, const Vec3i& idx) const {
     return MacStencil::atSample(layout_, loc, idx).sample(layout_, grid_);
@@ -65,12 +81,21 @@ Vec3d ralston3(const VelocitySampler& velocity, const Vec3d& x, double dt) {
   return x - dt * ((2.0 / 9.0) * k1 + (3.0 / 9.0) * k2 + (4.0 / 9.0) * k3);
 }
 
-// The midpoint (RK2) backtrace for grid advection: two velocity samples instead of Ralston's
-// three. The grid fields NB-FLIP advects are smooth (the deep interior's velocity, a signed
-// distance), where second order is as accurate as the trilinear sampling that follows, and this
-// is the largest cost of advect_grid; particles keep the third-order trace.
-Vec3d midpoint2(const VelocitySampler& velocity, const Vec3d& x, const Vec3d& k1, double dt) {
-  return x - dt * velocity(x - 0.5 * dt * k1);
+/// The feet of the midpoint traces from points x with midpoints mid, and src sampled there. One
+/// function, in an AVX2 build and a baseline one picked at load time by the CPU (both without
+/// FMA, so the same values): the lane loops run 4 doubles or 8 floats per instruction where the
+/// CPU has it.
+__attribute__((target_clones("avx2", "default"))) void traceFeet(const VelocitySampler& velocity,
+                                                                 const Sampler& sample,
+                                                                 const PointLanes& x,
+                                                                 const PointLanes& mid, double dt,
+                                                                 double* value) {
+  PointLanes k2, foot;
+  velocity(mid, k2);
+  for (int a = 0; a < 3; ++a)
+    for (int l = 0; l < kLanes; ++l)
+      foot.x[a][l] = x.x[a][l] - dt * k2.x[a][l];
+  sample(foot, value);
 }
 
 void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double dt,
@@ -99,21 +124,70 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
   const ActiveTiles* tiles = sameGrid ? region->tiles : nullptr;
   if (tiles && tiles->cells() != region->phi.dims())
     throw std::runtime_error("advect: the region's tiles were built on another grid");
+  // The midpoint (RK2) backtrace: two velocity samples instead of Ralston's three. The grid
+  // fields NB-FLIP advects are smooth (the deep interior's velocity, a signed distance), where
+  // second order is as accurate as the trilinear sampling that follows, and this is the largest
+  // cost of advect_grid; particles keep the third-order trace. Samples to trace are collected
+  // along a row and traced kLanes at a time (PointBatch.h): per lane the scalar arithmetic.
+  const double halfDt = 0.5 * dt;
+  const auto traceLanes = [&](const int* is, int count, int j, int k) {
+    PointLanes x, mid;
+    for (int l = 0; l < kLanes; ++l) {
+      const int i = is[l < count ? l : 0];
+      const Vec3d p = dst.position(i, j, k);
+      const Vec3d k1 = onVelocityGrid ? velocity.atSample(loc, Vec3i(i, j, k)) : velocity(p);
+      for (int a = 0; a < 3; ++a) {
+        x.x[a][l] = p[a];
+        mid.x[a][l] = p[a] - halfDt * k1[a];
+      }
+    }
+    double value[kLanes];
+    traceFeet(velocity, sample, x, mid, dt, value);
+    for (int l = 0; l < count; ++l)
+      dst(is[l], j, k) = static_cast<float>(value[l]);
+  };
   // With tiles, an air tile's stretch of a row is a plain copy.
-  forEachSampleByTile(
+  forEachStretchByTile(
       dst.dims(), tiles,
       [&](int i0, int i1, int j, int k) {
         std::copy(&src(i0, j, k), &src(i0, j, k) + (i1 - i0), &dst(i0, j, k));
       },
-      [&](int i, int j, int k) {
-        const Vec3d x = dst.position(i, j, k);
-        if (region && regionPhi(i, j, k, x) >= region->maxPhi) {
-          dst(i, j, k) = src(i, j, k);
-          return;
+      [&](int i0, int i1, int j, int k) {
+        int pending[kLanes];
+        int count = 0;
+        for (int i = i0; i < i1; ++i) {
+          if (region && regionPhi(i, j, k, dst.position(i, j, k)) >= region->maxPhi) {
+            dst(i, j, k) = src(i, j, k);
+            continue;
+          }
+          pending[count++] = i;
+          if (count == kLanes) {
+            traceLanes(pending, count, j, k);
+            count = 0;
+          }
         }
-        const Vec3d k1 = onVelocityGrid ? velocity.atSample(loc, Vec3i(i, j, k)) : velocity(x);
-        dst(i, j, k) = static_cast<float>(sample(midpoint2(velocity, x, k1, dt)));
+        if (count > 0) traceLanes(pending, count, j, k);
       });
+}
+
+/// ralston3 at every lane's point, into out.
+__attribute__((target_clones("avx2", "default"))) void ralston3Lanes(
+    const VelocitySampler& velocity, const PointLanes& x, double dt, PointLanes& out) {
+  PointLanes k1, k2, k3, p;
+  velocity(x, k1);
+  const double half = 0.5 * dt, threeQuarters = 0.75 * dt;
+  for (int a = 0; a < 3; ++a)
+    for (int l = 0; l < kLanes; ++l)
+      p.x[a][l] = x.x[a][l] - half * k1.x[a][l];
+  velocity(p, k2);
+  for (int a = 0; a < 3; ++a)
+    for (int l = 0; l < kLanes; ++l)
+      p.x[a][l] = x.x[a][l] - threeQuarters * k2.x[a][l];
+  velocity(p, k3);
+  for (int a = 0; a < 3; ++a)
+    for (int l = 0; l < kLanes; ++l)
+      out.x[a][l] = x.x[a][l] - dt * ((2.0 / 9.0) * k1.x[a][l] + (3.0 / 9.0) * k2.x[a][l] +
+                                      (4.0 / 9.0) * k3.x[a][l]);
 }
 
 void requireFinite(double dt, const char* who) {
@@ -125,6 +199,32 @@ void requireFinite(double dt, const char* who) {
 
 Vec3d backtrace(const MacGrid& velocity, const Vec3d& x, double dt) {
   return ralston3(VelocitySampler(velocity), x, dt);
+}
+
+void tracePoints(const MacGrid& velocity, double dt, std::vector<Vec3f>& points) {
+  requireFinite(dt, "tracePoints");
+  const VelocitySampler sampler(velocity);
+  const std::size_t n = points.size();
+  const std::size_t batches = (n + kLanes - 1) / kLanes;
+  // 256 batches (2048 points) per task, as forEachIndex's particle grain.
+  forEachIndex(
+      batches,
+      [&](std::size_t b) {
+        const std::size_t first = b * kLanes;
+        const int count = static_cast<int>(std::min<std::size_t>(kLanes, n - first));
+        PointLanes x, out;
+        for (int l = 0; l < kLanes; ++l) {
+          const Vec3f& p = points[first + static_cast<std::size_t>(l < count ? l : 0)];
+          for (int a = 0; a < 3; ++a)
+            x.x[a][l] = static_cast<double>(p[a]);
+        }
+        ralston3Lanes(sampler, x, -dt, out);
+        for (int l = 0; l < count; ++l)
+          points[first + static_cast<std::size_t>(l)] =
+              Vec3f(static_cast<float>(out.x[0][l]), static_cast<float>(out.x[1][l]),
+                    static_cast<float>(out.x[2][l]));
+      },
+      256);
 }
 
 void advectScalar(const Field3<float>& src, const MacGrid& velocity, double dt, Field3<float>& dst,

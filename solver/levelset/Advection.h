@@ -1,6 +1,8 @@
 #pragma once
 // Semi-Lagrangian advection of grid quantities (NB-FLIP's u^0 and phi^0) with a second-order
 // backtrace through the velocity field, and the third-order trace particles move with.
+#include <vector>
+
 #include "solver/grid/ActiveTiles.h"
 #include "solver/grid/MacGrid.h"
 
@@ -9,6 +11,10 @@ namespace nbflip {
 /// Position at time t - dt of the point that is at x at time t (Ralston's RK3 through
 /// `velocity`, trilinear on each face component, constant past the grid border).
 Vec3d backtrace(const MacGrid& velocity, const Vec3d& x, double dt);
+
+/// points[p] = backtrace(velocity, points[p], -dt) for every p (forward by dt), bit for bit, in
+/// batches of points traced together (PointBatch.h). Parallel over batches.
+void tracePoints(const MacGrid& velocity, double dt, std::vector<Vec3f>& points);
 
 /// Where advection is needed: samples where `phi` (cell-centred, interpolated) is below maxPhi.
 /// NB-FLIP reads u^0 and phi^0 only in and near the liquid, so the air far from it is skipped.

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
+#include <vector>
 
 #include "LevelSetTestUtil.h"
 #include "solver/levelset/Advection.h"
@@ -185,6 +186,57 @@ TEST(Advection, SameResultOnOneAndTwoThreads) {
   withThreads(1, [&] { advectScalar(src, vel, 0.07, one); });
   withThreads(2, [&] { advectScalar(src, vel, 0.07, two); });
   EXPECT_EQ(one.array().values(), two.array().values());
+}
+
+MacGrid swirl(const GridGeometry& g) {
+  MacGrid vel(g);
+  setField(vel.u(), [](const Vec3d& x) { return 3.0 * std::sin(4 * x.y()); });
+  setField(vel.v(), [](const Vec3d& x) { return 2.0 * std::cos(3 * x.z()) - x.x(); });
+  setField(vel.w(), [](const Vec3d& x) { return 4.0 * x.x() * x.y() - 1.0; });
+  return vel;
+}
+
+TEST(Advection, BatchedPointTracesAreThoseOfTheScalarBacktraceBitForBit) {
+  // 8 points per batch: counts that fill none, one and several batches, some partly; points
+  // inside, on the border and outside the grid (clamped stencils).
+  const GridGeometry g = cubeGrid(20, 0.05);
+  const MacGrid vel = swirl(g);
+  for (const std::size_t n : {std::size_t(1), std::size_t(8), std::size_t(13), std::size_t(101)}) {
+    std::vector<Vec3f> points(n);
+    for (std::size_t p = 0; p < n; ++p)
+      points[p] = Vec3f(-0.1f + 0.013f * p, 0.5f + 0.3f * std::sin(float(p)),
+                        p % 5 == 0 ? 1.2f : 0.009f * p);
+    std::vector<Vec3f> expected(n);
+    for (std::size_t p = 0; p < n; ++p)
+      expected[p] = backtrace(vel, points[p].cast<double>(), -0.03).cast<float>();
+    withThreads(2, [&] { tracePoints(vel, 0.03, points); });
+    for (std::size_t p = 0; p < n; ++p)
+      for (int a = 0; a < 3; ++a)
+        EXPECT_EQ(points[p][a], expected[p][a]) << "point " << p << " of " << n << " axis " << a;
+  }
+}
+
+TEST(Advection, AGridSampleIsTheMidpointTraceOfTheFieldThroughTheVelocity) {
+  // advectScalar against the formula, src(x - dt u(x - dt/2 u(x))), evaluated through the
+  // public interpolation (the first velocity sample is taken on the sample's own stencil,
+  // equal to the interpolated one up to round-off).
+  const GridGeometry g = cubeGrid(20, 0.05);
+  const MacGrid vel = swirl(g);
+  CellField src = makeCellField(g);
+  setField(src, [](const Vec3d& x) { return std::sin(5 * x.x()) * x.z() + x.y(); });
+  CellField out;
+  const double dt = 0.02;
+  advectScalar(src, vel, dt, out);
+  double worst = 0.0;
+  for (int k = 0; k < 20; ++k)
+    for (int j = 0; j < 20; ++j)
+      for (int i = 0; i < 20; ++i) {
+        const Vec3d x = src.position(i, j, k);
+        const Vec3d mid = x - 0.5 * dt * vel.velocity(x);
+        const double expected = src.interpolate(x - dt * vel.velocity(mid));
+        worst = std::max(worst, std::abs(out(i, j, k) - expected));
+      }
+  EXPECT_LT(worst, 1e-5);
 }
 
 TEST(Advection, RejectsBadInput) {

@@ -1,0 +1,73 @@
+#pragma once
+// Trilinear sampling at a batch of points at once: the arithmetic of MacStencil.h (axisStencil,
+// trilinear, MacStencil::sample), lane by lane in the same order, so each lane gives the scalar
+// path's value bit for bit. Each step is a loop over the lanes of fixed length, which the
+// compiler turns into vector instructions; the scalar path spends most of a sample's time in
+// index arithmetic and conversions that a batch does 2 to 8 points per instruction. Semi-
+// Lagrangian advection traces hundreds of thousands of samples per substep through these.
+#include <algorithm>
+#include <cstddef>
+
+#include "solver/grid/MacStencil.h"
+
+namespace nbflip {
+
+/// Points per batch. Lanes past a batch's count hold copies of lane 0 (valid points) so that no
+/// loop needs a bound other than this.
+constexpr int kLanes = 8;
+
+/// Coordinates of up to kLanes points, one array per axis.
+struct PointLanes {
+  double x[3][kLanes];
+};
+
+/// One axis of the trilinear stencils of a batch (AxisStencil per lane).
+struct AxisLanes {
+  int lo[kLanes], hi[kLanes];
+  double w[kLanes];
+};
+
+/// axisStencil(q[l], n) for every lane.
+inline void axisLanes(const double* q, int n, AxisLanes& s) {
+  const double last = double(n - 1);
+  for (int l = 0; l < kLanes; ++l) {
+    const double v = q[l] > 0.0 ? std::min(q[l], last) : 0.0;
+    const int lo = std::min(static_cast<int>(v), n - 1);
+    s.lo[l] = lo;
+    s.hi[l] = std::min(lo + 1, n - 1);
+    s.w[l] = v - lo;
+  }
+}
+
+/// trilinear(data, sy, sz, x[l], y[l], z[l]) for every lane, into out. Each lane's blend follows
+/// its own loads directly: staging the loads in a lane array for a vector blend made every vector
+/// read of it wait for eight scalar stores to drain (no store-to-load forwarding across them),
+/// which cost more than the blend.
+inline void trilinearLanes(const float* data, std::size_t sy, std::size_t sz, const AxisLanes& x,
+                           const AxisLanes& y, const AxisLanes& z, double* out) {
+  for (int l = 0; l < kLanes; ++l)
+    out[l] =
+        trilinear(data, sy, sz, AxisStencil{x.lo[l], x.hi[l], x.w[l]},
+                  AxisStencil{y.lo[l], y.hi[l], y.w[l]}, AxisStencil{z.lo[l], z.hi[l], z.w[l]});
+}
+
+/// The velocity of `v` at every lane's point: MacStencil(layout, p).sample(layout, v) per lane.
+inline void sampleMacLanes(const MacLayout& layout, const MacGrid& v, const PointLanes& p,
+                           PointLanes& out) {
+  AxisLanes face[3], cell[3];
+  for (int a = 0; a < 3; ++a) {
+    double q[kLanes], qc[kLanes];
+    for (int l = 0; l < kLanes; ++l) {
+      q[l] = p.x[a][l] * layout.invH() - layout.originH()[a];
+      qc[l] = q[l] - 0.5;
+    }
+    axisLanes(q, layout.cells()[a] + 1, face[a]);
+    axisLanes(qc, layout.cells()[a], cell[a]);
+  }
+  for (int c = 0; c < 3; ++c)
+    trilinearLanes(v[c].array().data(), layout.rowStride(c), layout.slabStride(c),
+                   c == 0 ? face[0] : cell[0], c == 1 ? face[1] : cell[1],
+                   c == 2 ? face[2] : cell[2], out.x[c]);
+}
+
+}  // namespace nbflip
