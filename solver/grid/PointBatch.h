@@ -51,23 +51,35 @@ inline void trilinearLanes(const float* data, std::size_t sy, std::size_t sz, co
                   AxisStencil{y.lo[l], y.hi[l], y.w[l]}, AxisStencil{z.lo[l], z.hi[l], z.w[l]});
 }
 
+/// MacStencil(layout, p) per lane: the face and cell-centre stencils along each axis.
+struct MacLanes {
+  AxisLanes face[3], cell[3];
+
+  MacLanes(const MacLayout& layout, const PointLanes& p) {
+    for (int a = 0; a < 3; ++a) {
+      double q[kLanes], qc[kLanes];
+      for (int l = 0; l < kLanes; ++l) {
+        q[l] = p.x[a][l] * layout.invH() - layout.originH()[a];
+        qc[l] = q[l] - 0.5;
+      }
+      axisLanes(q, layout.cells()[a] + 1, face[a]);
+      axisLanes(qc, layout.cells()[a], cell[a]);
+    }
+  }
+
+  /// MacStencil::sample(layout, v) per lane, into out.
+  void sample(const MacLayout& layout, const MacGrid& v, PointLanes& out) const {
+    for (int c = 0; c < 3; ++c)
+      trilinearLanes(v[c].array().data(), layout.rowStride(c), layout.slabStride(c),
+                     c == 0 ? face[0] : cell[0], c == 1 ? face[1] : cell[1],
+                     c == 2 ? face[2] : cell[2], out.x[c]);
+  }
+};
+
 /// The velocity of `v` at every lane's point: MacStencil(layout, p).sample(layout, v) per lane.
 inline void sampleMacLanes(const MacLayout& layout, const MacGrid& v, const PointLanes& p,
                            PointLanes& out) {
-  AxisLanes face[3], cell[3];
-  for (int a = 0; a < 3; ++a) {
-    double q[kLanes], qc[kLanes];
-    for (int l = 0; l < kLanes; ++l) {
-      q[l] = p.x[a][l] * layout.invH() - layout.originH()[a];
-      qc[l] = q[l] - 0.5;
-    }
-    axisLanes(q, layout.cells()[a] + 1, face[a]);
-    axisLanes(qc, layout.cells()[a], cell[a]);
-  }
-  for (int c = 0; c < 3; ++c)
-    trilinearLanes(v[c].array().data(), layout.rowStride(c), layout.slabStride(c),
-                   c == 0 ? face[0] : cell[0], c == 1 ? face[1] : cell[1],
-                   c == 2 ? face[2] : cell[2], out.x[c]);
+  MacLanes(layout, p).sample(layout, v, out);
 }
 
 }  // namespace nbflip
