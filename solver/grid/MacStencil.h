@@ -44,6 +44,33 @@ inline double trilinear(const float* data, std::size_t sy, std::size_t sz, const
   return c0 + (c1 - c0) * wz;
 }
 
+/// trilinear() when every axis stencil with lo == hi has its blend skipped: for the stencils of
+/// MacStencil::atSample, half of whose axes sit on a sample, a third of the loads and blends.
+/// Equal to trilinear() bit for bit but for the sign of a zero (a + (a - a) w is +0 for a = -0),
+/// which no sum or product downstream can tell from -0 once added to a nonzero value.
+inline double trilinearOnSamples(const float* data, std::size_t sy, std::size_t sz,
+                                 const AxisStencil& x, const AxisStencil& y, const AxisStencil& z) {
+  const std::size_t x0 = x.lo, x1 = x.hi;
+  const std::size_t y0 = sy * y.lo, y1 = sy * y.hi;
+  const std::size_t z0 = sz * z.lo, z1 = sz * z.hi;
+  const float wx = static_cast<float>(x.w), wy = static_cast<float>(y.w);
+  const float wz = static_cast<float>(z.w);
+  auto edge = [&](std::size_t yy, std::size_t zz) {
+    const float a = data[x0 + yy + zz];
+    if (x0 == x1) return a;
+    const float b = data[x1 + yy + zz];
+    return a + (b - a) * wx;
+  };
+  auto plane = [&](std::size_t zz) {
+    const float e0 = edge(y0, zz);
+    if (y0 == y1) return e0;
+    return e0 + (edge(y1, zz) - e0) * wy;
+  };
+  const float c0 = plane(z0);
+  if (z0 == z1) return c0;
+  return c0 + (plane(z1) - c0) * wz;
+}
+
 /// Where the samples of a MAC grid are: cells, 1/h and origin/h, and each face array's strides.
 class MacLayout {
  public:
@@ -112,6 +139,14 @@ struct MacStencil {
   double sample(const MacLayout& layout, int c, const float* data) const {
     return trilinear(data, layout.rowStride(c), layout.slabStride(c), along(c, 0), along(c, 1),
                      along(c, 2));
+  }
+  /// sample() through trilinearOnSamples: for stencils from atSample.
+  Vec3d sampleOnSamples(const MacLayout& layout, const MacGrid& v) const {
+    Vec3d out;
+    for (int c = 0; c < 3; ++c)
+      out[c] = trilinearOnSamples(v[c].array().data(), layout.rowStride(c), layout.slabStride(c),
+                                  along(c, 0), along(c, 1), along(c, 2));
+    return out;
   }
   /// The velocity of `v` at the point.
   Vec3d sample(const MacLayout& layout, const MacGrid& v) const {

@@ -65,7 +65,7 @@ class VelocitySampler {
   }
   /// The velocity at sample idx of a field at `loc` on the velocity's own grid.
   Vec3d atSample(Location loc, const Vec3i& idx) const {
-    return MacStencil::atSample(layout_, loc, idx).sample(layout_, grid_);
+    return MacStencil::atSample(layout_, loc, idx).sampleOnSamples(layout_, grid_);
   }
   const GridGeometry& geometry() const { return grid_.geometry(); }
 

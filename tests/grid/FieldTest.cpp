@@ -99,7 +99,13 @@ TEST(MacStencil, AtASampleEqualsTheGeneralStencilAtItsPosition) {
     for (int k = 0; k < samples.dims().z(); ++k)
       for (int j = 0; j < samples.dims().y(); ++j)
         for (int i = 0; i < samples.dims().x(); ++i) {  // border samples included
-          const Vec3d fast = MacStencil::atSample(layout, loc, Vec3i(i, j, k)).sample(layout, v);
+          const MacStencil st = MacStencil::atSample(layout, loc, Vec3i(i, j, k));
+          const Vec3d fast = st.sample(layout, v);
+          // Skipping the blends of axes on a sample changes nothing (-0 == +0 here).
+          const Vec3d skipped = st.sampleOnSamples(layout, v);
+          for (int c = 0; c < 3; ++c)
+            ASSERT_EQ(skipped[c], fast[c])
+                << "component " << c << " at " << i << " " << j << " " << k;
           const Vec3d general = MacStencil(layout, samples.position(i, j, k)).sample(layout, v);
           const Vec3d reference = v.velocity(samples.position(i, j, k));
           ASSERT_LT((fast - general).cwiseAbs().maxCoeff(), 1e-6) << i << " " << j << " " << k;
