@@ -26,15 +26,31 @@ inline AxisStencil axisStencil(double q, int n) {
   return {lo, std::min(lo + 1, n - 1), q - lo};
 }
 
+/// Offsets of a trilinear stencil's corners along each axis in an array with row stride sy and
+/// slab stride sz, and the blend weights in float.
+struct TrilinearCorners {
+  std::size_t x0, x1, y0, y1, z0, z1;
+  float wx, wy, wz;
+  TrilinearCorners(std::size_t sy, std::size_t sz, const AxisStencil& x, const AxisStencil& y,
+                   const AxisStencil& z)
+      : x0(x.lo),
+        x1(x.hi),
+        y0(sy * y.lo),
+        y1(sy * y.hi),
+        z0(sz * z.lo),
+        z1(sz * z.hi),
+        wx(static_cast<float>(x.w)),
+        wy(static_cast<float>(y.w)),
+        wz(static_cast<float>(z.w)) {}
+};
+
 /// Trilinear value of a float array with row stride sy and slab stride sz. The blend runs in
 /// float, the precision of the data: no conversions in the innermost loop of advection.
 inline double trilinear(const float* data, std::size_t sy, std::size_t sz, const AxisStencil& x,
                         const AxisStencil& y, const AxisStencil& z) {
-  const std::size_t x0 = x.lo, x1 = x.hi;
-  const std::size_t y0 = sy * y.lo, y1 = sy * y.hi;
-  const std::size_t z0 = sz * z.lo, z1 = sz * z.hi;
-  const float wx = static_cast<float>(x.w), wy = static_cast<float>(y.w);
-  const float wz = static_cast<float>(z.w);
+  const TrilinearCorners t(sy, sz, x, y, z);
+  const std::size_t x0 = t.x0, x1 = t.x1, y0 = t.y0, y1 = t.y1, z0 = t.z0, z1 = t.z1;
+  const float wx = t.wx, wy = t.wy, wz = t.wz;
   auto edge = [&](std::size_t yy, std::size_t zz) {
     const float a = data[x0 + yy + zz], b = data[x1 + yy + zz];
     return a + (b - a) * wx;
@@ -50,11 +66,9 @@ inline double trilinear(const float* data, std::size_t sy, std::size_t sz, const
 /// which no sum or product downstream can tell from -0 once added to a nonzero value.
 inline double trilinearOnSamples(const float* data, std::size_t sy, std::size_t sz,
                                  const AxisStencil& x, const AxisStencil& y, const AxisStencil& z) {
-  const std::size_t x0 = x.lo, x1 = x.hi;
-  const std::size_t y0 = sy * y.lo, y1 = sy * y.hi;
-  const std::size_t z0 = sz * z.lo, z1 = sz * z.hi;
-  const float wx = static_cast<float>(x.w), wy = static_cast<float>(y.w);
-  const float wz = static_cast<float>(z.w);
+  const TrilinearCorners t(sy, sz, x, y, z);
+  const std::size_t x0 = t.x0, x1 = t.x1, y0 = t.y0, y1 = t.y1, z0 = t.z0, z1 = t.z1;
+  const float wx = t.wx, wy = t.wy, wz = t.wz;
   auto edge = [&](std::size_t yy, std::size_t zz) {
     const float a = data[x0 + yy + zz];
     if (x0 == x1) return a;
