@@ -706,7 +706,8 @@ void LiquidSolver::combineVelocities() {
     const auto& up = particleVelocity_[a];
     const auto& mask = particleMask_[a];
     const auto& u0 = gridAdvected_[a];
-    forEachSampleByTile(
+    const int nCells = liquidPhi_.dims()[a];
+    forEachStretchByTile(
         out.dims(), tiles,
         [&](int i0, int i1, int j, int k) {
           const std::size_t f0 = out.index(i0, j, k), f1 = f0 + static_cast<std::size_t>(i1 - i0);
@@ -718,25 +719,37 @@ void LiquidSolver::combineVelocities() {
           std::fill(valid.array().data() + f0, valid.array().data() + f1,
                     static_cast<unsigned char>(0));
         },
-        [&](int i, int j, int k) {
-          const std::size_t f = out.index(i, j, k);
-          if (nb) {
-            // The sharp switch of NB-FLIP (paper Eq. 5): particle velocity in the combination
-            // band, the advected grid velocity deeper inside. A smooth blend would inject energy.
-            const double phiFace = cellFieldAtFace(liquidPhi_, a, i, j, k);
-            if (phiFace >= -r && mask[f]) {
-              out[f] = up[f];
-              valid[f] = 1;
-            } else if (phiFace < -r) {
-              out[f] = u0[f];
-              valid[f] = 1;
-            } else {
-              out[f] = u0[f];
-              valid[f] = 0;
+        [&](int i0, int i1, int j, int k) {
+          const std::size_t f0 = out.index(i0, j, k);
+          if (!nb) {
+            for (std::size_t f = f0; f < f0 + static_cast<std::size_t>(i1 - i0); ++f) {
+              out[f] = mask[f] ? up[f] : 0.0f;
+              valid[f] = mask[f];
             }
-          } else {
-            out[f] = mask[f] ? up[f] : 0.0f;
-            valid[f] = mask[f];
+            return;
+          }
+          // phi at face (i, j, k) is cellFieldAtFace's mean of the cells below and above it
+          // along a (clamped at the sides): along x two entries of one cell row, along y or z
+          // the same entry of two rows.
+          const float* phi = liquidPhi_.array().data();
+          const int jLo = a == 1 ? std::max(0, j - 1) : j,
+                    jHi = a == 1 ? std::min(nCells - 1, j) : j;
+          const int kLo = a == 2 ? std::max(0, k - 1) : k,
+                    kHi = a == 2 ? std::min(nCells - 1, k) : k;
+          const float* lowRow = phi + liquidPhi_.index(0, jLo, kLo);
+          const float* highRow = phi + liquidPhi_.index(0, jHi, kHi);
+          for (int i = i0; i < i1; ++i) {
+            const std::size_t f = f0 + static_cast<std::size_t>(i - i0);
+            const float mean =
+                a == 0 ? 0.5f * (lowRow[std::max(0, i - 1)] + highRow[std::min(nCells - 1, i)])
+                       : 0.5f * (lowRow[i] + highRow[i]);
+            const double phiFace = mean;
+            // The sharp switch of NB-FLIP (paper Eq. 5): particle velocity in the combination
+            // band, the advected grid velocity deeper inside, and u^0 marked invalid where the
+            // band has no particle data. A smooth blend would inject energy.
+            const bool fromParticles = phiFace >= -r && mask[f];
+            out[f] = fromParticles ? up[f] : u0[f];
+            valid[f] = fromParticles || phiFace < -r;
           }
         });
   }
