@@ -141,17 +141,8 @@ void makeFloatingComponentsCompatible(PoissonSystem& sys, std::vector<char>& anc
           root == static_cast<std::int32_t>(r) ? sys.floatingComponentCount++ : parent[root];
     }
   }
-  if (sys.floatingComponentCount == 0) return;
-  // Rare (a sealed, completely full container): plain allocation is fine here.
-  std::vector<double> sum(sys.floatingComponentCount, 0.0);
-  std::vector<double> count(sys.floatingComponentCount, 0.0);
-  for (std::size_t r = 0; r < n; ++r)
-    if (const std::int32_t c = sys.floatingComponent[r]; c >= 0) {
-      sum[c] += sys.rhs[r];
-      count[c] += 1.0;
-    }
-  for (std::size_t r = 0; r < n; ++r)
-    if (const std::int32_t c = sys.floatingComponent[r]; c >= 0) sys.rhs[r] -= sum[c] / count[c];
+  // Compatibility: b loses its mean on each floating component (the same sums as the solver's).
+  sys.removeFloatingMeans(sys.rhs);
 }
 
 }  // namespace
@@ -221,8 +212,10 @@ void PoissonSystem::multiply(const std::vector<double>& x, std::vector<double>& 
 void PoissonSystem::removeFloatingMeans(std::vector<double>& x) const {
   if (floatingComponentCount == 0) return;
   // Serial sums in row order: the same result on any number of threads.
-  std::vector<double> sum(floatingComponentCount, 0.0);
-  std::vector<double> count(floatingComponentCount, 0.0);
+  std::vector<double>& sum = floatingSum;
+  std::vector<double>& count = floatingRows;
+  assignWithHeadroom(sum, static_cast<std::size_t>(floatingComponentCount), 0.0);
+  assignWithHeadroom(count, static_cast<std::size_t>(floatingComponentCount), 0.0);
   for (std::size_t r = 0; r < size(); ++r) {
     if (const std::int32_t c = floatingComponent[r]; c >= 0) {
       sum[c] += x[r];

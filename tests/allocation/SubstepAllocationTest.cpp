@@ -123,5 +123,15 @@ TEST(SubstepAllocations, ASteadySubstepBesideAnObstacleAllocatesNothing) {
   EXPECT_EQ(c.allocations, 0u) << c.bytes << " bytes in 4 substeps";
 }
 
+// A sealed tank full of liquid has no air cell: its pressure is defined up to a constant, and the
+// solve removes the mean of every such floating component (which allocated its sums each time).
+TEST(SubstepAllocations, ASteadySubstepOfASealedFullTankAllocatesNothing) {
+  Scene s = testing::tank(Vec3d(0.5, 0.5, 0.25), 16, Method::NbFlip);
+  s.domain.boundary.fill(Boundary::Wall);
+  s.fluids.push_back({testing::box(Vec3d(0, 0, 0), Vec3d(0.5, 0.5, 0.25)), Vec3d::Zero()});
+  const Count c = allocationsOfSteadySubsteps(s, 6, 4);
+  EXPECT_EQ(c.allocations, 0u) << c.bytes << " bytes in 4 substeps";
+}
+
 }  // namespace
 }  // namespace nbflip
