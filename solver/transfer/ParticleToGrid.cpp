@@ -5,6 +5,7 @@
 #include <tbb/parallel_for.h>
 
 #include "solver/grid/MacStencil.h"
+#include "solver/grid/PointBatch.h"
 
 namespace nbflip {
 
@@ -23,25 +24,27 @@ struct FaceAccumulator {
   MacLayout layout;
 };
 
-// Adds one particle's weighted velocity to the 2x2x2 faces around it, per component. With APIC
-// the value at each face is the particle's affine field v + C (x_face - x_p).
+// Adds one particle's weighted velocity to the 2x2x2 faces around it, per component, given its
+// stencils (lane `l` of `st`). With APIC the value at each face is the particle's affine field
+// v + C (x_face - x_p).
 template <bool kApic>
-void splatParticle(const Particles& particles, std::size_t p, FaceAccumulator& acc) {
+void splatParticle(const Particles& particles, std::size_t p, const MacLanes& st, int l,
+                   FaceAccumulator& acc) {
   const Vec3d x = particles.position[p].cast<double>();
   const Vec3f& v = particles.velocity[p];
-  const MacStencil st(acc.layout, x);
   const double h = acc.sum.geometry().h;
   for (int a = 0; a < 3; ++a) {
     float* sum = acc.sum[a].array().data();
     float* wsum = acc.weight[a].array().data();
     const std::size_t sy = acc.layout.rowStride(a), sz = acc.layout.slabStride(a);
-    const AxisStencil& sx = st.along(a, 0);
-    const AxisStencil& sy0 = st.along(a, 1);
-    const AxisStencil& sz0 = st.along(a, 2);
-    const int is[2] = {sx.lo, sx.hi}, js[2] = {sy0.lo, sy0.hi}, ks[2] = {sz0.lo, sz0.hi};
-    const double wx[2] = {1.0 - sx.w, sx.w};
-    const double wy[2] = {1.0 - sy0.w, sy0.w};
-    const double wz[2] = {1.0 - sz0.w, sz0.w};
+    const AxisLanes& sx = a == 0 ? st.face[0] : st.cell[0];
+    const AxisLanes& sy0 = a == 1 ? st.face[1] : st.cell[1];
+    const AxisLanes& sz0 = a == 2 ? st.face[2] : st.cell[2];
+    const int is[2] = {sx.lo[l], sx.hi[l]}, js[2] = {sy0.lo[l], sy0.hi[l]};
+    const int ks[2] = {sz0.lo[l], sz0.hi[l]};
+    const double wx[2] = {1.0 - sx.w[l], sx.w[l]};
+    const double wy[2] = {1.0 - sy0.w[l], sy0.w[l]};
+    const double wz[2] = {1.0 - sz0.w[l], sz0.w[l]};
     Vec3d row = Vec3d::Zero(), base = Vec3d::Zero();
     if constexpr (kApic) {
       row = particles.affine[p].row(a).cast<double>().transpose();
@@ -64,6 +67,25 @@ void splatParticle(const Particles& particles, std::size_t p, FaceAccumulator& a
           wsum[f] += static_cast<float>(w);
         }
       }
+  }
+}
+
+// Particles [begin, end) in order, their stencils computed kLanes at a time (PointBatch.h: the
+// same stencils as MacStencil's, a fraction of the instructions).
+template <bool kApic>
+void splatParticles(const Particles& particles, std::size_t begin, std::size_t end,
+                    FaceAccumulator& acc) {
+  for (std::size_t first = begin; first < end; first += kLanes) {
+    const int count = static_cast<int>(std::min<std::size_t>(kLanes, end - first));
+    PointLanes x;
+    for (int l = 0; l < kLanes; ++l) {
+      const Vec3f& p = particles.position[first + static_cast<std::size_t>(l < count ? l : 0)];
+      for (int a = 0; a < 3; ++a)
+        x.x[a][l] = static_cast<double>(p[a]);
+    }
+    const MacLanes st(acc.layout, x);
+    for (int l = 0; l < count; ++l)
+      splatParticle<kApic>(particles, first + static_cast<std::size_t>(l), st, l, acc);
   }
 }
 
@@ -90,11 +112,9 @@ void particlesToGrid(const Particles& particles, const ParticleBins& bins, MacGr
       const std::uint32_t pBegin = bins.begin(layer * z0);
       const std::uint32_t pEnd = bins.begin(layer * z1);
       if (apic)
-        for (std::uint32_t p = pBegin; p < pEnd; ++p)
-          splatParticle<true>(particles, p, acc);
+        splatParticles<true>(particles, pBegin, pEnd, acc);
       else
-        for (std::uint32_t p = pBegin; p < pEnd; ++p)
-          splatParticle<false>(particles, p, acc);
+        splatParticles<false>(particles, pBegin, pEnd, acc);
     });
   }
 
