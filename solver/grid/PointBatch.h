@@ -1,10 +1,10 @@
 #pragma once
 // Trilinear sampling at a batch of points at once: the arithmetic of MacStencil.h (axisStencil,
 // trilinear, MacStencil::sample), lane by lane in the same order, so each lane gives the scalar
-// path's value bit for bit. Each step is a loop over the lanes of fixed length, which the
-// compiler turns into vector instructions; the scalar path spends most of a sample's time in
-// index arithmetic and conversions that a batch does 2 to 8 points per instruction. Semi-
-// Lagrangian advection traces hundreds of thousands of samples per substep through these.
+// path's value bit for bit. The stencils are loops over the lanes of fixed length, which the
+// compiler turns into vector instructions: the scalar path spent most of a sample's time in that
+// index arithmetic and its conversions. The loads and blends stay per lane (see trilinearLanes).
+// Semi-Lagrangian advection traces hundreds of thousands of samples per substep through these.
 #include <algorithm>
 #include <cstddef>
 

@@ -83,8 +83,8 @@ Vec3d ralston3(const VelocitySampler& velocity, const Vec3d& x, double dt) {
 
 /// The feet of the midpoint traces from points x with midpoints mid, and src sampled there. One
 /// function, in an AVX2 build and a baseline one picked at load time by the CPU (both without
-/// FMA, so the same values): the lane loops run 4 doubles or 8 floats per instruction where the
-/// CPU has it.
+/// FMA, so the same values): the stencils' lane loops run 4 doubles per instruction where the
+/// CPU has AVX2, 2 where it has only the baseline's SSE2.
 __attribute__((target_clones("avx2", "default"))) void traceFeet(const VelocitySampler& velocity,
                                                                  const Sampler& sample,
                                                                  const PointLanes& x,
@@ -170,7 +170,7 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
       });
 }
 
-/// ralston3 at every lane's point, into out.
+/// ralston3 at every lane's point, into out (built twice, as traceFeet).
 __attribute__((target_clones("avx2", "default"))) void ralston3Lanes(
     const VelocitySampler& velocity, const PointLanes& x, double dt, PointLanes& out) {
   PointLanes k1, k2, k3, p;
