@@ -7,14 +7,17 @@
 // memory; at 128^3 that was half the multigrid V-cycle's time.
 //
 // In parallel, the planes are cut into one chunk per thread, of at least minimumChunk(stages)
-// planes (each chunk boundary costs a fill, whose planes are read by every pass in turn). First
+// planes (each chunk boundary costs a fill, whose planes are read by every pass in turn; with
+// too few planes per thread the passes run one after another, each parallel over planes). First
 // every chunk runs the wavefront on what it can compute alone: pass h on its planes but the h
 // nearest each neighbouring chunk (a trapezoid). Then, around every boundary between two chunks,
 // the missing triangle of (pass, plane) pairs is filled, again as a wavefront. Every pair runs
 // exactly once and sees exactly the inputs it sees when the passes run one after another, so
 // the result is that of the plain sequence on any number of threads.
 #include <algorithm>
+#include <array>
 #include <cstddef>
+#include <cstdint>
 
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
@@ -36,19 +39,29 @@ class PlanePipeline {
 
   /// Runs stage(h, k) for every pass h and plane k as described above, in up to `maxChunks`
   /// chunks (as many as threads by default); with one chunk, in one wavefront on the calling
-  /// thread. The result does not depend on the number of chunks.
+  /// thread. With `planeCost` (planes entries: the work of a stage on each plane) the chunks
+  /// hold about equal cost rather than equal plane counts. The result depends on neither.
   template <class Stage>
-  static void run(int planes, int stages, const Stage& stage, int maxChunks = threads()) {
+  static void run(int planes, int stages, const Stage& stage,
+                  const std::uint32_t* planeCost = nullptr, int maxChunks = threads()) {
     if (planes <= 0 || stages <= 0) return;
-    const int chunks = std::max(1, std::min(maxChunks, planes / minimumChunk(stages)));
-    const int chunk = planes / chunks;  // the last chunk takes the remainder
+    if (maxChunks > 1 && planes < maxChunks * kPlanesPerThreadAndStage * stages) {
+      // Too few planes per thread for the fill to be a small share (a coarse multigrid level,
+      // which fits in cache anyway): the passes one after another, each parallel over planes.
+      for (int h = 0; h < stages; ++h)
+        tbb::parallel_for(0, planes, [&](int k) { stage(h, k); });
+      return;
+    }
+    std::array<int, kMaxChunks + 1> start{};
+    const int chunks =
+        cutChunks(planes, minimumChunk(stages), std::min(maxChunks, kMaxChunks), planeCost, start);
     if (chunks < 2) {
       wavefront(
           0, planes - 1, stages, [&](int) { return 0; }, [&](int) { return planes - 1; }, stage);
       return;
     }
-    const auto begin = [&](int c) { return c * chunk; };
-    const auto end = [&](int c) { return c + 1 == chunks ? planes : (c + 1) * chunk; };
+    const auto begin = [&](int c) { return start[c]; };
+    const auto end = [&](int c) { return start[c + 1]; };
     // Pass h on a chunk's planes, less h planes at each side where another chunk lies.
     tbb::parallel_for(0, chunks, [&](int c) {
       const int k0 = begin(c), k1 = end(c) - 1;
@@ -68,6 +81,39 @@ class PlanePipeline {
   }
 
  private:
+  static constexpr int kMaxChunks = 64;
+
+  /// Chunk c is planes [start[c], start[c + 1]); returns the chunk count, at most maxChunks,
+  /// each chunk at least minChunk planes. Cuts where the running cost passes the next equal
+  /// share (equal plane counts without costs).
+  static int cutChunks(int planes, int minChunk, int maxChunks, const std::uint32_t* cost,
+                       std::array<int, kMaxChunks + 1>& start) {
+    const int chunks = std::max(1, std::min(maxChunks, planes / minChunk));
+    int cut = 1;
+    if (!cost) {
+      for (; cut < chunks; ++cut)
+        start[cut] = cut * (planes / chunks);  // the last chunk takes the remainder
+    } else {
+      std::uint64_t total = 0, sum = 0;
+      for (int k = 0; k < planes; ++k)
+        total += cost[k];
+      for (int k = 0; k + 1 < planes && cut < chunks; ++k) {
+        sum += cost[k];
+        const int next = k + 1;  // plane that would start chunk `cut`
+        if (sum * static_cast<std::uint64_t>(chunks) >= total * static_cast<std::uint64_t>(cut) &&
+            next - start[cut - 1] >= minChunk && planes - next >= minChunk * (chunks - cut))
+          start[cut++] = next;
+      }
+    }
+    start[cut] = planes;
+    return cut;
+  }
+
+  /// Planes per thread and stage below which run() does not pipeline on several threads: the
+  /// boundary fills (stages - 1 planes per chunk) then cost more than the cache saves. On 2
+  /// threads the 128^3 basin_dam's coarse levels (32 planes and fewer) ran slower pipelined.
+  static constexpr int kPlanesPerThreadAndStage = 4;
+
   /// The threads a parallel loop here can use: the arena's (nbflip runs each job in its own),
   /// capped by a tbb::global_control (the benchmarks' --threads).
   static int threads() {

@@ -104,7 +104,9 @@ void computeSpans(Level& L) {
   const std::size_t lines = static_cast<std::size_t>(L.cells.y()) * L.cells.z();
   L.spanBegin.assign(lines, 0);
   L.spanEnd.assign(lines, 0);
+  L.planeCost.assign(static_cast<std::size_t>(L.cells.z()), 0);
   forEachPlane(L, [&](int k) {
+    std::uint32_t cost = 0;
     for (int j = 0; j < L.cells.y(); ++j) {
       const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
       const std::size_t row = L.index(0, j, k);
@@ -117,8 +119,10 @@ void computeSpans(Level& L) {
       if (last >= 0) {
         L.spanBegin[line] = first;
         L.spanEnd[line] = last + 1;
+        cost += static_cast<std::uint32_t>(last + 1 - first);
       }
     }
+    L.planeCost[static_cast<std::size_t>(k)] = cost;
   });
 }
 
@@ -285,16 +289,19 @@ void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess, const Before
   const int halfSweeps = 2 * sweeps;
   const int first = reverse ? 1 : 0;
   const int stages = offset + halfSweeps + (std::is_same_v<After, NoStage> ? 0 : 1);
-  PlanePipeline::run(level.cells.z(), stages, [&](int stage, int k) {
-    const int h = stage - offset;
-    if (h >= 0 && h < halfSweeps) {
-      relaxPlane(level, k, (first + h) & 1, zeroGuess && h == 0);
-    } else if (h < 0) {
-      if constexpr (offset == 1) before(k);
-    } else {
-      if constexpr (!std::is_same_v<After, NoStage>) after(k);
-    }
-  });
+  PlanePipeline::run(
+      level.cells.z(), stages,
+      [&](int stage, int k) {
+        const int h = stage - offset;
+        if (h >= 0 && h < halfSweeps) {
+          relaxPlane(level, k, (first + h) & 1, zeroGuess && h == 0);
+        } else if (h < 0) {
+          if constexpr (offset == 1) before(k);
+        } else {
+          if constexpr (!std::is_same_v<After, NoStage>) after(k);
+        }
+      },
+      level.planeCost.data());
 }
 
 /// c.b = P^T r: each coarse unknown gathers the 4x4x4 fine cells whose interpolation uses it.

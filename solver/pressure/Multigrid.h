@@ -58,6 +58,8 @@ class MultigridPreconditioner {
     std::vector<double> x, b;      ///< correction and right-hand side of this level
     /// Per (j, k) line: the first and one-past-last logical i holding an unknown.
     std::vector<int> spanBegin, spanEnd;
+    /// Per z-plane: its span cells (the smoothing's work there), to balance threads by.
+    std::vector<std::uint32_t> planeCost;
 
     std::size_t index(int i, int j, int k) const {
       return static_cast<std::size_t>(i + 1) + static_cast<std::size_t>(j + 1) * sy +

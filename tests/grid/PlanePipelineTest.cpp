@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cstdint>
 #include <vector>
 
 #include <tbb/task_arena.h>
@@ -29,9 +30,9 @@ struct Log {
   int at(int h, int k) const { return h * planes + k; }
 };
 
-void expectContract(int planes, int stages, int chunks) {
-  SCOPED_TRACE(::testing::Message()
-               << planes << " planes, " << stages << " stages, up to " << chunks << " chunks");
+void expectContract(int planes, int stages, int chunks, const std::uint32_t* cost = nullptr) {
+  SCOPED_TRACE(::testing::Message() << planes << " planes, " << stages << " stages, up to "
+                                    << chunks << " chunks" << (cost ? ", costs" : ""));
   Log log(planes, stages);
   PlanePipeline::run(
       planes, stages,
@@ -45,7 +46,7 @@ void expectContract(int planes, int stages, int chunks) {
         ++log.calls[i];
         log.end[i] = log.clock++;
       },
-      chunks);
+      cost, chunks);
   for (int h = 0; h < stages; ++h)
     for (int k = 0; k < planes; ++k) {
       const int i = log.at(h, k);
@@ -106,7 +107,7 @@ TEST(PlanePipeline, RedBlackPassesGiveThePlainSequencesValues) {
   tbb::task_arena arena(2);
   arena.execute([&] {
     PlanePipeline::run(
-        planes, stages, [&](int h, int k) { update(piped, h, k); }, 3);
+        planes, stages, [&](int h, int k) { update(piped, h, k); }, nullptr, 3);
   });
   EXPECT_EQ(plain, piped);
 }
