@@ -109,9 +109,9 @@ class PlanePipeline {
     return cut;
   }
 
-  /// Planes per thread and stage below which run() does not pipeline on several threads: the
-  /// boundary fills (stages - 1 planes per chunk) then cost more than the cache saves. On 2
-  /// threads the 128^3 basin_dam's coarse levels (32 planes and fewer) ran slower pipelined.
+  /// Planes per thread and stage below which run() does not pipeline on several threads: each
+  /// fill runs about stages^2 (pass, plane) pairs on one thread, a large share of a short chunk,
+  /// and levels this small (coarse multigrid levels) mostly stay in cache without the pipeline.
   static constexpr int kPlanesPerThreadAndStage = 4;
 
   /// The threads a parallel loop here can use: the arena's (nbflip runs each job in its own),
