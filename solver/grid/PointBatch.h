@@ -12,6 +12,15 @@
 
 namespace nbflip {
 
+/// Marks a batch kernel to be built twice, for AVX2 and for the baseline, the loader picking by
+/// the CPU (GCC's and clang's function multiversioning, x86-64 only; elsewhere one build). Neither
+/// build contracts to FMA, so both give the same values.
+#if defined(__x86_64__)
+#define NBFLIP_BATCH_KERNEL __attribute__((target_clones("avx2", "default")))
+#else
+#define NBFLIP_BATCH_KERNEL
+#endif
+
 /// Points per batch. Lanes past a batch's count hold copies of lane 0 (valid points) so that no
 /// loop needs a bound other than this.
 constexpr int kLanes = 8;

@@ -81,15 +81,12 @@ Vec3d ralston3(const VelocitySampler& velocity, const Vec3d& x, double dt) {
   return x - dt * ((2.0 / 9.0) * k1 + (3.0 / 9.0) * k2 + (4.0 / 9.0) * k3);
 }
 
-/// The feet of the midpoint traces from points x with midpoints mid, and src sampled there. One
-/// function, in an AVX2 build and a baseline one picked at load time by the CPU (both without
-/// FMA, so the same values): the stencils' lane loops run 4 doubles per instruction where the
-/// CPU has AVX2, 2 where it has only the baseline's SSE2.
-__attribute__((target_clones("avx2", "default"))) void traceFeet(const VelocitySampler& velocity,
-                                                                 const Sampler& sample,
-                                                                 const PointLanes& x,
-                                                                 const PointLanes& mid, double dt,
-                                                                 double* value) {
+/// The feet of the midpoint traces from points x with midpoints mid, and src sampled there
+/// (NBFLIP_BATCH_KERNEL: the stencils' lane loops run 4 doubles per instruction where the CPU
+/// has AVX2, 2 where it has only the baseline's SSE2).
+NBFLIP_BATCH_KERNEL void traceFeet(const VelocitySampler& velocity, const Sampler& sample,
+                                   const PointLanes& x, const PointLanes& mid, double dt,
+                                   double* value) {
   PointLanes k2, foot;
   velocity(mid, k2);
   for (int a = 0; a < 3; ++a)
@@ -170,9 +167,9 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
       });
 }
 
-/// ralston3 at every lane's point, into out (built twice, as traceFeet).
-__attribute__((target_clones("avx2", "default"))) void ralston3Lanes(
-    const VelocitySampler& velocity, const PointLanes& x, double dt, PointLanes& out) {
+/// ralston3 at every lane's point, into out (an NBFLIP_BATCH_KERNEL, as traceFeet).
+NBFLIP_BATCH_KERNEL void ralston3Lanes(const VelocitySampler& velocity, const PointLanes& x,
+                                       double dt, PointLanes& out) {
   PointLanes k1, k2, k3, p;
   velocity(x, k1);
   const double half = 0.5 * dt, threeQuarters = 0.75 * dt;
