@@ -529,8 +529,8 @@ void LiquidSolver::advectGridVelocity(double dt) {
   // (combineVelocities), so it is advected exactly there, through u^n (velocity_ is untouched
   // until the forces). Elsewhere it keeps u^n, which the combination marks invalid. Advecting
   // before the level set was known took every face within phi^n < 3h: the whole band, the air
-  // shell and where the liquid left (basin_dam 64^3: advect_grid 24.6 ms per substep then,
-  // 19.6 now).
+  // shell and where the liquid left (basin_dam 64^3: advect_grid 24.6 -> 19.6 ms per substep
+  // when this changed).
   const ActiveTiles* tiles = activeSet_ ? &tiles_ : nullptr;
   const AdvectionRegion region{liquidPhi_, -static_cast<float>(combinationWidth()), tiles};
   advectVelocity(velocity_, velocity_, dt, gridAdvected_, &region);

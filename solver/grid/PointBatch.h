@@ -30,6 +30,17 @@ struct PointLanes {
   double x[3][kLanes];
 };
 
+/// Points[first + l] for lanes l < count (count <= kLanes), the rest copies of points[first].
+inline PointLanes loadLanes(const Vec3f* points, std::size_t first, int count) {
+  PointLanes x;
+  for (int l = 0; l < kLanes; ++l) {
+    const Vec3f& p = points[first + static_cast<std::size_t>(l < count ? l : 0)];
+    for (int a = 0; a < 3; ++a)
+      x.x[a][l] = static_cast<double>(p[a]);
+  }
+  return x;
+}
+
 /// One axis of the trilinear stencils of a batch (AxisStencil per lane).
 struct AxisLanes {
   int lo[kLanes], hi[kLanes];

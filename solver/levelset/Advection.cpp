@@ -209,12 +209,8 @@ void tracePoints(const MacGrid& velocity, double dt, std::vector<Vec3f>& points)
       [&](std::size_t b) {
         const std::size_t first = b * kLanes;
         const int count = static_cast<int>(std::min<std::size_t>(kLanes, n - first));
-        PointLanes x, out;
-        for (int l = 0; l < kLanes; ++l) {
-          const Vec3f& p = points[first + static_cast<std::size_t>(l < count ? l : 0)];
-          for (int a = 0; a < 3; ++a)
-            x.x[a][l] = static_cast<double>(p[a]);
-        }
+        const PointLanes x = loadLanes(points.data(), first, count);
+        PointLanes out;
         ralston3Lanes(sampler, x, -dt, out);
         for (int l = 0; l < count; ++l)
           points[first + static_cast<std::size_t>(l)] =

@@ -258,18 +258,13 @@ void relaxPlane(Level& L, int k, int colour, bool zeroGuess) {
 void residualPlane(const Level& L, int k, std::vector<double>& scaled) {
   const std::size_t sy = L.sy, sz = L.sz;
   const std::vector<double>& x = L.x;
-  for (int j = 0; j < L.cells.y(); ++j) {
-    const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
-    const std::size_t row = L.index(0, j, k);
-    for (int i = L.spanBegin[line]; i < L.spanEnd[line]; ++i) {
-      const std::size_t c = row + static_cast<std::size_t>(i);
-      const double r = L.b[c] - L.diag[c] * x[c] - L.off[0][c - 1] * x[c - 1] -
-                       L.off[0][c] * x[c + 1] - L.off[1][c - sy] * x[c - sy] -
-                       L.off[1][c] * x[c + sy] - L.off[2][c - sz] * x[c - sz] -
-                       L.off[2][c] * x[c + sz];
-      scaled[c] = r * L.invWeight[c];
-    }
-  }
+  forEachSpanCellOfPlane(L, k, [&](std::size_t c) {
+    const double r = L.b[c] - L.diag[c] * x[c] - L.off[0][c - 1] * x[c - 1] -
+                     L.off[0][c] * x[c + 1] - L.off[1][c - sy] * x[c - sy] -
+                     L.off[1][c] * x[c + sy] - L.off[2][c - sz] * x[c - sz] -
+                     L.off[2][c] * x[c + sz];
+    scaled[c] = r * L.invWeight[c];
+  });
 }
 
 /// No extra stage in smooth().

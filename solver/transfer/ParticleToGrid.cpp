@@ -77,13 +77,7 @@ void splatParticles(const Particles& particles, std::size_t begin, std::size_t e
                     FaceAccumulator& acc) {
   for (std::size_t first = begin; first < end; first += kLanes) {
     const int count = static_cast<int>(std::min<std::size_t>(kLanes, end - first));
-    PointLanes x;
-    for (int l = 0; l < kLanes; ++l) {
-      const Vec3f& p = particles.position[first + static_cast<std::size_t>(l < count ? l : 0)];
-      for (int a = 0; a < 3; ++a)
-        x.x[a][l] = static_cast<double>(p[a]);
-    }
-    const MacLanes st(acc.layout, x);
+    const MacLanes st(acc.layout, loadLanes(particles.position.data(), first, count));
     for (int l = 0; l < count; ++l)
       splatParticle<kApic>(particles, first + static_cast<std::size_t>(l), st, l, acc);
   }
