@@ -2,12 +2,14 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include "solver/grid/BufferGrowth.h"
 #include "solver/grid/PlanePipeline.h"
@@ -34,7 +36,7 @@ constexpr double kVanishingDiagonal = 1e-5;
 /// Cell-centred linear interpolation along one axis: a fine cell takes 3/4 of its own parent and
 /// 1/4 of the parent on its side; as a function of the distance from the coarse centre in fine
 /// cells (restriction stencil of fine cells 2P-1 .. 2P+2).
-constexpr std::array<double, 4> kRestrictWeights = {0.25, 0.75, 0.75, 0.25};
+constexpr std::array<float, 4> kRestrictWeights = {0.25f, 0.75f, 0.75f, 0.25f};
 
 template <class F>
 void forEachPlane(const Level& level, const F& f) {
@@ -76,12 +78,12 @@ void resetLevel(Level& L, const Vec3i& cells) {
         const std::size_t begin = L.index(L.spanBegin[line], j, k);
         const std::size_t end =
             begin + static_cast<std::size_t>(std::max(0, L.spanEnd[line] - L.spanBegin[line]));
-        std::fill(L.diag.begin() + begin, L.diag.begin() + end, 0.0);
+        std::fill(L.diag.begin() + begin, L.diag.begin() + end, 0.0f);
         for (std::vector<float>& o : L.off)
           std::fill(o.begin() + begin, o.begin() + end, 0.0f);
         std::fill(L.invWeight.begin() + begin, L.invWeight.begin() + end, 0.0f);
-        std::fill(L.x.begin() + begin, L.x.begin() + end, 0.0);
-        std::fill(L.b.begin() + begin, L.b.begin() + end, 0.0);
+        std::fill(L.x.begin() + begin, L.x.begin() + end, 0.0f);
+        std::fill(L.b.begin() + begin, L.b.begin() + end, 0.0f);
       }
     });
     return;
@@ -91,12 +93,12 @@ void resetLevel(Level& L, const Vec3i& cells) {
   L.sy = static_cast<std::size_t>(L.storage.x());
   L.sz = L.sy * static_cast<std::size_t>(L.storage.y());
   const std::size_t n = L.sz * static_cast<std::size_t>(L.storage.z());
-  L.diag.assign(n, 0.0);
+  L.diag.assign(n, 0.0f);
   for (std::vector<float>& o : L.off)
     o.assign(n, 0.0f);
   L.invWeight.assign(n, 0.0f);
-  L.x.assign(n, 0.0);
-  L.b.assign(n, 0.0);
+  L.x.assign(n, 0.0f);
+  L.b.assign(n, 0.0f);
 }
 
 /// The spans of unknowns per (j, k) line, once the diagonal is final.
@@ -173,7 +175,7 @@ void coarsen(const Level& f, Level& c) {
             }
         const double diag = 0.5 * (diagSum + 2.0 * internal);
         if (!(diag > kVanishingDiagonal * diagSum)) continue;
-        c.diag[cc] = diag;
+        c.diag[cc] = static_cast<float>(diag);
         const std::array<int, 3> coarse = {I, J, K};
         for (int a = 0; a < 3; ++a) {
           if (coarse[a] + 1 >= nc[a]) continue;
@@ -201,7 +203,7 @@ void computeProlongationWeights(Level& f, const Level& c) {
   // weights and partial sums are multiples of 1/64, exact in any order.
   static constexpr std::array<double, 4> kLineWeights = {0.75 * 0.75, 0.25 * 0.75, 0.75 * 0.25,
                                                          0.25 * 0.25};
-  const double* parentDiag = c.diag.data();
+  const float* parentDiag = c.diag.data();
   forEachPlane(f, [&](int k) {
     const int K = k >> 1, Kside = K + ((k & 1) ? 1 : -1);
     for (int j = 0; j < f.cells.y(); ++j) {
@@ -215,8 +217,8 @@ void computeProlongationWeights(Level& f, const Level& c) {
         const std::ptrdiff_t side = (i & 1) ? 1 : -1;
         double sum = 0.0;
         for (int l = 0; l < 4; ++l) {
-          const double* d = parentDiag + parentLines[l] + (i >> 1);
-          sum += kLineWeights[l] * ((d[0] > 0.0 ? 0.75 : 0.0) + (d[side] > 0.0 ? 0.25 : 0.0));
+          const float* d = parentDiag + parentLines[l] + (i >> 1);
+          sum += kLineWeights[l] * ((d[0] > 0.0f ? 0.75 : 0.0) + (d[side] > 0.0f ? 0.25 : 0.0));
         }
         f.invWeight[fc] = sum > 0.0 ? static_cast<float>(1.0 / sum) : 0.0f;
       }
@@ -229,12 +231,12 @@ void computeProlongationWeights(Level& f, const Level& c) {
 /// With zeroGuess the update acts as if x were 0 beforehand (the first sweep of a cycle), which
 /// spares clearing x: every span cell of the colour is written from b alone.
 void relaxPlane(Level& L, int k, int colour, bool zeroGuess) {
-  const double* diag = L.diag.data();
+  const float* diag = L.diag.data();
   const float* ox = L.off[0].data();
   const float* oy = L.off[1].data();
   const float* oz = L.off[2].data();
-  const double* b = L.b.data();
-  double* x = L.x.data();
+  const float* b = L.b.data();
+  float* x = L.x.data();
   const std::size_t sy = L.sy, sz = L.sz;
   for (int j = 0; j < L.cells.y(); ++j) {
     const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
@@ -243,26 +245,26 @@ void relaxPlane(Level& L, int k, int colour, bool zeroGuess) {
     const std::size_t row = L.index(0, j, k);
     for (int i = i0; i < L.spanEnd[line]; i += 2) {
       const std::size_t c = row + static_cast<std::size_t>(i);
-      const double s = zeroGuess ? b[c]
-                                 : b[c] - ox[c - 1] * x[c - 1] - ox[c] * x[c + 1] -
-                                       oy[c - sy] * x[c - sy] - oy[c] * x[c + sy] -
-                                       oz[c - sz] * x[c - sz] - oz[c] * x[c + sz];
+      const float s = zeroGuess ? b[c]
+                                : b[c] - ox[c - 1] * x[c - 1] - ox[c] * x[c + 1] -
+                                      oy[c - sy] * x[c - sy] - oy[c] * x[c + sy] -
+                                      oz[c - sz] * x[c - sz] - oz[c] * x[c + sz];
       // Gaps between unknowns in a span (diag 0) keep x = 0.
-      x[c] = diag[c] > 0.0 ? s / diag[c] : 0.0;
+      x[c] = diag[c] > 0.0f ? s / diag[c] : 0.0f;
     }
   }
 }
 
 /// scaled = (b - A x) / (prolongation weight sum) on plane k, 0 off the unknowns (scaled must be
 /// zero outside the spans already).
-void residualPlane(const Level& L, int k, std::vector<double>& scaled) {
+void residualPlane(const Level& L, int k, std::vector<float>& scaled) {
   const std::size_t sy = L.sy, sz = L.sz;
-  const std::vector<double>& x = L.x;
+  const std::vector<float>& x = L.x;
   forEachSpanCellOfPlane(L, k, [&](std::size_t c) {
-    const double r = L.b[c] - L.diag[c] * x[c] - L.off[0][c - 1] * x[c - 1] -
-                     L.off[0][c] * x[c + 1] - L.off[1][c - sy] * x[c - sy] -
-                     L.off[1][c] * x[c + sy] - L.off[2][c - sz] * x[c - sz] -
-                     L.off[2][c] * x[c + sz];
+    const float r = L.b[c] - L.diag[c] * x[c] - L.off[0][c - 1] * x[c - 1] -
+                    L.off[0][c] * x[c + 1] - L.off[1][c - sy] * x[c - sy] -
+                    L.off[1][c] * x[c + sy] - L.off[2][c - sz] * x[c - sz] -
+                    L.off[2][c] * x[c + sz];
     scaled[c] = r * L.invWeight[c];
   });
 }
@@ -300,7 +302,7 @@ void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess, const Before
 }
 
 /// c.b = P^T r: each coarse unknown gathers the 4x4x4 fine cells whose interpolation uses it.
-void restrictResidual(const Level& f, const std::vector<double>& scaled, Level& c) {
+void restrictResidual(const Level& f, const std::vector<float>& scaled, Level& c) {
   forEachSpanCell(c, [&](std::size_t cc) {
     if (!c.isUnknown(cc)) return;
     // Storage index -> logical coarse coordinates.
@@ -308,12 +310,12 @@ void restrictResidual(const Level& f, const std::vector<double>& scaled, Level& 
     const int J = static_cast<int>((cc / c.sy) % static_cast<std::size_t>(c.storage.y())) - 1;
     const int K = static_cast<int>(cc / c.sz) - 1;
     const std::size_t first = f.index(2 * I - 1, 2 * J - 1, 2 * K - 1);
-    double sum = 0.0;
+    float sum = 0.0f;
     for (int dk = 0; dk < 4; ++dk)
       for (int dj = 0; dj < 4; ++dj) {
-        const double* r = scaled.data() + first + dj * f.sy + dk * f.sz;
-        const double line = kRestrictWeights[0] * r[0] + kRestrictWeights[1] * r[1] +
-                            kRestrictWeights[2] * r[2] + kRestrictWeights[3] * r[3];
+        const float* r = scaled.data() + first + dj * f.sy + dk * f.sz;
+        const float line = kRestrictWeights[0] * r[0] + kRestrictWeights[1] * r[1] +
+                           kRestrictWeights[2] * r[2] + kRestrictWeights[3] * r[3];
         sum += kRestrictWeights[dj] * kRestrictWeights[dk] * line;
       }
     c.b[cc] = sum;
@@ -327,19 +329,19 @@ void prolongAddPlane(const Level& c, Level& f, int k) {
     const std::size_t line = static_cast<std::size_t>(j + k * f.cells.y());
     for (int i = f.spanBegin[line]; i < f.spanEnd[line]; ++i) {
       const std::size_t fc = f.index(i, j, k);
-      if (f.invWeight[fc] == 0.0) continue;
+      if (f.invWeight[fc] == 0.0f) continue;
       const std::size_t own = c.index(i >> 1, j >> 1, k >> 1);
       const std::ptrdiff_t dx = (i & 1) ? 1 : -1;
       const std::ptrdiff_t dy = ((j & 1) ? 1 : -1) * static_cast<std::ptrdiff_t>(c.sy);
       const std::ptrdiff_t dz = ((k & 1) ? 1 : -1) * static_cast<std::ptrdiff_t>(c.sz);
-      const double* x = c.x.data() + own;
-      const double near = 0.75 * x[0] + 0.25 * x[dx];
-      const double nearY = 0.75 * x[dy] + 0.25 * x[dy + dx];
-      const double nearZ = 0.75 * x[dz] + 0.25 * x[dz + dx];
-      const double farYZ = 0.75 * x[dz + dy] + 0.25 * x[dz + dy + dx];
-      const double planeK = 0.75 * near + 0.25 * nearY;
-      const double planeOther = 0.75 * nearZ + 0.25 * farYZ;
-      f.x[fc] += f.invWeight[fc] * (0.75 * planeK + 0.25 * planeOther);
+      const float* x = c.x.data() + own;
+      const float near = 0.75f * x[0] + 0.25f * x[dx];
+      const float nearY = 0.75f * x[dy] + 0.25f * x[dy + dx];
+      const float nearZ = 0.75f * x[dz] + 0.25f * x[dz + dx];
+      const float farYZ = 0.75f * x[dz + dy] + 0.25f * x[dz + dy + dx];
+      const float planeK = 0.75f * near + 0.25f * nearY;
+      const float planeOther = 0.75f * nearZ + 0.25f * farYZ;
+      f.x[fc] += f.invWeight[fc] * (0.75f * planeK + 0.25f * planeOther);
     }
   }
 }
@@ -368,7 +370,7 @@ void MultigridPreconditioner::build(const PoissonSystem& sys) {
         if (r < 0) continue;
         const std::size_t c = storageRow + i;
         rowStorage_[r] = c;
-        fine.diag[c] = sys.diag[r];
+        fine.diag[c] = static_cast<float>(sys.diag[r]);
         for (int a = 0; a < 3; ++a)
           fine.off[a][c] = static_cast<float>(sys.off(a)[r]);
       }
@@ -384,7 +386,7 @@ void MultigridPreconditioner::build(const PoissonSystem& sys) {
   }
   // Every level clears what it writes to the scratch (see cycle()), so it stays zero.
   if (scaledResidual_.size() != levels_.front().diag.size())
-    scaledResidual_.assign(levels_.front().diag.size(), 0.0);
+    scaledResidual_.assign(levels_.front().diag.size(), 0.0f);
 }
 
 void MultigridPreconditioner::cycle(int l) {
@@ -399,11 +401,11 @@ void MultigridPreconditioner::cycle(int l) {
   // One scratch serves every level (each uses it only between its residual and restriction);
   // restriction reads cells off the spans too, so each level clears what it wrote before the
   // next level uses it.
-  std::vector<double>& scaled = scaledResidual_;
+  std::vector<float>& scaled = scaledResidual_;
   smooth(L, kSmoothingSweeps, false, true, NoStage{}, [&](int k) { residualPlane(L, k, scaled); });
   Level& C = levels_[l + 1];
   restrictResidual(L, scaled, C);
-  forEachSpanCell(L, [&](std::size_t c) { scaled[c] = 0.0; });
+  forEachSpanCell(L, [&](std::size_t c) { scaled[c] = 0.0f; });
   cycle(l + 1);
   smooth(L, kSmoothingSweeps, true, false, [&](int k) { prolongAddPlane(C, L, k); });
 }
@@ -422,18 +424,33 @@ void MultigridPreconditioner::apply(const std::vector<double>& r, std::vector<do
     sys_->removeFloatingMeans(projected_);
     in = &projected_;
   }
+  // The cycle runs in float, whose range (1e-38 .. 3e38) the residual of a tight solve or of a
+  // system in unusual units can leave. M^-1 is linear, so it is applied to r scaled by the power
+  // of two that brings max |r| into [0.5, 1), and z is scaled back: power-of-two scaling is
+  // exact, so the result is the unscaled one wherever float could have held it.
+  const double largest = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, n, 4096), 0.0,
+      [&](const tbb::blocked_range<std::size_t>& range, double m) {
+        for (std::size_t i = range.begin(); i < range.end(); ++i)
+          m = std::max(m, std::fabs((*in)[i]));
+        return m;
+      },
+      [](double a, double b) { return std::max(a, b); });
+  int exponent = 0;
+  if (largest > 0.0 && std::isfinite(largest)) std::frexp(largest, &exponent);
+  const double down = std::ldexp(1.0, -exponent), up = std::ldexp(1.0, exponent);
   Level& fine = levels_.front();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
                     [&](const tbb::blocked_range<std::size_t>& range) {
                       for (std::size_t i = range.begin(); i < range.end(); ++i)
-                        fine.b[rowStorage_[i]] = (*in)[i];
+                        fine.b[rowStorage_[i]] = static_cast<float>((*in)[i] * down);
                     });
   cycle(0);
   resizeWithHeadroom(z, n);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
                     [&](const tbb::blocked_range<std::size_t>& range) {
                       for (std::size_t i = range.begin(); i < range.end(); ++i)
-                        z[i] = fine.x[rowStorage_[i]];
+                        z[i] = fine.x[rowStorage_[i]] * up;
                     });
   if (sys_->floatingComponentCount > 0) sys_->removeFloatingMeans(z);
 }

@@ -46,16 +46,18 @@ class MultigridPreconditioner {
 
   /// One level of the hierarchy on a cell box, stored with a halo of non-unknown cells (one layer
   /// below, two above every axis) so neighbour and transfer stencils need no bounds tests.
-  /// Coefficients are floats (a preconditioner needs no more, and the sweeps are bandwidth
-  /// bound); the vectors are doubles so that M^-1 is symmetric to round-off.
+  /// Coefficients and vectors are floats: a preconditioner needs no more, and the sweeps are
+  /// bandwidth bound (halving the bytes of x, b and the diagonal made the 128^3 V-cycle
+  /// faster; see the issue 11 notes). M^-1 is then symmetric to float round-off (~1e-7 of its
+  /// scale), far below what CG's tolerance resolves; CG itself keeps its vectors in double.
   struct Level {
     Vec3i cells = Vec3i::Zero();  ///< logical cells per axis
     Vec3i storage = Vec3i::Zero();
     std::size_t sy = 0, sz = 0;    ///< strides of y and z in storage (x is 1)
-    std::vector<double> diag;      ///< A(c, c); 0 where c is no unknown
+    std::vector<float> diag;       ///< A(c, c); 0 where c is no unknown
     std::vector<float> off[3];     ///< A(c, c + axis) (<= 0), 0 where either side is no unknown
     std::vector<float> invWeight;  ///< 1 / (sum of the prolongation weights of existing parents)
-    std::vector<double> x, b;      ///< correction and right-hand side of this level
+    std::vector<float> x, b;       ///< correction and right-hand side of this level
     /// Per (j, k) line: the first and one-past-last logical i holding an unknown.
     std::vector<int> spanBegin, spanEnd;
     /// Per z-plane: its span cells (the smoothing's work there), to balance threads by.
@@ -65,7 +67,7 @@ class MultigridPreconditioner {
       return static_cast<std::size_t>(i + 1) + static_cast<std::size_t>(j + 1) * sy +
              static_cast<std::size_t>(k + 1) * sz;
     }
-    bool isUnknown(std::size_t c) const { return diag[c] > 0.0; }
+    bool isUnknown(std::size_t c) const { return diag[c] > 0.0f; }
   };
 
  private:
@@ -74,7 +76,7 @@ class MultigridPreconditioner {
   const PoissonSystem* sys_ = nullptr;
   std::vector<Level> levels_;  ///< may hold more levels than in use, from an earlier build
   int levelCount_ = 0;
-  std::vector<double> scaledResidual_;   ///< scratch: a level's residual / prolongation weight sum
+  std::vector<float> scaledResidual_;    ///< scratch: a level's residual / prolongation weight sum
   std::vector<double> projected_;        ///< r with the floating components' means removed
   std::vector<std::size_t> rowStorage_;  ///< row -> storage index on the fine level
 };

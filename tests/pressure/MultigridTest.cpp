@@ -114,9 +114,38 @@ TEST(Multigrid, PreconditionerIsSymmetricPositiveDefinite) {
     const double xMx = dot(x, mx), yMy = dot(y, my);
     EXPECT_GT(xMx, 0.0);
     EXPECT_GT(yMy, 0.0);
-    // |y.Mx| <= sqrt(x.Mx y.My) for an SPD M, so this scale bounds both products.
-    EXPECT_LT(std::fabs(dot(y, mx) - dot(x, my)), 1e-10 * std::sqrt(xMx * yMy)) << seed;
+    // |y.Mx| <= sqrt(x.Mx y.My) for an SPD M, so this scale bounds both products. The cycle runs
+    // in float: symmetric to its round-off (6e-8 per operation; the products measured 5e-10 to
+    // 3e-9 of the scale), while a restriction that is not the prolongation's transpose is off by
+    // percent.
+    EXPECT_LT(std::fabs(dot(y, mx) - dot(x, my)), 1e-7 * std::sqrt(xMx * yMy)) << seed;
   }
+}
+
+TEST(Multigrid, AppliesExactlyAtEveryScaleOfTheResidual) {
+  // The float cycle must not overflow or flush to zero for residuals beyond float's range
+  // (3e38 .. 1e-38): M^-1 (2^e r) is 2^e M^-1 r to the last bit, for e far outside it.
+  PressureScene s = obstacleTank(16);
+  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+  MultigridPreconditioner mg(sys);
+  const std::vector<double> r = randomVector(sys.size(), 7);
+  std::vector<double> z, zScaled;
+  mg.apply(r, z);
+  for (int e : {-200, -140, 140, 200}) {
+    std::vector<double> scaled = r;
+    for (double& v : scaled)
+      v = std::ldexp(v, e);
+    mg.apply(scaled, zScaled);
+    ASSERT_EQ(zScaled.size(), z.size());
+    std::size_t differing = 0;
+    for (std::size_t i = 0; i < z.size(); ++i)
+      differing += zScaled[i] != std::ldexp(z[i], e);
+    EXPECT_EQ(differing, 0u) << "scale 2^" << e;
+  }
+  std::vector<double> zero(sys.size(), 0.0);
+  mg.apply(zero, zScaled);
+  for (double v : zScaled)
+    ASSERT_EQ(v, 0.0);
 }
 
 TEST(Multigrid, IterationsStayFlatUnderRefinement) {
