@@ -5,6 +5,7 @@
 // neighbours carry, the nearest one, and measures its distance to that point's tangent plane.
 // Unlike a first-order eikonal solver the error does not grow away from the interface.
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <bit>
 #include <cmath>
@@ -18,6 +19,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
+#include <tbb/task_arena.h>
 
 #include "solver/grid/ParallelLoops.h"
 #include "solver/levelset/LevelSet.h"
@@ -120,10 +122,39 @@ Vec3f cellCentre(const Vec3i& q) {
   return (q.cast<float>().array() + 0.5f).matrix();
 }
 
+// The 26 neighbours of a cell on a grid of given dims: linear index steps and centre offsets,
+// in the order of forEach26's loops.
+struct Neighbours26 {
+  std::array<std::ptrdiff_t, 26> step{};
+  std::array<Vec3f, 26> offset{};
+
+  explicit Neighbours26(const Vec3i& n) {
+    const std::ptrdiff_t sy = n.x(), sz = static_cast<std::ptrdiff_t>(n.x()) * n.y();
+    int m = 0;
+    for (int dk = -1; dk <= 1; ++dk)
+      for (int dj = -1; dj <= 1; ++dj)
+        for (int di = -1; di <= 1; ++di) {
+          if ((di | dj | dk) == 0) continue;
+          step[m] = di + sy * dj + sz * dk;
+          offset[m] = Vec3f(float(di), float(dj), float(dk));
+          ++m;
+        }
+  }
+};
+
 // Calls visit(m, x) for every in-grid 26-neighbour of cell q (linear index c): its linear
-// index m and its centre x.
+// index m and its centre x. Cells off the grid's sides (the usual case) need no bounds tests.
 template <class Visit>
-void forEach26(const Vec3i& q, std::size_t c, const Vec3i& n, const Visit& visit) {
+void forEach26(const Vec3i& q, std::size_t c, const Vec3i& n, const Neighbours26& nb,
+               const Visit& visit) {
+  if (q.x() > 0 && q.y() > 0 && q.z() > 0 && q.x() + 1 < n.x() && q.y() + 1 < n.y() &&
+      q.z() + 1 < n.z()) {
+    const Vec3f centre = cellCentre(q);
+    for (int m = 0; m < 26; ++m)
+      visit(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + nb.step[m]),
+            Vec3f(centre + nb.offset[m]));
+    return;
+  }
   const std::ptrdiff_t sy = n.x(), sz = static_cast<std::ptrdiff_t>(n.x()) * n.y();
   for (int dk = -1; dk <= 1; ++dk) {
     if (q.z() + dk < 0 || q.z() + dk >= n.z()) continue;
@@ -153,13 +184,41 @@ std::int32_t pointOf(Choice c) {
 
 using Offer = LevelSetWorkspace::Buffers::Offer;
 
+// Keeps `offered` as cell m's choice if it is nearer than the one held and, the first time m's
+// choice changes in this sweep, lists m in `mine`. With Shared (other threads offer at the same
+// time) keeping the minimum is an atomic compare-exchange, while the claim is a relaxed load and
+// store that two threads may both pass: m is then listed twice, and its second offer in the
+// next sweep changes nothing (keeping the nearer point is idempotent), so the result is the same.
+// On one thread plain loads and stores do it: the locked instructions were a quarter of a
+// sweep's time.
+template <bool Shared>
+void offer(Choice& held, std::int32_t& stamp, Choice current, Choice offered, std::int32_t now,
+           std::size_t m, std::vector<std::size_t>& mine) {
+  if constexpr (Shared) {
+    std::atomic_ref<Choice> slot(held);
+    bool stored = false;
+    while (!stored && offered < current)
+      stored = slot.compare_exchange_weak(current, offered, std::memory_order_relaxed);
+    if (!stored) return;  // held already, or a nearer point got there first
+    std::atomic_ref<std::int32_t> claim(stamp);
+    if (claim.load(std::memory_order_relaxed) == now) return;
+    claim.store(now, std::memory_order_relaxed);
+  } else {
+    if (!(offered < current)) return;
+    held = offered;
+    if (stamp == now) return;
+    stamp = now;
+  }
+  mine.push_back(m);
+}
+
 // One Jacobi sweep of closest-point propagation: every cell that changed in the previous sweep
 // offers its point to its 26 neighbours, which keep it if it is nearer than theirs. The offers
 // carry the points of the previous sweep, so the sweep reads only old choices. Returns the cells
-// whose choice changed, each once (claimed through `stamp`), with their new points. A cell no
-// point reached yet accepts one only while growing: propagation reaches ring L (L-infinity
-// distance L from the interface) at sweep L, so this bounds the band; each side of the surface
-// (phi's sign, which redistancing never changes) grows for its own number of sweeps.
+// whose choice changed, with their new points. A cell no point reached yet accepts one only while
+// growing: propagation reaches ring L (L-infinity distance L from the interface) at sweep L, so
+// this bounds the band; each side of the surface (phi's sign, which redistancing never changes)
+// grows for its own number of sweeps.
 void sweep(const std::vector<Offer>& offers, const CellField& phi,
            const std::vector<SurfacePoint>& points, const std::vector<unsigned char>& fixed,
            std::vector<Choice>& choice, std::vector<std::int32_t>& stamp, std::int32_t now,
@@ -167,30 +226,35 @@ void sweep(const std::vector<Offer>& offers, const CellField& phi,
            tbb::enumerable_thread_specific<std::vector<std::size_t>>& claimed,
            std::vector<Offer>& changed) {
   const Vec3i& n = phi.dims();
+  const Neighbours26 neighbours(n);
   for (auto& mine : claimed)
     mine.clear();
-  tbb::parallel_for(
-      tbb::blocked_range<std::size_t>(0, offers.size()),
-      [&](const tbb::blocked_range<std::size_t>& r) {
-        auto& mine = claimed.local();
-        for (std::size_t f = r.begin(); f < r.end(); ++f) {
-          const Offer& o = offers[f];
-          const Vec3f& p = points[o.point].x;
-          forEach26(unflatten(o.cell, n), o.cell, n, [&](std::size_t m, const Vec3f& x) {
-            if (fixed[m]) return;
-            std::atomic_ref<Choice> held(choice[m]);
-            Choice current = held.load(std::memory_order_relaxed);
-            if (current == kUnreached && !(inside(phi[m]) ? growingInside : growingOutside)) return;
-            const Choice offered = makeChoice((p - x).squaredNorm(), o.point);
-            while (offered < current)
-              if (held.compare_exchange_weak(current, offered, std::memory_order_relaxed)) {
-                std::atomic_ref<std::int32_t> s(stamp[m]);
-                if (s.exchange(now, std::memory_order_relaxed) != now) mine.push_back(m);
-                break;
-              }
-          });
-        }
+  const auto offersOf = [&]<bool Shared>(std::size_t begin, std::size_t end,
+                                         std::vector<std::size_t>& mine) {
+    for (std::size_t f = begin; f < end; ++f) {
+      const Offer& o = offers[f];
+      const Vec3f& p = points[o.point].x;
+      forEach26(unflatten(o.cell, n), o.cell, n, neighbours, [&](std::size_t m, const Vec3f& x) {
+        if (fixed[m]) return;
+        Choice current;
+        if constexpr (Shared)
+          current = std::atomic_ref<Choice>(choice[m]).load(std::memory_order_relaxed);
+        else
+          current = choice[m];
+        if (current == kUnreached && !(inside(phi[m]) ? growingInside : growingOutside)) return;
+        const Choice offered = makeChoice((p - x).squaredNorm(), o.point);
+        offer<Shared>(choice[m], stamp[m], current, offered, now, m, mine);
       });
+    }
+  };
+  if (tbb::this_task_arena::max_concurrency() == 1) {
+    offersOf.template operator()<false>(0, offers.size(), claimed.local());
+  } else {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, offers.size()),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        offersOf.template operator()<true>(r.begin(), r.end(), claimed.local());
+                      });
+  }
   changed.clear();
   for (const auto& mine : claimed)
     for (std::size_t c : mine)
