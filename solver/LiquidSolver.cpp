@@ -132,6 +132,7 @@ LiquidSolver::LiquidSolver(const Scene& scene, const ShapeBuildOptions& shapeOpt
   particleVelocity_ = MacGrid(g);
   particleWeight_ = FaceWeights(g);
   particleMask_ = FaceMask(g);
+  p2gFootprint_ = P2gFootprint{};
   phiScratch_ = makeCellField(g);
   pressurePhi_ = makeCellField(g);
   intermediateVelocity_ = MacGrid(g);
@@ -625,7 +626,8 @@ void LiquidSolver::imposeEmitterVelocity(double t) {
 
 void LiquidSolver::transferParticlesToGrid() {
   sortParticlesByCell(particles_, geometry_, bins_);
-  particlesToGrid(particles_, bins_, particleVelocity_, particleWeight_, particleMask_);
+  particlesToGrid(particles_, bins_, particleVelocity_, particleWeight_, particleMask_,
+                  p2gFootprint_);
 }
 
 void LiquidSolver::updateLevelSet() {

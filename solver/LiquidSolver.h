@@ -24,6 +24,7 @@
 #include "solver/scene/Scene.h"
 #include "solver/shapes/ObstacleSet.h"
 #include "solver/sim/PhaseTimer.h"
+#include "solver/transfer/ParticleToGrid.h"
 
 namespace nbflip {
 
@@ -208,6 +209,7 @@ class LiquidSolver {
   MacGrid particleVelocity_;  ///< u^p
   FaceWeights particleWeight_;
   FaceMask particleMask_;
+  P2gFootprint p2gFootprint_;     ///< the faces of u^p, its weights and mask P2G last wrote
   CellField phiScratch_;          ///< scratch for the level-set smoothing
   CellField pressurePhi_;         ///< phi extended into solid cells for the Poisson system
   MacGrid intermediateVelocity_;  ///< u* before forces and pressure (FLIP delta reference)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include "solver/grid/MacStencil.h"
@@ -83,14 +84,105 @@ void splatParticles(const Particles& particles, std::size_t begin, std::size_t e
   }
 }
 
+// Reach of a particle's stencil from its cell, in cells, along every axis and component: the
+// trilinear stencils reach one cell (cell-centred axes: i - 1 .. i + 1; face axes: faces i and
+// i + 1), and one more covers a particle on a cell boundary whose stencil rounds the other way.
+constexpr int kReach = 2;
+
+// The occupied i range [cellBegin, cellEnd) of every (j, k) row of cells, from the bins: a row's
+// particles are one contiguous range, and its first and last occupied cells are found by binary
+// search in the non-decreasing starts.
+void occupiedRows(const ParticleBins& bins, P2gFootprint& fp) {
+  const Vec3i n = bins.cells;
+  const std::size_t rows = static_cast<std::size_t>(n.y()) * n.z();
+  fp.cellBegin.resize(rows);
+  fp.cellEnd.resize(rows);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 256), [&](const auto& r) {
+    for (std::size_t row = r.begin(); row < r.end(); ++row) {
+      const auto first = bins.start.begin() + static_cast<std::ptrdiff_t>(row * n.x());
+      const auto last = first + n.x();  // start[] of the next row's first cell
+      if (*first == *last) {
+        fp.cellBegin[row] = fp.cellEnd[row] = 0;
+        continue;
+      }
+      // First cell c with start[c + 1] > start[row's first cell]; last c with start[c] < start
+      // of the row's end.
+      fp.cellBegin[row] =
+          static_cast<int>(std::upper_bound(first + 1, last + 1, *first) - first) - 1;
+      fp.cellEnd[row] = static_cast<int>(std::lower_bound(first, last + 1, *last) - first);
+    }
+  });
+}
+
+// The faces of component a within kReach cells of an occupied cell, per face row.
+void faceRows(const Vec3i& cells, int a, P2gFootprint& fp) {
+  Vec3i d = cells;
+  d[a] += 1;
+  const std::size_t rows = static_cast<std::size_t>(d.y()) * d.z();
+  fp.begin[a].resize(rows);
+  fp.end[a].resize(rows);
+  tbb::parallel_for(0, d.z(), [&](int k) {
+    for (int j = 0; j < d.y(); ++j) {
+      int lo = d.x(), hi = 0;
+      for (int ck = std::max(0, k - kReach); ck <= std::min(cells.z() - 1, k + kReach); ++ck)
+        for (int cj = std::max(0, j - kReach); cj <= std::min(cells.y() - 1, j + kReach); ++cj) {
+          const std::size_t row = static_cast<std::size_t>(cj + cells.y() * ck);
+          if (fp.cellBegin[row] >= fp.cellEnd[row]) continue;
+          lo = std::min(lo, fp.cellBegin[row] - kReach);
+          hi = std::max(hi, fp.cellEnd[row] + kReach);
+        }
+      const std::size_t row = static_cast<std::size_t>(j + d.y() * k);
+      fp.begin[a][row] = std::max(0, lo);
+      fp.end[a][row] = std::max(std::max(0, lo), std::min(d.x(), hi));
+    }
+  });
+}
+
+// Calls f(a, first face index, count) for every row span of the footprint, in parallel over
+// face slabs.
+template <class F>
+void forEachSpan(const MacGrid& grid, const P2gFootprint& fp, const F& f) {
+  for (int a = 0; a < 3; ++a) {
+    const Vec3i d = grid[a].dims();
+    tbb::parallel_for(0, d.z(), [&](int k) {
+      for (int j = 0; j < d.y(); ++j) {
+        const std::size_t row = static_cast<std::size_t>(j + d.y() * k);
+        const int b = fp.begin[a][row], e = fp.end[a][row];
+        if (b < e) f(a, grid[a].index(b, j, k), static_cast<std::size_t>(e - b));
+      }
+    });
+  }
+}
+
 }  // namespace
 
 void particlesToGrid(const Particles& particles, const ParticleBins& bins, MacGrid& velocity,
                      FaceWeights& weight, FaceMask& mask) {
+  P2gFootprint fresh;
+  particlesToGrid(particles, bins, velocity, weight, mask, fresh);
+}
+
+void particlesToGrid(const Particles& particles, const ParticleBins& bins, MacGrid& velocity,
+                     FaceWeights& weight, FaceMask& mask, P2gFootprint& footprint) {
   const GridGeometry& g = velocity.geometry();
-  velocity.fill(0.0f);
-  weight.fill(0.0f);
-  mask.fill(0);
+  // Clear what the last call wrote: all three fields are zero from here on.
+  if (footprint.cells == g.cells) {
+    forEachSpan(velocity, footprint, [&](int a, std::size_t f, std::size_t count) {
+      std::fill_n(velocity[a].array().data() + f, count, 0.0f);
+      std::fill_n(weight[a].array().data() + f, count, 0.0f);
+      std::fill_n(mask[a].array().data() + f, count, static_cast<unsigned char>(0));
+    });
+  } else {
+    velocity.fill(0.0f);
+    weight.fill(0.0f);
+    mask.fill(0);
+  }
+  footprint.cells = Vec3i::Zero();  // until it describes this call's writes
+  occupiedRows(bins, footprint);
+  for (int a = 0; a < 3; ++a)
+    faceRows(g.cells, a, footprint);
+  footprint.cells = g.cells;
+
   FaceAccumulator acc{velocity, weight, MacLayout(g)};
   const bool apic = particles.hasAffine();
 
@@ -112,23 +204,22 @@ void particlesToGrid(const Particles& particles, const ParticleBins& bins, MacGr
     });
   }
 
-  // A face whose weights sum to almost nothing is too far from any particle to trust.
+  // A face whose weights sum to almost nothing is too far from any particle to trust. Faces off
+  // the footprint hold no weight and stay 0.
   constexpr float kMinWeight = 1e-4f;
-  for (int a = 0; a < 3; ++a) {
-    auto& vel = velocity[a];
-    auto& w = weight[a];
-    auto& m = mask[a];
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, vel.size(), 8192), [&](const auto& r) {
-      for (std::size_t f = r.begin(); f < r.end(); ++f) {
-        if (w[f] > kMinWeight) {
-          vel[f] /= w[f];
-          m[f] = 1;
-        } else {
-          vel[f] = 0.0f;
-        }
+  forEachSpan(velocity, footprint, [&](int a, std::size_t first, std::size_t count) {
+    float* vel = velocity[a].array().data();
+    const float* w = weight[a].array().data();
+    unsigned char* m = mask[a].array().data();
+    for (std::size_t f = first; f < first + count; ++f) {
+      if (w[f] > kMinWeight) {
+        vel[f] /= w[f];
+        m[f] = 1;
+      } else {
+        vel[f] = 0.0f;
       }
-    });
-  }
+    }
+  });
 }
 
 }  // namespace nbflip

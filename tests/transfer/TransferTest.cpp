@@ -156,5 +156,67 @@ TEST(ParticleToGrid, ResultDoesNotDependOnThreadCount) {
       ASSERT_EQ(a[c][f], b[c][f]);
 }
 
+TEST(ParticleToGrid, AFootprintClearsWhatTheLastCallWroteAndGivesTheFreshResult) {
+  // The solver's path: the same fields and footprint substep after substep, each call clearing
+  // only the faces the last one could have written. Every call must equal a P2G into fresh
+  // fields, bit for bit, in all three outputs, whatever moved where.
+  const GridGeometry g{Vec3i(24, 20, 28), 0.05, Vec3d(-0.3, 0.1, 0.0)};
+  const Vec3d lo = g.origin, size = g.cells.cast<double>() * g.h;
+  const auto blob = [&](Vec3d centre, double radius, int count, unsigned seed, Particles& p) {
+    for (int n = 0; n < count; ++n) {
+      const Vec3d u(hashUniform(seed, 0, n), hashUniform(seed, 1, n), hashUniform(seed, 2, n));
+      p.add((lo + (centre + radius * (2.0 * u.array() - 1.0).matrix()).cwiseProduct(size))
+                .cast<float>(),
+            Vec3f(float(u.x()), float(-u.y()), 1.0f + float(u.z())));
+    }
+  };
+  std::vector<Particles> clouds(5);
+  blob(Vec3d(0.15, 0.15, 0.15), 0.1, 3000, 1, clouds[0]);  // one corner
+  blob(Vec3d(0.8, 0.75, 0.85), 0.1, 3000, 2, clouds[1]);   // the opposite one
+  for (int n = 0; n < 200; ++n) {
+    // On cell boundaries and faces exactly, and outside the grid on every side.
+    const float t = static_cast<float>(n % 24);
+    clouds[1].add((lo + g.h * Vec3d(t, 7.0, 11.0)).cast<float>(), Vec3f(2.0f, 0.0f, 0.0f));
+    clouds[1].add((lo + Vec3d(-0.2, size.y() + 0.1, 0.5 * size.z())).cast<float>(),
+                  Vec3f(0.0f, 3.0f, 0.0f));
+    clouds[1].add((lo + Vec3d(size.x() + 0.01 * n, -0.05, size.z())).cast<float>(),
+                  Vec3f(0.0f, 0.0f, -1.0f));
+  }
+  // clouds[2] stays empty: everything written before must go.
+  blob(Vec3d(0.5, 0.5, 0.5), 0.45, 6000, 3, clouds[3]);  // most of the box
+  blob(Vec3d(0.5, 0.1, 0.5), 0.04, 500, 4, clouds[4]);   // a small lump again
+  MacGrid vel(g);
+  FaceWeights w(g);
+  FaceMask m(g);
+  P2gFootprint footprint;
+  for (std::size_t c = 0; c < clouds.size(); ++c) {
+    Particles p = clouds[c];
+    ParticleBins bins;
+    sortParticlesByCell(p, g, bins);
+    particlesToGrid(p, bins, vel, w, m, footprint);
+    MacGrid freshVel(g);
+    FaceWeights freshW(g);
+    FaceMask freshM(g);
+    particlesToGrid(p, bins, freshVel, freshW, freshM);
+    std::size_t spanned = 0, faces = 0;
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_EQ(vel[a].array().values(), freshVel[a].array().values()) << "cloud " << c;
+      ASSERT_EQ(w[a].array().values(), freshW[a].array().values()) << "cloud " << c;
+      ASSERT_EQ(m[a].array().values(), freshM[a].array().values()) << "cloud " << c;
+      for (std::size_t r = 0; r < footprint.begin[a].size(); ++r)
+        spanned += static_cast<std::size_t>(footprint.end[a][r] - footprint.begin[a][r]);
+      faces += vel[a].size();
+    }
+    // The corner blob (a fifth of the box per axis, plus the stencil reach) spans a few percent
+    // of the faces, not the box.
+    if (c == 0) {
+      EXPECT_LT(spanned, faces / 10) << spanned << " of " << faces;
+    }
+    if (c == 2) {
+      EXPECT_EQ(spanned, 0u);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace nbflip
