@@ -10,6 +10,7 @@
 #include <tbb/blocked_range3d.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
+#include <tbb/parallel_scan.h>
 
 #include "solver/grid/BufferGrowth.h"
 #include "solver/grid/ParallelLoops.h"
@@ -838,7 +839,9 @@ void LiquidSolver::resampleParticles(double t) {
 
   const std::size_t cellCount = g.cellCount();
   std::vector<int>& toAdd = scratch_.toAdd;
-  toAdd.assign(cellCount, 0);
+  resizeWithHeadroom(toAdd, cellCount);
+  forEachIndex(
+      cellCount, [&](std::size_t c) { toAdd[c] = 0; }, 16384);
   // Air tiles (phi >= phiAdvectionLimit() > -h, on the level set as it is now) hold no cell of
   // the resampling band (-R <= phi <= -h): both cell loops skip them.
   const ActiveTiles* tiles = activeSet_ ? &tiles_ : nullptr;
@@ -862,8 +865,16 @@ void LiquidSolver::resampleParticles(double t) {
   std::vector<std::size_t>& offset = scratch_.offset;
   offset.resize(cellCount + 1);
   offset[0] = 0;
-  for (std::size_t c = 0; c < cellCount; ++c)
-    offset[c + 1] = offset[c] + toAdd[c];
+  tbb::parallel_scan(
+      tbb::blocked_range<std::size_t>(0, cellCount, 16384), std::size_t{0},
+      [&](const tbb::blocked_range<std::size_t>& r, std::size_t sum, bool isFinal) {
+        for (std::size_t c = r.begin(); c < r.end(); ++c) {
+          sum += static_cast<std::size_t>(toAdd[c]);
+          if (isFinal) offset[c + 1] = sum;
+        }
+        return sum;
+      },
+      [](std::size_t a, std::size_t b) { return a + b; });
   const std::size_t added = offset[cellCount];
   std::vector<Vec3f>& newPos = scratch_.newPositions;
   std::vector<Vec3f>& newVel = scratch_.newVelocities;

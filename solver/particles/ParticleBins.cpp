@@ -4,7 +4,9 @@
 #include <atomic>
 #include <cmath>
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_scan.h>
 
 #include "solver/grid/BufferGrowth.h"
 
@@ -42,8 +44,17 @@ void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBi
           .fetch_add(1, std::memory_order_relaxed);
     }
   });
-  for (std::size_t c = 0; c < cellCount; ++c)
-    bins.start[c + 1] += bins.start[c];
+  // Counts -> starts: an inclusive prefix sum over every cell, in parallel (exact in integers).
+  tbb::parallel_scan(
+      tbb::blocked_range<std::size_t>(1, cellCount + 1, 16384), std::uint32_t{0},
+      [&](const tbb::blocked_range<std::size_t>& r, std::uint32_t sum, bool isFinal) {
+        for (std::size_t c = r.begin(); c < r.end(); ++c) {
+          sum += bins.start[c];
+          if (isFinal) bins.start[c] = sum;
+        }
+        return sum;
+      },
+      [](std::uint32_t a, std::uint32_t b) { return a + b; });
   cursor.assign(bins.start.begin(), bins.start.end() - 1);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
     for (std::size_t p = r.begin(); p < r.end(); ++p)
