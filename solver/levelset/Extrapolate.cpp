@@ -135,9 +135,11 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
                         }
                       });
     if (layer + 1 == layers) break;
-    // The next ring: the still-invalid neighbours of this one, each once (claimed through
-    // `queued`). The ring's order depends on the threads; its values do not, since every value
-    // of a ring reads only samples valid before it.
+    // The next ring: the still-invalid neighbours of this one, claimed through `queued`. The
+    // claim is a relaxed load and store, not an exchange (a locked instruction per neighbour):
+    // two threads may then both list a sample, which computes and writes the same value twice.
+    // The ring's order depends on the threads; its values do not, since every value of a ring
+    // reads only samples valid before it.
     for (auto& mine : ws.found)
       mine.clear();
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
@@ -147,8 +149,9 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
                           forEachNeighbour(front[f], dims, [&](std::size_t m) {
                             if (valid[m]) return;
                             std::atomic_ref<unsigned char> claim(queued[m]);
-                            if (claim.exchange(1, std::memory_order_relaxed) == 0)
-                              mine.push_back(m);
+                            if (claim.load(std::memory_order_relaxed) != 0) return;
+                            claim.store(1, std::memory_order_relaxed);
+                            mine.push_back(m);
                           });
                       });
     std::vector<std::size_t>& ring = ws.ring;
