@@ -7,6 +7,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_scan.h>
+#include <tbb/task_arena.h>
 
 #include "solver/grid/BufferGrowth.h"
 
@@ -35,15 +36,28 @@ void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBi
 
   // Counting sort, all passes parallel: count with atomic increments, prefix-sum, scatter through
   // atomic cursors, then restore the original order inside each cell (a few particles each), so
-  // the result is a stable sort whatever the thread count.
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
-    for (std::size_t p = r.begin(); p < r.end(); ++p) {
-      const Vec3i c = cellOf(g, particles.position[p]);
-      key[p] = static_cast<std::uint32_t>(c.x() + g.cells.x() * (c.y() + g.cells.y() * c.z()));
-      std::atomic_ref<std::uint32_t>(bins.start[key[p] + 1])
-          .fetch_add(1, std::memory_order_relaxed);
+  // the result is a stable sort whatever the thread count. On one thread the counts and the
+  // scatter use plain increments, and the scatter in input order is stable already, so there is
+  // nothing to restore: the locked increments were most of the sort's time there.
+  const bool oneThread = tbb::this_task_arena::max_concurrency() == 1;
+  const auto keyOf = [&](std::size_t p) {
+    const Vec3i c = cellOf(g, particles.position[p]);
+    return static_cast<std::uint32_t>(c.x() + g.cells.x() * (c.y() + g.cells.y() * c.z()));
+  };
+  if (oneThread) {
+    for (std::size_t p = 0; p < n; ++p) {
+      key[p] = keyOf(p);
+      ++bins.start[key[p] + 1];
     }
-  });
+  } else {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
+      for (std::size_t p = r.begin(); p < r.end(); ++p) {
+        key[p] = keyOf(p);
+        std::atomic_ref<std::uint32_t>(bins.start[key[p] + 1])
+            .fetch_add(1, std::memory_order_relaxed);
+      }
+    });
+  }
   // Counts -> starts: an inclusive prefix sum over every cell, in parallel (exact in integers).
   tbb::parallel_scan(
       tbb::blocked_range<std::size_t>(1, cellCount + 1, 16384), std::uint32_t{0},
@@ -56,15 +70,20 @@ void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBi
       },
       [](std::uint32_t a, std::uint32_t b) { return a + b; });
   cursor.assign(bins.start.begin(), bins.start.end() - 1);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
-    for (std::size_t p = r.begin(); p < r.end(); ++p)
-      order[std::atomic_ref<std::uint32_t>(cursor[key[p]])
-                .fetch_add(1, std::memory_order_relaxed)] = static_cast<std::uint32_t>(p);
-  });
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cellCount, 4096), [&](const auto& r) {
-    for (std::size_t c = r.begin(); c < r.end(); ++c)
-      std::sort(order.begin() + bins.start[c], order.begin() + bins.start[c + 1]);
-  });
+  if (oneThread) {
+    for (std::size_t p = 0; p < n; ++p)
+      order[cursor[key[p]]++] = static_cast<std::uint32_t>(p);
+  } else {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
+      for (std::size_t p = r.begin(); p < r.end(); ++p)
+        order[std::atomic_ref<std::uint32_t>(cursor[key[p]])
+                  .fetch_add(1, std::memory_order_relaxed)] = static_cast<std::uint32_t>(p);
+    });
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cellCount, 4096), [&](const auto& r) {
+      for (std::size_t c = r.begin(); c < r.end(); ++c)
+        std::sort(order.begin() + bins.start[c], order.begin() + bins.start[c + 1]);
+    });
+  }
 
   auto permute = [&](auto& values, auto& sorted) {
     resizeWithHeadroom(sorted, values.size());
