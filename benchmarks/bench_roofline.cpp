@@ -76,8 +76,8 @@ void triad(benchmark::State& state) {
 
 /// The bytes each phase's passes move per substep when every array a pass touches is read or
 /// written once (float grids, Vec3f particles). C cells, F faces of the three components, N
-/// particles, L liquid cells, I PCG iterations. It is a floor for these passes, not for the
-/// method: a fused or active-set phase would need less.
+/// particles, L liquid cells, I PCG iterations, P faces of P2G's footprint. It is a floor for these
+/// passes, not for the method: a fused or active-set phase would need less.
 std::map<std::string, double> phaseBytes(const LiquidSolver& s, double iterations,
                                          double liquidCells) {
   const double C = static_cast<double>(s.geometry().cellCount());
@@ -85,6 +85,7 @@ std::map<std::string, double> phaseBytes(const LiquidSolver& s, double iteration
       static_cast<double>(s.velocity()[0].size() + s.velocity()[1].size() + s.velocity()[2].size());
   const double N = static_cast<double>(s.particles().size());
   const double L = liquidCells, I = iterations;
+  const double P = static_cast<double>(footprintFaces(s.p2gFootprint()));
   return {
       // RK3 trace: positions read and written, the velocity grid read.
       {"advect_particles", 24 * N + 4 * F},
@@ -92,8 +93,8 @@ std::map<std::string, double> phaseBytes(const LiquidSolver& s, double iteration
       {"advect_grid", 8 * C + 8 * F},
       // Sort: key, positions and velocities read, permuted copies written, cell starts written;
       // splat: positions and velocities read; sums, weights and masks cleared, accumulated and
-      // normalised (read and written once more).
-      {"p2g", (4 + 24 + 24 + 24) * N + 4 * C + 9 * F + 9 * F + 9 * F},
+      // normalised (read and written once more) on the footprint's P faces only.
+      {"p2g", (4 + 24 + 24 + 24) * N + 4 * C + 9 * P + 9 * P + 9 * P},
       // Union of spheres (positions, phi^0 read, phi written, occupancy mask and its dilation),
       // three smoothing passes, redistancing (two gathers, the closest-point choice array
       // written and read, phi written), erosion (phi and solid phi read, phi written).

@@ -80,6 +80,8 @@ class LiquidSolver {
   const GridGeometry& geometry() const { return geometry_; }
   const Particles& particles() const { return particles_; }
   const MacGrid& velocity() const { return velocity_; }
+  /// The faces the last P2G cleared and normalised (bench_roofline's byte model reads it).
+  const P2gFootprint& p2gFootprint() const { return p2gFootprint_; }
   const CellField& liquidPhi() const { return liquidPhi_; }
   const CellField& pressure() const { return pressure_; }
   const NodeField& solidPhi() const { return solidPhiNodes_; }

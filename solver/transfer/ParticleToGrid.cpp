@@ -156,6 +156,14 @@ void forEachSpan(const MacGrid& grid, const P2gFootprint& fp, const F& f) {
 
 }  // namespace
 
+std::size_t footprintFaces(const P2gFootprint& footprint) {
+  std::size_t faces = 0;
+  for (int a = 0; a < 3; ++a)
+    for (std::size_t r = 0; r < footprint.begin[a].size(); ++r)
+      faces += static_cast<std::size_t>(footprint.end[a][r] - footprint.begin[a][r]);
+  return faces;
+}
+
 void particlesToGrid(const Particles& particles, const ParticleBins& bins, MacGrid& velocity,
                      FaceWeights& weight, FaceMask& mask) {
   P2gFootprint fresh;

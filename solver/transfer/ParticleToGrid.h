@@ -3,6 +3,7 @@
 // normalised by the summed weights. With APIC particles, each particle carries its affine field
 // v_p + C_p (x - x_p) (Jiang et al. 2015).
 #include <array>
+#include <cstddef>
 #include <vector>
 
 #include "solver/grid/MacGrid.h"
@@ -20,6 +21,9 @@ struct P2gFootprint {
   std::array<std::vector<int>, 3> begin, end;
   std::vector<int> cellBegin, cellEnd;  ///< scratch: occupied i range of each cell row
 };
+
+/// The number of faces a footprint spans, over the three components.
+std::size_t footprintFaces(const P2gFootprint& footprint);
 
 /// velocity[f] = sum_p w_pf v_pf / sum_p w_pf where the weight sum exceeds a small threshold;
 /// weight[f] = sum_p w_pf; mask[f] = 1 where velocity[f] came from particles; 0 elsewhere.

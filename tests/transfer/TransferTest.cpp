@@ -198,15 +198,14 @@ TEST(ParticleToGrid, AFootprintClearsWhatTheLastCallWroteAndGivesTheFreshResult)
     FaceWeights freshW(g);
     FaceMask freshM(g);
     particlesToGrid(p, bins, freshVel, freshW, freshM);
-    std::size_t spanned = 0, faces = 0;
+    std::size_t faces = 0;
     for (int a = 0; a < 3; ++a) {
       ASSERT_EQ(vel[a].array().values(), freshVel[a].array().values()) << "cloud " << c;
       ASSERT_EQ(w[a].array().values(), freshW[a].array().values()) << "cloud " << c;
       ASSERT_EQ(m[a].array().values(), freshM[a].array().values()) << "cloud " << c;
-      for (std::size_t r = 0; r < footprint.begin[a].size(); ++r)
-        spanned += static_cast<std::size_t>(footprint.end[a][r] - footprint.begin[a][r]);
       faces += vel[a].size();
     }
+    const std::size_t spanned = footprintFaces(footprint);
     // The corner blob (a fifth of the box per axis, plus the stencil reach) spans a few percent
     // of the faces, not the box.
     if (c == 0) {
