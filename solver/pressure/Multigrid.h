@@ -47,9 +47,10 @@ class MultigridPreconditioner {
   /// One level of the hierarchy on a cell box, stored with a halo of non-unknown cells (one layer
   /// below, two above every axis) so neighbour and transfer stencils need no bounds tests.
   /// Coefficients and vectors are floats: a preconditioner needs no more, and the sweeps are
-  /// bandwidth bound (halving the bytes of x, b and the diagonal made the 128^3 V-cycle
-  /// faster; see the issue 11 notes). M^-1 is then symmetric to float round-off (~1e-7 of its
-  /// scale), far below what CG's tolerance resolves; CG itself keeps its vectors in double.
+  /// bandwidth bound (halving the bytes of x, b and the diagonal took bench_pressure's 128^3
+  /// V-cycle from 13.2 to 10.5 ms on 1 thread, at the same CG iterations). M^-1 is then
+  /// symmetric to float round-off (~1e-7 of its scale), far below what CG's tolerance resolves;
+  /// CG itself keeps its vectors in double.
   struct Level {
     Vec3i cells = Vec3i::Zero();  ///< logical cells per axis
     Vec3i storage = Vec3i::Zero();
