@@ -10,7 +10,6 @@
 #include <tbb/blocked_range3d.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
-#include <tbb/parallel_scan.h>
 
 #include "solver/grid/BufferGrowth.h"
 #include "solver/grid/ParallelLoops.h"
@@ -865,16 +864,9 @@ void LiquidSolver::resampleParticles(double t) {
   std::vector<std::size_t>& offset = scratch_.offset;
   offset.resize(cellCount + 1);
   offset[0] = 0;
-  tbb::parallel_scan(
-      tbb::blocked_range<std::size_t>(0, cellCount, 16384), std::size_t{0},
-      [&](const tbb::blocked_range<std::size_t>& r, std::size_t sum, bool isFinal) {
-        for (std::size_t c = r.begin(); c < r.end(); ++c) {
-          sum += static_cast<std::size_t>(toAdd[c]);
-          if (isFinal) offset[c + 1] = sum;
-        }
-        return sum;
-      },
-      [](std::size_t a, std::size_t b) { return a + b; });
+  inclusivePrefixSums<std::size_t>(
+      cellCount, [&](std::size_t c) { return static_cast<std::size_t>(toAdd[c]); },
+      [&](std::size_t c, std::size_t sum) { offset[c + 1] = sum; });
   const std::size_t added = offset[cellCount];
   std::vector<Vec3f>& newPos = scratch_.newPositions;
   std::vector<Vec3f>& newVel = scratch_.newVelocities;

@@ -9,12 +9,41 @@
 #include <vector>
 
 #include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_scan.h>
+#include <tbb/task_arena.h>
 
 #include "solver/grid/BufferGrowth.h"
 #include "solver/grid/Vec.h"
 
 namespace nbflip {
+
+/// The threads a parallel loop started here can use: the arena's (nbflip runs each job in its
+/// own), capped by a tbb::global_control (the benchmarks' --threads). Kernels whose only
+/// concurrency cost is atomics take a plain path when this is 1.
+inline int availableThreads() {
+  return static_cast<int>(std::min<std::size_t>(
+      static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()),
+      tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
+}
+
+/// Inclusive prefix sums in parallel: write(i, value(0) + ... + value(i)) for i in [0, n), in
+/// increasing i within each chunk; returns the total. Exact (and so independent of the thread
+/// count) for integer T.
+template <class T, class Value, class Write>
+T inclusivePrefixSums(std::size_t n, const Value& value, const Write& write) {
+  return tbb::parallel_scan(
+      tbb::blocked_range<std::size_t>(0, n, 16384), T{0},
+      [&](const tbb::blocked_range<std::size_t>& r, T sum, bool isFinal) {
+        for (std::size_t i = r.begin(); i < r.end(); ++i) {
+          sum += value(i);
+          if (isFinal) write(i, sum);
+        }
+        return sum;
+      },
+      [](T a, T b) { return a + b; });
+}
 
 /// Calls f(i, j, k) for every sample of a grid of `dims` samples, z-slabs in parallel.
 template <class F>

@@ -19,9 +19,9 @@
 #include <cstddef>
 #include <cstdint>
 
-#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
+
+#include "solver/grid/ParallelLoops.h"
 
 namespace nbflip {
 
@@ -43,7 +43,7 @@ class PlanePipeline {
   /// hold about equal cost rather than equal plane counts. The result depends on neither.
   template <class Stage>
   static void run(int planes, int stages, const Stage& stage,
-                  const std::uint32_t* planeCost = nullptr, int maxChunks = threads()) {
+                  const std::uint32_t* planeCost = nullptr, int maxChunks = availableThreads()) {
     if (planes <= 0 || stages <= 0) return;
     if (maxChunks > 1 && planes < maxChunks * kPlanesPerThreadAndStage * stages) {
       // Too few planes per thread for the fill to be a small share (a coarse multigrid level,
@@ -113,14 +113,6 @@ class PlanePipeline {
   /// fill runs about stages^2 (pass, plane) pairs on one thread, a large share of a short chunk,
   /// and levels this small (coarse multigrid levels) mostly stay in cache without the pipeline.
   static constexpr int kPlanesPerThreadAndStage = 4;
-
-  /// The threads a parallel loop here can use: the arena's (nbflip runs each job in its own),
-  /// capped by a tbb::global_control (the benchmarks' --threads).
-  static int threads() {
-    return static_cast<int>(std::min<std::size_t>(
-        static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()),
-        tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
-  }
 
   /// stage(h, k) for k in [lo(h), hi(h)] (within [first, last]), fronts f = first .. last +
   /// stages - 1 in order, at each front pass h on plane f - h for h = 0, 1, ...

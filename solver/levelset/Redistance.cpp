@@ -19,7 +19,6 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
-#include <tbb/task_arena.h>
 
 #include "solver/grid/ParallelLoops.h"
 #include "solver/levelset/LevelSet.h"
@@ -247,7 +246,7 @@ void sweep(const std::vector<Offer>& offers, const CellField& phi,
       });
     }
   };
-  if (tbb::this_task_arena::max_concurrency() == 1) {
+  if (availableThreads() == 1) {
     offersOf.template operator()<false>(0, offers.size(), claimed.local());
   } else {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, offers.size()),

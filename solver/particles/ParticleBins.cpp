@@ -6,10 +6,9 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_scan.h>
-#include <tbb/task_arena.h>
 
 #include "solver/grid/BufferGrowth.h"
+#include "solver/grid/ParallelLoops.h"
 
 namespace nbflip {
 
@@ -39,7 +38,7 @@ void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBi
   // the result is a stable sort whatever the thread count. On one thread the counts and the
   // scatter use plain increments, and the scatter in input order is stable already, so there is
   // nothing to restore: the locked increments were most of the sort's time there.
-  const bool oneThread = tbb::this_task_arena::max_concurrency() == 1;
+  const bool oneThread = availableThreads() == 1;
   const auto keyOf = [&](std::size_t p) {
     const Vec3i c = cellOf(g, particles.position[p]);
     return static_cast<std::uint32_t>(c.x() + g.cells.x() * (c.y() + g.cells.y() * c.z()));
@@ -59,16 +58,9 @@ void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBi
     });
   }
   // Counts -> starts: an inclusive prefix sum over every cell, in parallel (exact in integers).
-  tbb::parallel_scan(
-      tbb::blocked_range<std::size_t>(1, cellCount + 1, 16384), std::uint32_t{0},
-      [&](const tbb::blocked_range<std::size_t>& r, std::uint32_t sum, bool isFinal) {
-        for (std::size_t c = r.begin(); c < r.end(); ++c) {
-          sum += bins.start[c];
-          if (isFinal) bins.start[c] = sum;
-        }
-        return sum;
-      },
-      [](std::uint32_t a, std::uint32_t b) { return a + b; });
+  inclusivePrefixSums<std::uint32_t>(
+      cellCount, [&](std::size_t c) { return bins.start[c + 1]; },
+      [&](std::size_t c, std::uint32_t sum) { bins.start[c + 1] = sum; });
   cursor.assign(bins.start.begin(), bins.start.end() - 1);
   if (oneThread) {
     for (std::size_t p = 0; p < n; ++p)

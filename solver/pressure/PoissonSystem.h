@@ -37,8 +37,8 @@ struct PoissonSystem {
   Eigen::SparseMatrix<double> toEigen() const;
   /// Subtracts from x its mean over each floating component. The pressure there is defined up to
   /// a constant; pinning it to zero mean makes the answer independent of the start vector and of
-  /// round-off drift along the null vector. Sums in floatingScratch: not for concurrent calls on
-  /// one system (solvePcg calls it once per iteration, from one thread).
+  /// round-off drift along the null vector. Sums in floatingSum and floatingRows: not for
+  /// concurrent calls on one system (solvePcg calls it once per iteration, from one thread).
   void removeFloatingMeans(std::vector<double>& x) const;
   /// Per floating component: the sum of x and the row count, kept so that removeFloatingMeans
   /// allocates nothing after its first call on a system this size.
