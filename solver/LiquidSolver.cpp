@@ -776,6 +776,9 @@ PressureResult LiquidSolver::solvePressure(double dt) {
                    scene_.solver.pressure};
   // The last substep's pressure (kept in checkpoints, so a resumed run starts the same way).
   in.initialGuess = &pressure_;
+  // Built on liquidPhi_ after the level set: pressurePhi_ is lower only in solid cells next to
+  // liquid, so its air tiles hold no liquid either.
+  if (activeSet_) in.tiles = &tiles_;
   if (scene_.solver.volumeCorrection) {
     auto p = timer_.phase("volume");
     // On the volume the particles and the advected grid gave, before the surface was moved to

@@ -54,33 +54,41 @@ class ActiveTiles {
   std::size_t nonAirCells_ = 0;
 };
 
-/// Visits the rows of a field with `dims` (cells or faces of the tiles' grid), each row cut at
-/// tile borders: a stretch [i0, i1) of row (j, k) that lies in an air tile goes to
-/// air(i0, i1, j, k), every other tile's stretch to other(i0, i1, j, k) (neighbouring non-air
-/// stretches of a row may come in one call). Without tiles (the dense path) each row is one
-/// `other` stretch. Parallel over rows.
+/// Cuts row (j, k) of a field `nx` samples long (cells or faces of the tiles' grid) at tile
+/// borders: a stretch [i0, i1) that lies in an air tile goes to air(i0, i1), every other tile's
+/// stretch to other(i0, i1) (neighbouring non-air stretches may come in one call), in increasing
+/// i. Without tiles (the dense path) the row is one `other` stretch.
+template <class Air, class Other>
+void forEachStretchOfRow(const ActiveTiles* tiles, int nx, int j, int k, const Air& air,
+                         const Other& other) {
+  if (!tiles) {
+    other(0, nx);
+    return;
+  }
+  const int tj = tiles->tileOf(j, 1), tk = tiles->tileOf(k, 2);
+  int open = 0;  // start of the non-air stretch not yet handed over
+  for (int i = 0; i < nx;) {
+    const int ti = tiles->tileOf(i, 0);
+    const int end = ti + 1 == tiles->tiles().x() ? nx : (ti + 1) * ActiveTiles::kTile;
+    if (tiles->kind(ti, tj, tk) == ActiveTiles::Kind::Air) {
+      if (open < i) other(open, i);
+      air(i, end);
+      open = end;
+    }
+    i = end;
+  }
+  if (open < nx) other(open, nx);
+}
+
+/// forEachStretchOfRow over every row of a field with `dims`, as air(i0, i1, j, k) and
+/// other(i0, i1, j, k), in parallel over rows.
 template <class Air, class Other>
 void forEachStretchByTile(const Vec3i& dims, const ActiveTiles* tiles, const Air& air,
                           const Other& other) {
-  const int nx = dims.x();
   parallelForRows(dims, [&](int j, int k) {
-    if (!tiles) {
-      other(0, nx, j, k);
-      return;
-    }
-    const int tj = tiles->tileOf(j, 1), tk = tiles->tileOf(k, 2);
-    int open = 0;  // start of the non-air stretch not yet handed over
-    for (int i = 0; i < nx;) {
-      const int ti = tiles->tileOf(i, 0);
-      const int end = ti + 1 == tiles->tiles().x() ? nx : (ti + 1) * ActiveTiles::kTile;
-      if (tiles->kind(ti, tj, tk) == ActiveTiles::Kind::Air) {
-        if (open < i) other(open, i, j, k);
-        air(i, end, j, k);
-        open = end;
-      }
-      i = end;
-    }
-    if (open < nx) other(open, nx, j, k);
+    forEachStretchOfRow(
+        tiles, dims.x(), j, k, [&](int i0, int i1) { air(i0, i1, j, k); },
+        [&](int i0, int i1) { other(i0, i1, j, k); });
   });
 }
 

@@ -101,28 +101,14 @@ void resetLevel(Level& L, const Vec3i& cells) {
   L.b.assign(n, 0.0f);
 }
 
-/// The spans of unknowns per (j, k) line, once the diagonal is final.
-void computeSpans(Level& L) {
-  const std::size_t lines = static_cast<std::size_t>(L.cells.y()) * L.cells.z();
-  L.spanBegin.assign(lines, 0);
-  L.spanEnd.assign(lines, 0);
+/// Per z-plane, the span cells of its lines (the smoothing's work there).
+void computePlaneCosts(Level& L) {
   L.planeCost.assign(static_cast<std::size_t>(L.cells.z()), 0);
   forEachPlane(L, [&](int k) {
     std::uint32_t cost = 0;
     for (int j = 0; j < L.cells.y(); ++j) {
       const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
-      const std::size_t row = L.index(0, j, k);
-      int first = -1, last = -1;
-      for (int i = 0; i < L.cells.x(); ++i)
-        if (L.isUnknown(row + static_cast<std::size_t>(i))) {
-          if (first < 0) first = i;
-          last = i;
-        }
-      if (last >= 0) {
-        L.spanBegin[line] = first;
-        L.spanEnd[line] = last + 1;
-        cost += static_cast<std::uint32_t>(last + 1 - first);
-      }
+      cost += static_cast<std::uint32_t>(std::max(0, L.spanEnd[line] - L.spanBegin[line]));
     }
     L.planeCost[static_cast<std::size_t>(k)] = cost;
   });
@@ -147,8 +133,12 @@ std::size_t strideOf(const Level& L, int axis) {
 void coarsen(const Level& f, Level& c) {
   const Vec3i nc((f.cells.x() + 1) / 2, (f.cells.y() + 1) / 2, (f.cells.z() + 1) / 2);
   resetLevel(c, nc);
+  const std::size_t lines = static_cast<std::size_t>(nc.y()) * nc.z();
+  c.spanBegin.assign(lines, 0);
+  c.spanEnd.assign(lines, 0);
   forEachPlane(c, [&](int K) {
     for (int J = 0; J < nc.y(); ++J) {
+      int spanFirst = -1, spanLast = -1;  // the line's span of unknowns
       // Coarse cells over the spans of the (up to) 4 fine lines below this coarse line.
       int begin = f.cells.x(), end = 0;
       for (int dk = 0; dk < 2 && 2 * K + dk < f.cells.z(); ++dk)
@@ -176,6 +166,8 @@ void coarsen(const Level& f, Level& c) {
         const double diag = 0.5 * (diagSum + 2.0 * internal);
         if (!(diag > kVanishingDiagonal * diagSum)) continue;
         c.diag[cc] = static_cast<float>(diag);
+        if (spanFirst < 0) spanFirst = I;
+        spanLast = I;
         const std::array<int, 3> coarse = {I, J, K};
         for (int a = 0; a < 3; ++a) {
           if (coarse[a] + 1 >= nc[a]) continue;
@@ -186,11 +178,16 @@ void coarsen(const Level& f, Level& c) {
                                                    f.off[a][base + s2] + f.off[a][base + s1 + s2]));
         }
       }
+      if (spanLast >= 0) {
+        const std::size_t line = static_cast<std::size_t>(J) + static_cast<std::size_t>(nc.y()) * K;
+        c.spanBegin[line] = spanFirst;
+        c.spanEnd[line] = spanLast + 1;
+      }
     }
   });
   // A coupling towards a vanished pocket cell is 0 already (the pocket couples to nothing
   // outside itself), so the coarse matrix is consistent without a second pass.
-  computeSpans(c);
+  computePlaneCosts(c);
 }
 
 /// Weight sums of the trilinear prolongation from `c` to `f` restricted to the parents that are
@@ -353,19 +350,27 @@ void MultigridPreconditioner::build(const PoissonSystem& sys) {
     throw std::runtime_error("MultigridPreconditioner: the system's unknownOfCell has " +
                              std::to_string(sys.unknownOfCell.size()) + " entries for " +
                              std::to_string(sys.cells.prod()) + " cells");
+  const std::size_t lines = static_cast<std::size_t>(sys.cells.y()) * sys.cells.z();
+  if (sys.lineBegin.size() != lines || sys.lineEnd.size() != lines)
+    throw std::runtime_error(
+        "MultigridPreconditioner: the system has no spans of unknowns "
+        "(lineBegin, lineEnd) for its " +
+        std::to_string(lines) + " lines of cells");
   sys_ = &sys;
   if (levels_.empty()) levels_.resize(1);
   Level& fine = levels_.front();
   resetLevel(fine, sys.cells);
   resizeWithHeadroom(rowStorage_, sys.size());
-  // Row by row of cells: storage and cell indices both advance by 1 along x.
+  // Over the system's spans of unknowns, line by line: storage and cell indices both advance by
+  // 1 along x.
   const int nx = sys.cells.x(), ny = sys.cells.y();
   forEachPlane(fine, [&](int k) {
     for (int j = 0; j < ny; ++j) {
+      const std::size_t line = static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k;
       const std::size_t cellRow =
           static_cast<std::size_t>(nx) * (j + static_cast<std::size_t>(ny) * k);
       const std::size_t storageRow = fine.index(0, j, k);
-      for (int i = 0; i < nx; ++i) {
+      for (int i = sys.lineBegin[line]; i < sys.lineEnd[line]; ++i) {
         const std::int32_t r = sys.unknownOfCell[cellRow + i];
         if (r < 0) continue;
         const std::size_t c = storageRow + i;
@@ -376,7 +381,11 @@ void MultigridPreconditioner::build(const PoissonSystem& sys) {
       }
     }
   });
-  computeSpans(fine);
+  // An unknown's diagonal is positive (it has an open face), so the system's spans are the
+  // fine level's.
+  fine.spanBegin = sys.lineBegin;
+  fine.spanEnd = sys.lineEnd;
+  computePlaneCosts(fine);
   levelCount_ = 1;
   while (levels_[levelCount_ - 1].cells.maxCoeff() > kCoarsestCells) {
     if (levels_.size() == static_cast<std::size_t>(levelCount_)) levels_.emplace_back();

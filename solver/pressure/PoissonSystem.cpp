@@ -9,6 +9,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "solver/grid/ActiveTiles.h"
 #include "solver/grid/BufferGrowth.h"
 #include "solver/pressure/PressureStencil.h"
 
@@ -255,26 +256,57 @@ void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSy
   PressureStencil::validate(velocity, in);
   const Vec3i n = in.liquidPhi.geometry().cells;
   const double h = in.liquidPhi.geometry().h;
+  if (in.tiles && in.tiles->cells() != n)
+    throw std::runtime_error("pressure projection: the active tiles were built on another grid");
+  const std::size_t lines = static_cast<std::size_t>(n.y()) * n.z();
+  const std::size_t cellCount = in.liquidPhi.geometry().cellCount();
+  // unknownOfCell is -1 off the unknowns once assembled. Into a system of this shape only the
+  // last system's spans of unknowns go back to -1; anything else is reset whole.
+  const bool sameShape = sys.cells == n && sys.unknownOfCell.size() == cellCount &&
+                         sys.lineBegin.size() == lines && sys.lineEnd.size() == lines;
   sys.cells = n;
-  sys.unknownOfCell.resize(in.liquidPhi.geometry().cellCount());
+  if (sameShape) {
+    forEachRowInParallel(n, [&](int j, int k) {
+      const std::size_t line = static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * k;
+      std::int32_t* mark = sys.unknownOfCell.data() + in.liquidPhi.index(0, j, k);
+      std::fill(mark + sys.lineBegin[line], mark + std::max(sys.lineBegin[line], sys.lineEnd[line]),
+                -1);
+    });
+  } else {
+    sys.unknownOfCell.assign(cellCount, -1);
+    sys.lineBegin.assign(lines, 0);
+    sys.lineEnd.assign(lines, 0);
+  }
   std::vector<std::size_t>& planeRows = sys.scratch.planeRows;
   planeRows.assign(static_cast<std::size_t>(n.z()) + 1, 0);
 
-  // Which cells are unknowns: liquid with some open face, marked 0 (else -1) and counted per
-  // z-plane, in parallel. Rows then follow the cell order (x fastest), which the MIC(0) sweeps
-  // and lowerRow() rely on: each plane's rows start after the previous planes' count.
+  // Which cells are unknowns: liquid with some open face, marked 0, with each line's span and
+  // each z-plane's count, in parallel. Air tiles hold no liquid, so with tiles only the others
+  // are looked at. Rows then follow the cell order (x fastest), which the MIC(0) sweeps and
+  // lowerRow() rely on: each plane's rows start after the previous planes' count.
   forEachRowInParallel(n, [&](int j, int k) {
     const CellRow row(velocity, in, j, k);
     std::int32_t* mark = sys.unknownOfCell.data() + in.liquidPhi.index(0, j, k);
     std::size_t count = 0;
-    for (int i = 0; i < row.size(); ++i) {
-      bool anyOpen = false;
-      if (row.phi(i) < 0.0)
-        for (int a = 0; a < 3 && !anyOpen; ++a)
-          anyOpen = row.open(a, 0, i) > 0.0 || row.open(a, 1, i) > 0.0;
-      mark[i] = anyOpen ? 0 : -1;
-      count += anyOpen ? 1 : 0;
-    }
+    int first = row.size(), last = -1;
+    forEachStretchOfRow(
+        in.tiles, row.size(), j, k, [](int, int) {},
+        [&](int i0, int i1) {
+          for (int i = i0; i < i1; ++i) {
+            if (!(row.phi(i) < 0.0)) continue;
+            bool anyOpen = false;
+            for (int a = 0; a < 3 && !anyOpen; ++a)
+              anyOpen = row.open(a, 0, i) > 0.0 || row.open(a, 1, i) > 0.0;
+            if (!anyOpen) continue;
+            mark[i] = 0;
+            ++count;
+            first = std::min(first, i);
+            last = i;
+          }
+        });
+    const std::size_t line = static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * k;
+    sys.lineBegin[line] = last >= 0 ? first : 0;
+    sys.lineEnd[line] = last + 1;
     planeRows[static_cast<std::size_t>(k) + 1] += count;  // rows of one plane: one task
   });
   for (std::size_t k = 0; k < static_cast<std::size_t>(n.z()); ++k)
@@ -297,9 +329,11 @@ void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSy
     for (int k = planes.begin(); k < planes.end(); ++k) {
       std::size_t r = planeRows[static_cast<std::size_t>(k)];
       for (int j = 0; j < n.y(); ++j) {
+        const std::size_t line = static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * k;
+        if (sys.lineBegin[line] >= sys.lineEnd[line]) continue;
         const CellRow row(velocity, in, j, k);
         const std::size_t first = in.liquidPhi.index(0, j, k);
-        for (int i = 0; i < row.size(); ++i) {
+        for (int i = sys.lineBegin[line]; i < sys.lineEnd[line]; ++i) {
           if (sys.unknownOfCell[first + i] < 0) continue;
           sys.unknownOfCell[first + i] = static_cast<std::int32_t>(r);
           sys.cellOfUnknown[r] = static_cast<std::int32_t>(first + i);

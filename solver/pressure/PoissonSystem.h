@@ -16,9 +16,13 @@ struct PoissonSystem {
   Vec3i cells = Vec3i::Zero();
   std::vector<std::int32_t> unknownOfCell;  ///< cell index -> row, -1 if not an unknown
   std::vector<std::int32_t> cellOfUnknown;  ///< row -> cell index
-  std::vector<double> diag;                 ///< A(i,i)
-  std::vector<double> offX, offY, offZ;     ///< A(i, i+x), A(i, i+y), A(i, i+z) (<= 0), per row
-  std::vector<double> rhs;                  ///< b
+  /// Per line of cells (j, k), at j + k * cells.y(): the first and one-past-last i of its
+  /// unknowns (both 0 when it has none). The multigrid's fine level takes its spans from them,
+  /// and the next assembly into this system resets unknownOfCell on them alone.
+  std::vector<int> lineBegin, lineEnd;
+  std::vector<double> diag;              ///< A(i,i)
+  std::vector<double> offX, offY, offZ;  ///< A(i, i+x), A(i, i+y), A(i, i+z) (<= 0), per row
+  std::vector<double> rhs;               ///< b
   /// Row -> id of its connected component when that component has no Dirichlet (air) cell, else
   /// -1. A is singular on such a "floating" component (constant null vector), so the assembly
   /// removed the rhs mean there and the solver returns the zero-mean solution.

@@ -174,12 +174,10 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
   if (in.initialGuess && hasGrid(*in.initialGuess, g, Location::CellCenter)) {
     resizeWithHeadroom(ws.solution, sys.size());
     const CellField& guess = *in.initialGuess;
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, g.cellCount(), 4096),
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sys.size(), 4096),
                       [&](const tbb::blocked_range<std::size_t>& range) {
-                        for (std::size_t c = range.begin(); c < range.end(); ++c) {
-                          const std::int32_t row = sys.unknownOfCell[c];
-                          if (row < 0) continue;
-                          const double v = guess[c];
+                        for (std::size_t row = range.begin(); row < range.end(); ++row) {
+                          const double v = guess[static_cast<std::size_t>(sys.cellOfUnknown[row])];
                           ws.solution[row] = std::isfinite(v) ? v : 0.0;
                         }
                       });

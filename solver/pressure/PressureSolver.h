@@ -11,6 +11,8 @@
 
 namespace nbflip {
 
+class ActiveTiles;
+
 struct PressureInput {
   const CellField& liquidPhi;        ///< signed distance to the free surface, < 0 in liquid
   const FaceWeights& faceOpen;       ///< open (non-solid) area fraction per face, 0 at walls
@@ -28,6 +30,11 @@ struct PressureInput {
   /// (in a pool most of it is hydrostatic), so the same relative tolerance takes fewer
   /// iterations: 10% fewer on basin_dam at 64^3. It may be the `pressure` output field.
   const CellField* initialGuess = nullptr;
+  /// Optional: the active set of a narrow-band step, on liquidPhi's cells, whose air tiles hold
+  /// no liquid cell (phi >= 0 throughout them; the solver builds its tiles on a level set no lower
+  /// than liquidPhi there). The assembly then looks for unknowns in the other tiles only, so its
+  /// cost follows the liquid, not the box; the system is the same as without them.
+  const ActiveTiles* tiles = nullptr;
 };
 
 /// Solver result: what the PCG did (docs/ARCHITECTURE.md section 8, rule 5: no printing).

@@ -8,6 +8,7 @@
 #include <tbb/global_control.h>
 
 #include "PressureFixture.h"
+#include "solver/grid/ActiveTiles.h"
 #include "solver/pressure/PoissonSystem.h"
 
 namespace nbflip::test {
@@ -125,6 +126,8 @@ void expectSameSystem(const PoissonSystem& a, const PoissonSystem& b) {
   EXPECT_EQ(a.cells, b.cells);
   EXPECT_EQ(a.unknownOfCell, b.unknownOfCell);
   EXPECT_EQ(a.cellOfUnknown, b.cellOfUnknown);
+  EXPECT_EQ(a.lineBegin, b.lineBegin);
+  EXPECT_EQ(a.lineEnd, b.lineEnd);
   EXPECT_EQ(a.diag, b.diag);
   EXPECT_EQ(a.offX, b.offX);
   EXPECT_EQ(a.offY, b.offY);
@@ -143,6 +146,57 @@ TEST(PoissonSystem, AssemblingIntoAUsedSystemMatchesAFreshOne) {
     assemblePoisson(s->velocity, s->input(), reused);
     expectSameSystem(reused, assemblePoisson(s->velocity, s->input()));
   }
+}
+
+/// A lump of liquid in one corner of a 40 x 32 x 24 box, over a sphere obstacle: most tiles air.
+PressureScene cornerLump(const Vec3d& centre) {
+  PressureScene s(Vec3i(40, 32, 24), 1.0 / 40, true);
+  s.boundary[0] = Boundary::Open;
+  s.setSolid([](const Vec3d& x) { return sphereSdf(x, Vec3d(0.15, 0.0, 0.1), 0.08); });
+  s.setLiquid([&](const Vec3d& x) { return sphereSdf(x, centre, 0.12); });
+  s.randomVelocity(9);
+  return s;
+}
+
+TEST(PoissonSystem, TheActiveTilesGiveTheSameSystemAndExactSpans) {
+  // With tiles the assembly looks for unknowns outside air tiles only, and into a used system it
+  // resets unknownOfCell on the last system's spans only: both must leave the system exactly the
+  // dense, fresh one. The lumps move between assemblies, into and out of the box's corner at
+  // x = 0 (an open side), so stale marks of the last system would show.
+  const std::vector<PressureScene> scenes = {
+      cornerLump(Vec3d(0.1, 0.1, 0.1)), cornerLump(Vec3d(0.6, 0.5, 0.4)),
+      cornerLump(Vec3d(0.05, 0.12, 0.5)), mixedScene(Vec3i(40, 32, 24), 5),
+      cornerLump(Vec3d(0.9, 0.7, 0.5))};
+  PoissonSystem reused, reusedDense;
+  ActiveTiles tiles;
+  for (const PressureScene& s : scenes) {
+    tiles.build(s.phi, 0.0f, -1.0f);
+    PressureInput in = s.input();
+    in.tiles = &tiles;
+    const PoissonSystem fresh = assemblePoisson(s.velocity, s.input());
+    assemblePoisson(s.velocity, in, reused);
+    assemblePoisson(s.velocity, s.input(), reusedDense);
+    expectSameSystem(reused, fresh);
+    expectSameSystem(reusedDense, fresh);
+    ASSERT_GT(fresh.size(), 0u);
+    // The spans are each line's first and one-past-last unknown, and empty (0, 0) without any.
+    const Vec3i n = s.g.cells;
+    for (int k = 0; k < n.z(); ++k)
+      for (int j = 0; j < n.y(); ++j) {
+        int first = -1, last = -1;
+        for (int i = 0; i < n.x(); ++i)
+          if (fresh.unknownOfCell[s.phi.index(i, j, k)] >= 0) {
+            if (first < 0) first = i;
+            last = i;
+          }
+        const std::size_t line = static_cast<std::size_t>(j + n.y() * k);
+        ASSERT_EQ(fresh.lineBegin[line], first < 0 ? 0 : first) << j << " " << k;
+        ASSERT_EQ(fresh.lineEnd[line], last + 1) << j << " " << k;
+      }
+  }
+  // The corner lumps leave most of the box in air tiles, so the tiles did skip work.
+  tiles.build(scenes[0].phi, 0.0f, -1.0f);
+  EXPECT_LT(tiles.nonAirCells(), scenes[0].phi.size() / 2);
 }
 
 TEST(PoissonSystem, FloatingComponentsAreNumberedInRowOrderAndMadeCompatible) {

@@ -173,9 +173,10 @@ TEST(Solver, EmitterAddsLiquidAtItsFlowRate) {
 
 TEST(Solver, TheActiveSetGivesTheDenseSolversSimulation) {
   // The phases that skip air tiles (the CFL measure, grid advection, the combination,
-  // resampling) do exactly what the dense loops did there, so whole runs agree bit for bit:
-  // NB-FLIP and FLIP, on 1 and 2 threads, with an obstacle so that the liquid's neighbourhood is
-  // not a box, and an emitter, whose velocity the grid takes after u^0 is advected.
+  // resampling, the pressure assembly) do exactly what the dense loops did there, so whole runs
+  // agree bit for bit: NB-FLIP and FLIP, on 1 and 2 threads, with an obstacle so that the liquid's
+  // neighbourhood is not a box, and an emitter, whose velocity the grid takes after u^0 is
+  // advected.
   for (Method m : {Method::NbFlip, Method::Flip})
     for (int threads : {1, 2}) {
       auto run = [&](bool active) {
