@@ -70,4 +70,10 @@ inline float cellFieldAtFace(const Field3<float>& cells, int axis, int i, int j,
 using FaceWeights = MacField<float>;       ///< e.g. open area fraction of each face in [0,1]
 using FaceMask = MacField<unsigned char>;  ///< e.g. 1 where a face velocity is known
 
+/// A valid mask's mark for a known value that no ring of extrapolate() starts from: a solid's
+/// velocity on a closed face is known, and enters the mean of a sample the rings reach, but the
+/// liquid's velocity is what is extended, not the walls' (the walls' faces started rings along
+/// every side of the box, whose cost grew with the box, not the liquid).
+constexpr unsigned char kKnownBoundary = 2;
+
 }  // namespace nbflip

@@ -31,13 +31,13 @@ void forEachNeighbour(std::size_t n, const Vec3i& dims, const Visit& visit) {
   }
 }
 
-// The first ring: the invalid samples with a valid face neighbour, in increasing index order
-// (as gatherSamples would give them). Per row, the first and last valid sample among the row's
-// inner ones (all but the two at each end) bound where the ring can be: x-neighbours reach one
-// beyond them, and the four neighbouring rows' inner spans hold every inner sample whose y or z
-// neighbour is valid. The two samples at each end of a row are always tested, which keeps the
-// walls' closed faces (valid on every row's ends for the velocity along x) from widening every
-// row to its full length. So a row far from the liquid costs a scan for a set byte.
+// The first ring: the invalid samples with a face neighbour marked 1 (a ring source; a
+// kKnownBoundary value starts no ring), in increasing index order (as gatherSamples would give
+// them). Per row, the first and last source among the row's inner samples (all but the two at
+// each end) bound where the ring can be: x-neighbours reach one beyond them, and the four
+// neighbouring rows' inner spans hold every inner sample whose y or z neighbour is a source. The
+// two samples at each end of a row are always tested. So a row far from the liquid costs a scan
+// for a byte equal to 1.
 void firstRing(const Field3<unsigned char>& valid, LevelSetWorkspace::Buffers& ws,
                std::vector<std::size_t>& front) {
   const Vec3i dims = valid.dims();
@@ -55,10 +55,10 @@ void firstRing(const Field3<unsigned char>& valid, LevelSetWorkspace::Buffers& w
     if (nx < 3) return;
     const unsigned char* begin = v + row * sy + 1;
     const unsigned char* end = v + row * sy + (nx - 1);
-    const unsigned char* hit = std::find_if(begin, end, [](unsigned char b) { return b != 0; });
+    const unsigned char* hit = std::find(begin, end, static_cast<unsigned char>(1));
     if (hit == end) return;
     const unsigned char* back = end - 1;
-    while (*back == 0)
+    while (*back != 1)
       --back;
     first[row] = static_cast<int>(hit - begin) + 1;
     last[row] = static_cast<int>(back - begin) + 1;
@@ -86,8 +86,9 @@ void firstRing(const Field3<unsigned char>& valid, LevelSetWorkspace::Buffers& w
   };
   const auto pick = [&](int i, int j, int k, std::size_t n) {
     if (v[n]) return false;
-    return (i > 0 && v[n - 1]) || (i + 1 < nx && v[n + 1]) || (j > 0 && v[n - sy]) ||
-           (j + 1 < ny && v[n + sy]) || (k > 0 && v[n - sz]) || (k + 1 < nz && v[n + sz]);
+    return (i > 0 && v[n - 1] == 1) || (i + 1 < nx && v[n + 1] == 1) || (j > 0 && v[n - sy] == 1) ||
+           (j + 1 < ny && v[n + sy] == 1) || (k > 0 && v[n - sz] == 1) ||
+           (k + 1 < nz && v[n + sz] == 1);
   };
   gatherSamplesAmong(dims, forCandidates, pick, ws.rowOffset, front);
 }

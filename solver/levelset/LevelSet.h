@@ -75,8 +75,10 @@ RedistanceResult redistance(CellField& phi, int bandCells, LevelSetWorkspace& wo
 /// bit. Throws if either is < 1.
 RedistanceResult redistance(CellField& phi, RedistanceBand band, LevelSetWorkspace& workspace);
 
-/// Extrapolates `field` from samples with valid != 0 into invalid ones, `layers` rings outward
-/// (each new value = mean of its valid face-neighbours). Marks the filled samples valid.
+/// Extrapolates `field` from samples with valid != 0 into invalid ones, `layers` rings outward:
+/// the first ring is the invalid samples next to a valid one marked 1 (not kKnownBoundary,
+/// MacGrid.h), each further ring the invalid neighbours of the last, and each new value the mean of
+/// its valid face neighbours of either mark. Marks the filled samples 1.
 void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers);
 /// Same for the three MAC components.
 void extrapolate(MacGrid& velocity, FaceMask& valid, int layers);

@@ -82,11 +82,12 @@ struct FaceRow {
   std::ptrdiff_t lo, hi;
 };
 
-/// Faces without open area take the solid velocity (and are known).
+/// Faces without open area take the solid velocity: known, but a boundary value, from which the
+/// velocity's extrapolation starts no ring (kKnownBoundary).
 void closeFaces(const FaceRow& f, int begin, int end) {
   for (int i = begin; i < end; ++i) {
     f.velocity[i] = f.solidVelocity[i];
-    f.valid[i] = 1;
+    f.valid[i] = kKnownBoundary;
   }
 }
 
@@ -99,7 +100,7 @@ void projectFaces(const FaceRow& f, int begin, int end, const float* phi, const 
   for (int i = begin; i < end; ++i) {
     if (f.open[i] <= 0.0f) {
       f.velocity[i] = f.solidVelocity[i];
-      f.valid[i] = 1;
+      f.valid[i] = kKnownBoundary;
       continue;
     }
     const bool loLiquid = LoInside && phi[f.lo + i] < 0.0f;

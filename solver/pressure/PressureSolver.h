@@ -70,8 +70,9 @@ class PressureWorkspace {
 
 /// Makes `velocity` discretely divergence-free on liquid cells. Writes the pressure (Pa, 0 in air
 /// and solid) and marks in `valid` the faces whose velocity the projection defined (faces with
-/// liquid on a side and open area > 0). Faces with no open area (inside solids, and every face on
-/// a wall side whatever faceOpen says there) take the solid velocity and are valid too. The PCG
+/// liquid on a side and open area > 0) with 1. Faces with no open area (inside solids, and every
+/// face on a wall side whatever faceOpen says there) take the solid velocity and are marked
+/// kKnownBoundary (MacGrid.h): known, but no extrapolation ring starts from them. The PCG
 /// uses in.settings.preconditioner: MIC(0), the multigrid V-cycle of Multigrid.h or none. Throws
 /// std::runtime_error on mismatched grids, dt or density <= 0; a solve that stops at
 /// maxIterations returns converged = false. `pressure` and `valid` are refilled in place when

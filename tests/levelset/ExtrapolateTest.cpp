@@ -57,6 +57,31 @@ TEST(Extrapolate, NewValueIsTheMeanOfValidNeighbours) {
   EXPECT_EQ(valid(1, 1, 0), 0);  // two steps away
 }
 
+TEST(Extrapolate, AKnownBoundaryValueEntersTheMeanButStartsNoRing) {
+  // A wall of known boundary values (x = 0) and one liquid value at (3, 2, 2) in a 6^3 box: the
+  // rings grow from the liquid value alone, and a sample they reach next to the wall averages
+  // the wall in. Without the distinction the wall's whole plane would start a ring (x = 1).
+  CellField f = makeCellField(cubeGrid(6, 1.0), -99.0f);
+  CellFlags valid(f.geometry(), Location::CellCenter, 0);
+  for (int k = 0; k < 6; ++k)
+    for (int j = 0; j < 6; ++j) {
+      f(0, j, k) = 0.0f;
+      valid(0, j, k) = kKnownBoundary;
+    }
+  f(3, 2, 2) = 6.0f;
+  valid(3, 2, 2) = 1;
+  extrapolate(f, valid, 2);
+  EXPECT_EQ(valid(1, 0, 0), 0);  // next to the wall, far from the liquid: not reached
+  EXPECT_EQ(f(1, 0, 0), -99.0f);
+  EXPECT_EQ(valid(0, 2, 2), kKnownBoundary);  // the wall keeps its mark and value
+  EXPECT_EQ(f(0, 2, 2), 0.0f);
+  EXPECT_EQ(valid(2, 2, 2), 1);  // ring 1 from the liquid value
+  EXPECT_FLOAT_EQ(f(2, 2, 2), 6.0f);
+  EXPECT_EQ(valid(1, 2, 2), 1);  // ring 2: the mean of the ring-1 sample and the wall
+  EXPECT_FLOAT_EQ(f(1, 2, 2), 3.0f);
+  EXPECT_EQ(valid(1, 3, 2), 0);  // three steps from the liquid
+}
+
 TEST(Extrapolate, RingsGrowAsL1Balls) {
   CellField f = makeCellField(cubeGrid(9, 1.0), 0.0f);
   CellFlags valid(f.geometry(), Location::CellCenter, 0);

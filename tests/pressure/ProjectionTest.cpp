@@ -237,14 +237,20 @@ TEST(Projection, RandomFieldAroundStaticSphereBecomesDivergenceFree) {
   EXPECT_GT(d.normBefore, 100.0);
   EXPECT_LT(d.maxAfter, divergenceBound(s, d, 4.0)) << "before: " << d.normBefore;
 
-  // Faces fully inside the sphere carry its (zero) velocity; faces away from liquid are left
-  // to the caller's extrapolation.
+  // Faces fully inside the sphere carry its (zero) velocity, marked as a known boundary value
+  // (no extrapolation ring starts there); faces with liquid on a side and open area are the
+  // projection's own (1); faces away from liquid are left to the caller's extrapolation.
+  int own = 0;
   for (int a = 0; a < 3; ++a)
     for (std::size_t n = 0; n < s.open[a].size(); ++n)
       if (s.open[a][n] == 0.0f) {
-        EXPECT_TRUE(p.valid[a][n]);
+        EXPECT_EQ(p.valid[a][n], kKnownBoundary);
         EXPECT_EQ(s.velocity[a][n], 0.0f);
+      } else {
+        EXPECT_TRUE(p.valid[a][n] == 0 || p.valid[a][n] == 1) << int(p.valid[a][n]);
+        own += p.valid[a][n];
       }
+  EXPECT_GT(own, 4000);
   EXPECT_FALSE(p.valid[1](5, 19, 5));                           // air above the surface
   EXPECT_EQ(s.velocity.v()(5, 19, 5), p.before.v()(5, 19, 5));  // untouched
   EXPECT_EQ(p.pressure(5, 18, 5), 0.0f);
