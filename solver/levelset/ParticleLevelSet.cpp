@@ -71,8 +71,81 @@ const std::vector<Offset>& cachedSearchOffsets(double reach, const Vec3i& dims, 
   return offsets;
 }
 
+// The cells within `extent` cells (along every axis) of a cell holding particles: a mask over
+// the box of the occupied cells widened by `extent` and clamped to the grid, false outside it.
+// Only that box is marked and dilated, so a small cloud in a large box costs its own box, not
+// the grid's; the union of spheres searches exactly the cells it marks.
+class NearOccupied {
+ public:
+  NearOccupied(const ParticleBins& bins, int extent);
+  bool operator()(int i, int j, int k) const {
+    return i >= lo_.x() && j >= lo_.y() && k >= lo_.z() && i < hi_.x() && j < hi_.y() &&
+           k < hi_.z() && (*mask_)(i - lo_.x(), j - lo_.y(), k - lo_.z());
+  }
+  /// Whether row (j, k) has any cell in the box.
+  bool rowInBox(int j, int k) const {
+    return j >= lo_.y() && k >= lo_.z() && j < hi_.y() && k < hi_.z();
+  }
+
+ private:
+  Vec3i lo_ = Vec3i::Zero(), hi_ = Vec3i::Zero();  ///< the box [lo, hi) in cells
+  Array3<unsigned char>* mask_ = nullptr;          ///< over the box, each calling thread's own
+};
+
+NearOccupied::NearOccupied(const ParticleBins& bins, int extent) {
+  static thread_local Array3<unsigned char> mask;
+  mask_ = &mask;  // inside the parallel loops below the thread_local's name would be the worker's
+  const Vec3i n = bins.cells;
+  // The occupied cells' box, from each row's occupied span.
+  struct Box {
+    Vec3i lo, hi;
+  };
+  const Box none{n, Vec3i::Zero()};
+  const Box box = tbb::parallel_reduce(
+      tbb::blocked_range<int>(0, n.y() * n.z()), none,
+      [&](const tbb::blocked_range<int>& r, Box b) {
+        for (int row = r.begin(); row < r.end(); ++row) {
+          int begin = 0, end = 0;
+          bins.occupiedSpan(static_cast<std::size_t>(row), begin, end);
+          if (begin >= end) continue;
+          const Vec3i first(begin, row % n.y(), row / n.y());
+          const Vec3i last(end, first.y() + 1, first.z() + 1);
+          b.lo = b.lo.cwiseMin(first);
+          b.hi = b.hi.cwiseMax(last);
+        }
+        return b;
+      },
+      [](Box a, const Box& b) {
+        a.lo = a.lo.cwiseMin(b.lo);
+        a.hi = a.hi.cwiseMax(b.hi);
+        return a;
+      });
+  if ((box.lo.array() >= box.hi.array()).any()) {
+    lo_ = hi_ = Vec3i::Zero();
+    return;
+  }
+  lo_ = (box.lo - Vec3i::Constant(extent)).cwiseMax(0);
+  hi_ = (box.hi + Vec3i::Constant(extent)).cwiseMin(n);
+  const Vec3i d = hi_ - lo_;
+  mask.resize(d, 0);
+  Array3<unsigned char>& m = mask;
+  const Vec3i lo = lo_;
+  tbb::parallel_for(tbb::blocked_range<int>(0, d.z()), [&](const tbb::blocked_range<int>& r) {
+    for (int k = r.begin(); k < r.end(); ++k)
+      for (int j = 0; j < d.y(); ++j) {
+        const std::size_t c =
+            static_cast<std::size_t>(lo.x()) +
+            static_cast<std::size_t>(n.x()) * (static_cast<std::size_t>(lo.y() + j) +
+                                               static_cast<std::size_t>(n.y()) * (lo.z() + k));
+        for (int i = 0; i < d.x(); ++i)
+          m(i, j, k) = bins.start[c + i + 1] > bins.start[c + i] ? 1 : 0;
+      }
+  });
+  dilateBox(m, extent);
+}
+
 // The union of spheres at every cell centre, from particle positions grouped by cell: the
-// particles of cell c are binned[start[c] .. start[c+1]). `near` marks the cells holding any.
+// particles of cell c are binned[start[c] .. start[c+1]) (bins.start).
 // With a cap, the result is min(cap + capShift, union) per cell, and the cap prunes the search:
 // a cell whose cap is below -radius (no sphere can go deeper) needs none.
 struct Cap {
@@ -80,8 +153,8 @@ struct Cap {
   float shift = 0.0f;
 };
 
-void unionOfSpheres(const Vec3f* binned, const std::uint32_t* start, Array3<unsigned char>& near,
-                    double radius, float farValue, const Cap& cap, CellField& phi) {
+void unionOfSpheres(const Vec3f* binned, const ParticleBins& bins, double radius, float farValue,
+                    const Cap& cap, CellField& phi) {
   const GridGeometry& g = phi.geometry();
   const Vec3i n = phi.dims();
   const double h = g.h;
@@ -90,15 +163,17 @@ void unionOfSpheres(const Vec3f* binned, const std::uint32_t* start, Array3<unsi
   const double reach = radius / h + 2.0;
   int extent = 0;
   const std::vector<Offset>& offsets = cachedSearchOffsets(reach, n, extent);
-  dilateBox(near, extent);
+  const NearOccupied near(bins, extent);
+  const std::uint32_t* start = bins.start.data();
   const double reach2 = reach * reach * h * h;
   const double h2 = h * h;
 
   parallelForRows(n, [&](int j, int k) {
+    const bool rowNear = near.rowInBox(j, k);
     for (int i = 0; i < n.x(); ++i) {
       const std::size_t cell = phi.index(i, j, k);
       const float bound = cap.field ? (*cap.field)[cell] + cap.shift : farValue;
-      if (!near[cell] || bound <= -radius) {
+      if (!rowNear || !near(i, j, k) || bound <= -radius) {
         phi[cell] = std::min(bound, farValue);
         continue;
       }
@@ -163,20 +238,6 @@ void requireMatchingBins(const Particles& particles, const ParticleBins& bins,
     throw std::runtime_error("particleLevelSet: the bins do not match the grid or the particles");
 }
 
-/// The cells holding particles, in a mask each calling thread reuses (a substep builds one). The
-/// loop writes through a reference: inside it the thread_local's name would be the worker's own.
-Array3<unsigned char>& occupiedCells(const std::uint32_t* start, const Vec3i& n) {
-  static thread_local Array3<unsigned char> mask;
-  Array3<unsigned char>& near = mask;
-  if (near.dims() != n) near.resize(n, 0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, near.size()),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      for (std::size_t c = r.begin(); c < r.end(); ++c)
-                        near[c] = start[c + 1] > start[c] ? 1 : 0;
-                    });
-  return near;
-}
-
 }  // namespace
 
 void particleLevelSet(const Particles& particles, double radius, float farValue, CellField& phi) {
@@ -188,16 +249,14 @@ void particleLevelSet(const Particles& particles, double radius, float farValue,
   sorted.position = particles.position;
   sorted.velocity.resize(particles.size());
   const ParticleBins bins = sortParticlesByCell(sorted, phi.geometry());
-  Array3<unsigned char>& near = occupiedCells(bins.start.data(), phi.dims());
-  unionOfSpheres(sorted.position.data(), bins.start.data(), near, radius, farValue, Cap{}, phi);
+  unionOfSpheres(sorted.position.data(), bins, radius, farValue, Cap{}, phi);
 }
 
 void particleLevelSet(const Particles& particles, const ParticleBins& bins, double radius,
                       float farValue, CellField& phi) {
   requireValidInput(particles, radius, phi);
   requireMatchingBins(particles, bins, phi);
-  Array3<unsigned char>& near = occupiedCells(bins.start.data(), phi.dims());
-  unionOfSpheres(particles.position.data(), bins.start.data(), near, radius, farValue, Cap{}, phi);
+  unionOfSpheres(particles.position.data(), bins, radius, farValue, Cap{}, phi);
 }
 
 void particleLevelSetMin(const Particles& particles, const ParticleBins& bins, double radius,
@@ -206,9 +265,7 @@ void particleLevelSetMin(const Particles& particles, const ParticleBins& bins, d
   requireMatchingBins(particles, bins, phi);
   if (cap.dims() != phi.dims() || cap.location() != Location::CellCenter)
     throw std::runtime_error("particleLevelSetMin: the cap field does not match phi's grid");
-  Array3<unsigned char>& near = occupiedCells(bins.start.data(), phi.dims());
-  unionOfSpheres(particles.position.data(), bins.start.data(), near, radius, farValue,
-                 Cap{&cap, capShift}, phi);
+  unionOfSpheres(particles.position.data(), bins, radius, farValue, Cap{&cap, capShift}, phi);
 }
 
 }  // namespace nbflip

@@ -21,6 +21,19 @@ Vec3i cellOf(const GridGeometry& g, const Vec3f& x) {
   return c;
 }
 
+void ParticleBins::occupiedSpan(std::size_t row, int& begin, int& end) const {
+  const auto first = start.begin() + static_cast<std::ptrdiff_t>(row * cells.x());
+  const auto last = first + cells.x();  // start[] of the next row's first cell
+  if (*first == *last) {
+    begin = end = 0;
+    return;
+  }
+  // First cell c with start[c + 1] > start[row's first cell]; last c with start[c] < start of
+  // the row's end.
+  begin = static_cast<int>(std::upper_bound(first + 1, last + 1, *first) - first) - 1;
+  end = static_cast<int>(std::lower_bound(first, last + 1, *last) - first);
+}
+
 void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBins& bins) {
   const std::size_t n = particles.size();
   const bool withIds = particles.hasIds();

@@ -25,6 +25,10 @@ struct ParticleBins {
   std::uint32_t begin(std::size_t cell) const { return start[cell]; }
   std::uint32_t end(std::size_t cell) const { return start[cell + 1]; }
   std::uint32_t count(std::size_t cell) const { return start[cell + 1] - start[cell]; }
+  /// The occupied i range [begin, end) of row `row` (j + cells.y() * k) of cells, both 0 when it
+  /// holds no particle: a row's particles are one contiguous range, so its first and last
+  /// occupied cells are found by binary search in the non-decreasing starts.
+  void occupiedSpan(std::size_t row, int& begin, int& end) const;
 };
 
 /// Cell containing a world point, clamped into the grid.

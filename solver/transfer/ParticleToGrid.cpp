@@ -89,28 +89,15 @@ void splatParticles(const Particles& particles, std::size_t begin, std::size_t e
 // i + 1), and one more covers a particle on a cell boundary whose stencil rounds the other way.
 constexpr int kReach = 2;
 
-// The occupied i range [cellBegin, cellEnd) of every (j, k) row of cells, from the bins: a row's
-// particles are one contiguous range, and its first and last occupied cells are found by binary
-// search in the non-decreasing starts.
+// The occupied i range [cellBegin, cellEnd) of every (j, k) row of cells, from the bins.
 void occupiedRows(const ParticleBins& bins, P2gFootprint& fp) {
   const Vec3i n = bins.cells;
   const std::size_t rows = static_cast<std::size_t>(n.y()) * n.z();
   fp.cellBegin.resize(rows);
   fp.cellEnd.resize(rows);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 256), [&](const auto& r) {
-    for (std::size_t row = r.begin(); row < r.end(); ++row) {
-      const auto first = bins.start.begin() + static_cast<std::ptrdiff_t>(row * n.x());
-      const auto last = first + n.x();  // start[] of the next row's first cell
-      if (*first == *last) {
-        fp.cellBegin[row] = fp.cellEnd[row] = 0;
-        continue;
-      }
-      // First cell c with start[c + 1] > start[row's first cell]; last c with start[c] < start
-      // of the row's end.
-      fp.cellBegin[row] =
-          static_cast<int>(std::upper_bound(first + 1, last + 1, *first) - first) - 1;
-      fp.cellEnd[row] = static_cast<int>(std::lower_bound(first, last + 1, *last) - first);
-    }
+    for (std::size_t row = r.begin(); row < r.end(); ++row)
+      bins.occupiedSpan(row, fp.cellBegin[row], fp.cellEnd[row]);
   });
 }
 

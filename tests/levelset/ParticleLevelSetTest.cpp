@@ -82,6 +82,45 @@ TEST(ParticleLevelSet, DenseSphereMatchesBruteForceAndTheSphere) {
   EXPECT_LT(worstSurface, 0.5 * h);
 }
 
+TEST(ParticleLevelSet, SmallCloudsInALargeBoxMatchBruteForceUpToTheirReach) {
+  // The search covers only the box of the occupied cells widened by the search's reach (3 cells
+  // here), clamped to the grid: every cell within reach must still get its exact distance, and
+  // far beyond. Two clouds: one against the grid's low sides (and a particle outside it), and an
+  // interior lump with a lone particle 0.05 h inside the low corner of its cell and one 0.05 h
+  // inside the high corner of its cell, at the box's two extremes: the cells 3 beyond them are
+  // 2.63 h from them, within the reach of 2.875 h.
+  GridGeometry g = cubeGrid(1, 1.0 / 32);
+  g.cells = Vec3i(40, 24, 32);
+  const double h = g.h, radius = 0.875 * h, reach = radius + 2 * h;
+  Particles corner = sphereOfParticles(g, Vec3d(0.05, 0.04, 0.06), 0.09);
+  corner.add(Vec3f(-0.02f, 0.1f, 0.05f), Vec3f::Zero());
+  Particles interior = sphereOfParticles(g, Vec3d(0.6, 0.4, 0.5), 0.07);
+  interior.add((h * Vec3d(8.05, 6.05, 7.05)).cast<float>(), Vec3f::Zero());
+  interior.add((h * Vec3d(30.95, 18.95, 25.95)).cast<float>(), Vec3f::Zero());
+  for (const Particles* p : {&corner, &interior}) {
+    CellField phi = makeCellField(g);
+    particleLevelSet(*p, radius, kFar, phi);
+    int exact = 0, far = 0;
+    for (int k = 0; k < g.cells.z(); ++k)
+      for (int j = 0; j < g.cells.y(); ++j)
+        for (int i = 0; i < g.cells.x(); ++i) {
+          const Vec3d x = g.cellCenter(i, j, k);
+          double nearest = std::numeric_limits<double>::infinity();
+          for (const Vec3f& q : p->position)
+            nearest = std::min(nearest, (x - q.cast<double>()).norm());
+          if (nearest < reach - 1e-6) {
+            ASSERT_NEAR(phi(i, j, k), nearest - radius, 1e-6) << i << " " << j << " " << k;
+            ++exact;
+          } else if (nearest > reach + 1e-6) {
+            ASSERT_EQ(phi(i, j, k), kFar) << i << " " << j << " " << k;
+            ++far;
+          }
+        }
+    EXPECT_GT(exact, 200);
+    EXPECT_GT(far, 20000);
+  }
+}
+
 TEST(ParticleLevelSet, ParticlesOutsideTheGridStillCount) {
   const GridGeometry g = cubeGrid(6, 0.1);
   Particles p;
