@@ -36,7 +36,10 @@ struct LevelSetWorkspace::Buffers {
     std::size_t cell;
     std::int32_t point;  ///< the point the cell holds since the last sweep
   };
-  std::vector<std::size_t> bad, surface;
+  std::vector<std::size_t> surface;
+  /// Per row of cells: what its values hold (RowSummary bits in Redistance.cpp), and whether a
+  /// sweep reached a cell of it (all zero between calls: the final pass clears them).
+  std::vector<unsigned char> rowSummary, rowReached;
   std::vector<SurfacePoint> points;
   std::vector<std::uint64_t> choice;
   std::vector<unsigned char> fixed;

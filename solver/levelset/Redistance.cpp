@@ -260,6 +260,53 @@ void sweep(const std::vector<Offer>& offers, const CellField& phi,
       changed.push_back({c, pointOf(choice[c])});
 }
 
+// What a row of cells holds, from one pass over its values: which signs (inside() or not), a
+// zero or a NaN, and whether every value is already its side's clamp. A row that cannot hold a
+// sign change (one sign, no zero, and its four neighbouring rows not of the other sign) needs no
+// look for interface cells, and a row at the clamp that no sweep reached is left as it is by the
+// final pass: in the air far from the liquid, most of the box.
+enum RowSummary : unsigned char {
+  kHasInside = 1,
+  kHasOutside = 2,
+  kHasZero = 4,
+  kHasNaN = 8,
+  kAllClamped = 16,
+};
+
+void summariseRows(const CellField& phi, float insideLimit, float outsideLimit,
+                   std::vector<unsigned char>& summary) {
+  const Vec3i n = phi.dims();
+  summary.resize(static_cast<std::size_t>(n.y()) * n.z());
+  parallelForRows(n, [&](int j, int k) {
+    const float* v = &phi(0, j, k);
+    bool in = false, out = false, zero = false, nan = false, clamped = true;
+    for (int i = 0; i < n.x(); ++i) {
+      const bool cellInside = inside(v[i]);
+      in = in || cellInside;
+      out = out || !cellInside;
+      zero = zero || v[i] == 0.0f;
+      nan = nan || std::isnan(v[i]);
+      clamped = clamped && v[i] == (cellInside ? -insideLimit : outsideLimit);
+    }
+    summary[static_cast<std::size_t>(j + n.y() * k)] = static_cast<unsigned char>(
+        (in ? kHasInside : 0) | (out ? kHasOutside : 0) | (zero ? kHasZero : 0) |
+        (nan ? kHasNaN : 0) | (clamped ? kAllClamped : 0));
+  });
+}
+
+// Whether row (j, k) can hold a cell with a sign change (hasSignChange), from the summaries.
+bool mayHoldSignChange(const std::vector<unsigned char>& summary, const Vec3i& n, int j, int k) {
+  const unsigned char own = summary[static_cast<std::size_t>(j + n.y() * k)];
+  if ((own & kHasZero) || ((own & kHasInside) && (own & kHasOutside))) return true;
+  // One sign: a neighbouring row holding the other one.
+  const unsigned char other = (own & kHasInside) ? kHasOutside : kHasInside;
+  const auto differs = [&](int jj, int kk) {
+    return jj >= 0 && jj < n.y() && kk >= 0 && kk < n.z() &&
+           (summary[static_cast<std::size_t>(jj + n.y() * kk)] & other);
+  };
+  return differs(j - 1, k) || differs(j + 1, k) || differs(j, k - 1) || differs(j, k + 1);
+}
+
 }  // namespace
 
 RedistanceResult redistance(CellField& phi, int bandCells, LevelSetWorkspace& workspace) {
@@ -286,13 +333,21 @@ RedistanceResult redistance(CellField& phi, RedistanceBand band, LevelSetWorkspa
   RedistanceResult result;
   LevelSetWorkspace::Buffers& ws = workspace.buffers();
 
-  gatherSamples(
-      n, [&](int, int, int, std::size_t c) { return std::isnan(phi[c]); }, ws.rowOffset, ws.bad);
-  if (!ws.bad.empty()) {
-    const Vec3i c = unflatten(ws.bad.front(), n);
-    throw std::runtime_error("redistance: phi is NaN at cell (" + std::to_string(c.x()) + ", " +
-                             std::to_string(c.y()) + ", " + std::to_string(c.z()) + ")");
+  std::vector<unsigned char>& summary = ws.rowSummary;
+  summariseRows(phi, insideLimit, outsideLimit, summary);
+  const std::size_t rowCount = summary.size();
+  for (std::size_t row = 0; row < rowCount; ++row) {
+    if (!(summary[row] & kHasNaN)) continue;
+    const int j = static_cast<int>(row % static_cast<std::size_t>(n.y()));
+    const int k = static_cast<int>(row / static_cast<std::size_t>(n.y()));
+    int i = 0;
+    while (!std::isnan(phi(i, j, k)))
+      ++i;
+    throw std::runtime_error("redistance: phi is NaN at cell (" + std::to_string(i) + ", " +
+                             std::to_string(j) + ", " + std::to_string(k) + ")");
   }
+  std::vector<unsigned char>& reached = ws.rowReached;
+  if (reached.size() != rowCount) reached.assign(rowCount, 0);
 
   // choice and fixed hold "unreached" and 0 between calls (the final pass restores them); a grid
   // of another size starts them afresh.
@@ -313,9 +368,15 @@ RedistanceResult redistance(CellField& phi, RedistanceBand band, LevelSetWorkspa
   }
 
   std::vector<std::size_t>& surface = ws.surface;
-  gatherSamples(
-      n, [&](int i, int j, int k, std::size_t) { return hasSignChange(phi, i, j, k); },
-      ws.rowOffset, surface);
+  gatherSamplesAmong(
+      n,
+      [&](int j, int k, const auto& test) {
+        if (!mayHoldSignChange(summary, n, j, k)) return;
+        for (int i = 0; i < n.x(); ++i)
+          test(i);
+      },
+      [&](int i, int j, int k, std::size_t) { return hasSignChange(phi, i, j, k); }, ws.rowOffset,
+      surface);
   std::vector<SurfacePoint>& points = ws.points;
   std::vector<Offer>& offers = ws.offers;
   points.resize(surface.size());
@@ -335,7 +396,16 @@ RedistanceResult redistance(CellField& phi, RedistanceBand band, LevelSetWorkspa
 
   // Sweeps until no choice changes: first the front growing one ring per sweep, then the cells
   // still finding nearer points. Only changed cells do work, so a cell costs a few visits.
+  const std::size_t nx = static_cast<std::size_t>(n.x());
   while (!offers.empty()) {
+    // Every cell a sweep reaches offers its point in the next one (the interface cells in the
+    // first), so these are all the rows the final pass must compute.
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, offers.size(), 4096),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        for (std::size_t f = r.begin(); f < r.end(); ++f)
+                          std::atomic_ref<unsigned char>(reached[offers[f].cell / nx])
+                              .store(1, std::memory_order_relaxed);
+                      });
     ++result.sweeps;
     sweep(offers, phi, points, fixed, choice, stamp, ws.lastStamp + result.sweeps,
           result.sweeps <= band.inside, result.sweeps <= band.outside, ws.claimed, ws.changed);
@@ -347,6 +417,11 @@ RedistanceResult redistance(CellField& phi, RedistanceBand band, LevelSetWorkspa
       tbb::blocked_range<int>(0, n.y() * n.z()), std::size_t{0},
       [&](const tbb::blocked_range<int>& rows, std::size_t count) {
         for (int row = rows.begin(); row < rows.end(); ++row) {
+          // A row no sweep reached ends at the clamps; one holding them already stays.
+          const std::size_t r = static_cast<std::size_t>(row);
+          const bool wasReached = reached[r] != 0;
+          reached[r] = 0;
+          if (!wasReached && (summary[r] & kAllClamped)) continue;
           const int j = row % n.y(), k = row / n.y();
           for (int i = 0; i < n.x(); ++i) {
             const std::size_t c = phi.index(i, j, k);

@@ -259,6 +259,44 @@ TEST(Redistance, AnAsymmetricBandClampsEachSideAtItsOwnDepth) {
   EXPECT_THROW(redistance(phi, RedistanceBand{3, 0}, workspace), std::runtime_error);
 }
 
+TEST(Redistance, RowsAtTheClampWithinTheBandGetTheirDistance) {
+  // A level plane at y = 0.83 whose input holds the distance only on the four rows of cells
+  // nearest to it (what the interface points' differences read) and exactly the clamp (+-4 h)
+  // everywhere else: rows at the clamp that the sweeps reach must get their distance, the ones
+  // beyond the band keep the clamp, and rows of one sign far from the plane hold no interface
+  // cell.
+  GridGeometry g = cubeGrid(1, 0.1);
+  g.cells = Vec3i(12, 20, 9);
+  const double h = g.h, y0 = 0.83;
+  const float limit = static_cast<float>(4 * h);
+  CellField phi = makeCellField(g);
+  for (int k = 0; k < g.cells.z(); ++k)
+    for (int j = 0; j < g.cells.y(); ++j)
+      for (int i = 0; i < g.cells.x(); ++i) {
+        const double d = g.cellCenter(i, j, k).y() - y0;
+        phi(i, j, k) = std::fabs(d) < 2 * h ? static_cast<float>(d) : (d < 0 ? -limit : limit);
+      }
+  LevelSetWorkspace workspace;
+  for (int call = 0; call < 2; ++call) {  // a reused workspace must start clean
+    CellField got = phi;
+    const RedistanceResult res = redistance(got, 4, workspace);
+    EXPECT_EQ(res.interfaceCells, std::size_t{12 * 9 * 2});
+    int computed = 0;
+    for (int k = 0; k < g.cells.z(); ++k)
+      for (int j = 0; j < g.cells.y(); ++j)
+        for (int i = 0; i < g.cells.x(); ++i) {
+          const double d = g.cellCenter(i, j, k).y() - y0;
+          if (std::fabs(d) < 3.9 * h) {
+            ASSERT_NEAR(got(i, j, k), d, 1e-5) << i << " " << j << " " << k;
+            computed += std::fabs(d) > 2 * h;
+          } else {
+            ASSERT_EQ(got(i, j, k), d < 0 ? -limit : limit) << i << " " << j << " " << k;
+          }
+        }
+    EXPECT_EQ(computed, 12 * 9 * 4);  // rows 5, 6, 11 and 12 were at the clamp
+  }
+}
+
 TEST(Redistance, RejectsBadInput) {
   CellField phi = makeCellField(cubeGrid(4, 0.25), 1.0f);
   EXPECT_THROW(redistance(phi, 0), std::runtime_error);
