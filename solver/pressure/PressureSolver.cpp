@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "solver/grid/ActiveTiles.h"
 #include "solver/grid/BufferGrowth.h"
 #include "solver/grid/ParallelLoops.h"
 #include "solver/pressure/PcgWorkspace.h"
@@ -128,6 +129,19 @@ void projectFaces(const FaceRow& f, int begin, int end, const float* phi, const 
   }
 }
 
+/// projectFaces on faces with no liquid on either side (both cells in one air tile): a closed
+/// face takes the solid velocity, an open one is left to the extrapolation.
+void projectAirFaces(const FaceRow& f, int begin, int end) {
+  for (int i = begin; i < end; ++i) {
+    if (f.open[i] <= 0.0f) {
+      f.velocity[i] = f.solidVelocity[i];
+      f.valid[i] = kKnownBoundary;
+    } else {
+      f.valid[i] = 0;
+    }
+  }
+}
+
 void projectFaces(bool loInside, bool hiInside, const FaceRow& f, int begin, int end,
                   const float* phi, const double* p, double gradScale) {
   if (loInside && hiInside) {
@@ -193,26 +207,33 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
     validFits = validFits && hasGrid(valid[a], g, faceLocation(a));
   if (!validFits) valid.reset(g, 0);
 
-  // The pressure in cell order, once, so that the face pass below reads it contiguously.
+  // The pressure in cell order, once, so that the face pass below reads it contiguously. An air
+  // tile holds no unknown: its pressure is 0, and the face pass reads no cell pressure there.
   const std::size_t cellCount = g.cellCount();
   ws.cellPressure.resize(cellCount);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cellCount, 4096),
-                    [&](const tbb::blocked_range<std::size_t>& range) {
-                      for (std::size_t c = range.begin(); c < range.end(); ++c) {
-                        const std::int32_t row = sys.unknownOfCell[c];
-                        const double value = row >= 0 ? ws.solution[row] : 0.0;
-                        ws.cellPressure[c] = value;
-                        pressure[c] = static_cast<float>(value);
-                      }
-                    });
+  const Vec3i& n = g.cells;
+  forEachStretchByTile(
+      n, in.tiles,
+      [&](int i0, int i1, int j, int k) {
+        std::fill(&pressure(i0, j, k), &pressure(i0, j, k) + (i1 - i0), 0.0f);
+      },
+      [&](int i0, int i1, int j, int k) {
+        const std::size_t first = pressure.index(i0, j, k);
+        for (std::size_t c = first; c < first + static_cast<std::size_t>(i1 - i0); ++c) {
+          const std::int32_t row = sys.unknownOfCell[c];
+          const double value = row >= 0 ? ws.solution[row] : 0.0;
+          ws.cellPressure[c] = value;
+          pressure[c] = static_cast<float>(value);
+        }
+      });
 
   const double gradScale = in.dt / (in.density * g.h);
-  const Vec3i& n = g.cells;
   const float* phi = in.liquidPhi.array().data();
   const double* p = ws.cellPressure.data();
   const auto cellRow = [&](int j, int k) {
     return static_cast<std::ptrdiff_t>(n.x()) * (j + static_cast<std::ptrdiff_t>(n.y()) * k);
   };
+  const int kTile = ActiveTiles::kTile;
   for (int a = 0; a < 3; ++a) {
     const Vec3i dims = velocity[a].dims();
     const bool wallLo = in.boundary[2 * a] == Boundary::Wall;
@@ -227,10 +248,21 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
                     0,
                     0};
           if (a == 0) {
-            // Along x the row's end faces are the domain sides.
+            // Along x the row's end faces are the domain sides. In an air tile's stretch the
+            // faces after its first have both cells in the tile, so no liquid on either side
+            // (its first face's lower cell lies in the tile before).
             f.lo = cellRow(j, k) - 1;
             f.hi = cellRow(j, k);
-            projectFaces<true, true>(f, 1, n.x(), phi, p, gradScale);
+            forEachStretchOfRow(
+                in.tiles, n.x(), j, k,
+                [&](int i0, int i1) {
+                  const int first = std::max(i0, 1);
+                  projectFaces<true, true>(f, first, std::min(first + 1, i1), phi, p, gradScale);
+                  projectAirFaces(f, first + 1, i1);
+                },
+                [&](int i0, int i1) {
+                  projectFaces<true, true>(f, std::max(i0, 1), i1, phi, p, gradScale);
+                });
             if (wallLo) {
               closeFaces(f, 0, 1);
             } else {
@@ -252,7 +284,15 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
           }
           f.lo = a == 1 ? cellRow(j - 1, k) : cellRow(j, k - 1);
           f.hi = cellRow(j, k);
-          projectFaces(loInside, hiInside, f, 0, n.x(), phi, p, gradScale);
+          // Off a tile's lowest plane both cells of a face lie in the face's own tile: in an air
+          // tile, no liquid on either side.
+          const bool withinTiles = loInside && hiInside && layer % kTile != 0;
+          forEachStretchOfRow(
+              withinTiles ? in.tiles : nullptr, n.x(), j, k,
+              [&](int i0, int i1) { projectAirFaces(f, i0, i1); },
+              [&](int i0, int i1) {
+                projectFaces(loInside, hiInside, f, i0, i1, phi, p, gradScale);
+              });
         }
     });
   }

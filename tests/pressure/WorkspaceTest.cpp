@@ -169,6 +169,8 @@ TEST(PoissonSystem, TheActiveTilesGiveTheSameSystemAndExactSpans) {
       cornerLump(Vec3d(0.9, 0.7, 0.5))};
   PoissonSystem reused, reusedDense;
   ActiveTiles tiles;
+  PressureWorkspace ws;
+  Outcome tiled;
   for (const PressureScene& s : scenes) {
     tiles.build(s.phi, 0.0f, -1.0f);
     PressureInput in = s.input();
@@ -178,6 +180,13 @@ TEST(PoissonSystem, TheActiveTilesGiveTheSameSystemAndExactSpans) {
     assemblePoisson(s.velocity, s.input(), reusedDense);
     expectSameSystem(reused, fresh);
     expectSameSystem(reusedDense, fresh);
+    // The whole projection with the tiles (the face update and the pressure's copy skip the
+    // liquid tests in air tiles), into fields and a workspace holding an earlier scene's.
+    tiled.pressure.fill(5.0f);
+    tiled.valid.fill(7);
+    tiled.velocity = s.velocity;
+    tiled.result = projectPressure(tiled.velocity, in, tiled.pressure, tiled.valid, ws);
+    expectSame(tiled, projectFresh(s), "with tiles");
     ASSERT_GT(fresh.size(), 0u);
     // The spans are each line's first and one-past-last unknown, and empty (0, 0) without any.
     const Vec3i n = s.g.cells;
@@ -197,6 +206,55 @@ TEST(PoissonSystem, TheActiveTilesGiveTheSameSystemAndExactSpans) {
   // The corner lumps leave most of the box in air tiles, so the tiles did skip work.
   tiles.build(scenes[0].phi, 0.0f, -1.0f);
   EXPECT_LT(tiles.nonAirCells(), scenes[0].phi.size() / 2);
+}
+
+TEST(PressureWorkspace, TilesBuiltOnAHigherLevelSetStillSeeTheLiquidNextToTheirAirTiles) {
+  // The solver builds its tiles on the liquid's level set and solves on one that is lower next
+  // to solids (buildPressurePhi): air tiles still hold no liquid, but a tile next to one may hold
+  // liquid the tiles did not see, right against the air tile. The faces between them (an air
+  // tile's lowest faces along each axis) must be projected like any other: here, along each
+  // axis, the last layer of cells of a non-air tile below an air tile turns liquid after the
+  // tiles were built.
+  for (int axis = 0; axis < 3; ++axis) {
+    // A lump by the low corner of a 40^3 box: tiles 0 to 2 along each axis are not air.
+    PressureScene s(Vec3i(40, 40, 40), 1.0 / 40, true);
+    s.setLiquid([](const Vec3d& x) { return sphereSdf(x, Vec3d(0.25, 0.25, 0.25), 0.1); });
+    s.randomVelocity(11);
+    ActiveTiles tiles;
+    tiles.build(s.phi, 0.0f, -1.0f);
+    const Vec3i nt = tiles.tiles();
+    Vec3i air = Vec3i::Constant(-1);
+    for (int tk = 0; tk < nt.z() && air.x() < 0; ++tk)
+      for (int tj = 0; tj < nt.y() && air.x() < 0; ++tj)
+        for (int ti = 0; ti < nt.x() && air.x() < 0; ++ti) {
+          Vec3i below(ti, tj, tk);
+          below[axis] -= 1;
+          if (below[axis] < 0) continue;
+          if (tiles.kind(ti, tj, tk) == ActiveTiles::Kind::Air &&
+              tiles.kind(below.x(), below.y(), below.z()) != ActiveTiles::Kind::Air)
+            air = Vec3i(ti, tj, tk);
+        }
+    ASSERT_GE(air.x(), 0) << "no air tile above a non-air one along axis " << axis;
+    Vec3i lo = air * ActiveTiles::kTile;
+    Vec3i hi = (lo + Vec3i::Constant(ActiveTiles::kTile)).cwiseMin(s.g.cells);
+    hi[axis] = lo[axis];  // the last layer of the tile below
+    lo[axis] -= 1;
+    int turned = 0;
+    for (int k = lo.z(); k < hi.z(); ++k)
+      for (int j = lo.y(); j < hi.y(); ++j)
+        for (int i = lo.x(); i < hi.x(); ++i) {
+          s.phi(i, j, k) = static_cast<float>(-0.3 * s.g.h);
+          ++turned;
+        }
+    ASSERT_EQ(turned, ActiveTiles::kTile * ActiveTiles::kTile);
+    PressureInput in = s.input();
+    in.tiles = &tiles;
+    PressureWorkspace ws;
+    Outcome tiled;
+    tiled.velocity = s.velocity;
+    tiled.result = projectPressure(tiled.velocity, in, tiled.pressure, tiled.valid, ws);
+    expectSame(tiled, projectFresh(s), "liquid next to an air tile");
+  }
 }
 
 TEST(PoissonSystem, FloatingComponentsAreNumberedInRowOrderAndMadeCompatible) {
