@@ -101,6 +101,8 @@ export class SurfaceView {
 
   async init() {
     const lib = await loadThree();
+    // The page may have been left while three.js loaded: no context to make and leak.
+    if (this.disposed) throw new Error("the view was closed");
     const {THREE, OrbitControls} = lib;
     this.lib = lib;
     // preserveDrawingBuffer: the picture can be read back (tests, "save image as").
@@ -124,6 +126,7 @@ export class SurfaceView {
   }
 
   resize() {
+    if (!this.renderer) return;
     const w = this.canvas.clientWidth || 640;
     const h = this.canvas.clientHeight || 420;
     this.renderer.setSize(w, h, false);
@@ -272,11 +275,15 @@ export class SurfaceView {
   }
 
   dispose() {
+    this.disposed = true;
     if (this.resizeObserver) this.resizeObserver.disconnect();
     if (this.controls) this.controls.dispose();
     if (this.renderer) {
       this.renderer.dispose();
       this.renderer.forceContextLoss();
+      // A frame still loading when the page was left draws nothing: rendering on the lost
+      // context threw from three.js's shader compile (getShaderInfoLog is null then).
+      this.renderer = null;
     }
   }
 }
