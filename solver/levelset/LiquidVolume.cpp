@@ -3,12 +3,15 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <stdexcept>
 #include <vector>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+
+#include "solver/grid/ParallelLoops.h"
 
 namespace nbflip {
 namespace {
@@ -171,6 +174,29 @@ double ShiftedVolume::measure(const CellField& phi, double reach, const CellFlag
   sums_.assign(planeCount, 0.0);
   columns_.resize(2 * nx * planeCount);
   const float r = static_cast<float>(reach_);
+  // Each row of cells' min and max (NaN rows get NaN, which no screen below passes): a row of
+  // bricks whose four rows of corners are all beyond the reach is empty, or full, as a whole,
+  // without its columns being looked at. Far from the surface that is most of the box.
+  const std::size_t rows = static_cast<std::size_t>(n.y()) * n.z();
+  rowMin_.resize(rows);
+  rowMax_.resize(rows);
+  parallelForRows(n, [&](int j, int k) {
+    const float* v = &phi(0, j, k);
+    float lo = v[0], hi = v[0];
+    bool nan = false;
+    for (int i = 0; i < n.x(); ++i) {
+      lo = std::min(lo, v[i]);
+      hi = std::max(hi, v[i]);
+      nan = nan || std::isnan(v[i]);
+    }
+    const std::size_t row = static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * k;
+    rowMin_[row] = nan ? std::numeric_limits<float>::quiet_NaN() : lo;
+    rowMax_[row] = nan ? std::numeric_limits<float>::quiet_NaN() : hi;
+  });
+  // A full row of bricks adds the widths in the order the brick loop does.
+  double fullRowWidth = 0.0;
+  for (int bx = 0; bx <= n.x(); ++bx)
+    fullRowWidth += ax.width(bx);
   tbb::parallel_for(tbb::blocked_range<int>(0, n.z() + 1), [&](const auto& range) {
     for (int bz = range.begin(); bz < range.end(); ++bz) {
       const auto z = static_cast<std::size_t>(bz);
@@ -184,13 +210,27 @@ double ShiftedVolume::measure(const CellField& phi, double reach, const CellFlag
       double fixed = 0.0, surface = 0.0;
       for (int by = 0; by <= n.y(); ++by) {
         const int y0 = ay.lowCell(by), y1 = ay.highCell(by);
+        const double rowWeight = ay.width(by) * az.width(bz);
+        const auto row = [&](int y, int zc) {
+          return static_cast<std::size_t>(y) + static_cast<std::size_t>(n.y()) * zc;
+        };
+        const float lowest = std::min(std::min(rowMin_[row(y0, z0)], rowMin_[row(y1, z0)]),
+                                      std::min(rowMin_[row(y0, z1)], rowMin_[row(y1, z1)]));
+        const float highest = std::max(std::max(rowMax_[row(y0, z0)], rowMax_[row(y1, z0)]),
+                                       std::max(rowMax_[row(y0, z1)], rowMax_[row(y1, z1)]));
+        const bool known = !std::isnan(rowMin_[row(y0, z0)]) && !std::isnan(rowMin_[row(y1, z0)]) &&
+                           !std::isnan(rowMin_[row(y0, z1)]) && !std::isnan(rowMin_[row(y1, z1)]);
+        if (known && lowest > r) continue;  // every brick empty under every shift
+        if (known && highest < -r) {        // every brick full under every shift
+          fixed += fullRowWidth * rowWeight;
+          continue;
+        }
         for (int x = 0; x < n.x(); ++x) {
           const float a = phi(x, y0, z0), b = phi(x, y1, z0), c = phi(x, y0, z1),
                       d = phi(x, y1, z1);
           colMin[x] = std::min(std::min(a, b), std::min(c, d));
           colMax[x] = std::max(std::max(a, b), std::max(c, d));
         }
-        const double rowWeight = ay.width(by) * az.width(bz);
         double fullWidth = 0.0;
         for (int bx = 0; bx <= n.x(); ++bx) {
           const int x0 = ax.lowCell(bx), x1 = ax.highCell(bx);

@@ -48,6 +48,7 @@ class ShiftedVolume {
   double reach_ = 0.0;
   double measured_ = 0.0;
   std::vector<float> columns_;              ///< per z-plane: min and max of each cell column
+  std::vector<float> rowMin_, rowMax_;      ///< per row of cells (y + ny z): min and max of phi
   std::vector<double> fixedPlanes_;         ///< per z-plane: the bricks no shift changes
   std::vector<std::vector<Brick>> planes_;  ///< per z-plane: the bricks near the surface
   /// Per z-plane sums, in order: the result does not depend on the number of threads. Scratch
