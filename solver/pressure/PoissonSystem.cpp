@@ -261,18 +261,12 @@ void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSy
   const std::size_t lines = static_cast<std::size_t>(n.y()) * n.z();
   const std::size_t cellCount = in.liquidPhi.geometry().cellCount();
   // unknownOfCell is -1 off the unknowns once assembled. Into a system of this shape only the
-  // last system's spans of unknowns go back to -1; anything else is reset whole.
+  // last system's spans of unknowns go back to -1 (each row's, just before it is marked anew);
+  // anything else is reset whole.
   const bool sameShape = sys.cells == n && sys.unknownOfCell.size() == cellCount &&
                          sys.lineBegin.size() == lines && sys.lineEnd.size() == lines;
   sys.cells = n;
-  if (sameShape) {
-    forEachRowInParallel(n, [&](int j, int k) {
-      const std::size_t line = static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * k;
-      std::int32_t* mark = sys.unknownOfCell.data() + in.liquidPhi.index(0, j, k);
-      std::fill(mark + sys.lineBegin[line], mark + std::max(sys.lineBegin[line], sys.lineEnd[line]),
-                -1);
-    });
-  } else {
+  if (!sameShape) {
     sys.unknownOfCell.assign(cellCount, -1);
     sys.lineBegin.assign(lines, 0);
     sys.lineEnd.assign(lines, 0);
@@ -285,8 +279,11 @@ void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSy
   // are looked at. Rows then follow the cell order (x fastest), which the MIC(0) sweeps and
   // lowerRow() rely on: each plane's rows start after the previous planes' count.
   forEachRowInParallel(n, [&](int j, int k) {
-    const CellRow row(velocity, in, j, k);
+    const std::size_t line = static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * k;
     std::int32_t* mark = sys.unknownOfCell.data() + in.liquidPhi.index(0, j, k);
+    std::fill(mark + sys.lineBegin[line], mark + std::max(sys.lineBegin[line], sys.lineEnd[line]),
+              -1);
+    const CellRow row(velocity, in, j, k);
     std::size_t count = 0;
     int first = row.size(), last = -1;
     forEachStretchOfRow(
@@ -304,7 +301,6 @@ void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSy
             last = i;
           }
         });
-    const std::size_t line = static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * k;
     sys.lineBegin[line] = last >= 0 ? first : 0;
     sys.lineEnd[line] = last + 1;
     planeRows[static_cast<std::size_t>(k) + 1] += count;  // rows of one plane: one task

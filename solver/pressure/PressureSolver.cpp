@@ -83,13 +83,16 @@ struct FaceRow {
   std::ptrdiff_t lo, hi;
 };
 
-/// Faces without open area take the solid velocity: known, but a boundary value, from which the
-/// velocity's extrapolation starts no ring (kKnownBoundary).
+/// A face without open area takes the solid velocity: known, but a boundary value, from which
+/// the velocity's extrapolation starts no ring (kKnownBoundary).
+void closeFace(const FaceRow& f, int i) {
+  f.velocity[i] = f.solidVelocity[i];
+  f.valid[i] = kKnownBoundary;
+}
+
 void closeFaces(const FaceRow& f, int begin, int end) {
-  for (int i = begin; i < end; ++i) {
-    f.velocity[i] = f.solidVelocity[i];
-    f.valid[i] = kKnownBoundary;
-  }
+  for (int i = begin; i < end; ++i)
+    closeFace(f, i);
 }
 
 /// Subtracts the pressure gradient on faces [begin, end) of a row and marks them, in one pass.
@@ -100,8 +103,7 @@ void projectFaces(const FaceRow& f, int begin, int end, const float* phi, const 
                   double gradScale) {
   for (int i = begin; i < end; ++i) {
     if (f.open[i] <= 0.0f) {
-      f.velocity[i] = f.solidVelocity[i];
-      f.valid[i] = kKnownBoundary;
+      closeFace(f, i);
       continue;
     }
     const bool loLiquid = LoInside && phi[f.lo + i] < 0.0f;
@@ -134,8 +136,7 @@ void projectFaces(const FaceRow& f, int begin, int end, const float* phi, const 
 void projectAirFaces(const FaceRow& f, int begin, int end) {
   for (int i = begin; i < end; ++i) {
     if (f.open[i] <= 0.0f) {
-      f.velocity[i] = f.solidVelocity[i];
-      f.valid[i] = kKnownBoundary;
+      closeFace(f, i);
     } else {
       f.valid[i] = 0;
     }
