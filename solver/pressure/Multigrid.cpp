@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -47,22 +48,42 @@ void forEachPlane(const Level& level, const F& f) {
                     });
 }
 
-/// Calls f(c) for every storage index of a span cell (unknowns and the gaps between them) on
-/// plane k.
+/// The cells of one colour on a line within [begin, end) of i: the first one's i and index and
+/// how many (consecutive in the colour's block).
+struct ColourRun {
+  int firstI = 0;
+  int count = 0;
+  std::size_t first = 0;
+};
+
+ColourRun colourRun(const Level& L, int colour, int j, int k, int begin, int end) {
+  ColourRun run;
+  run.firstI = begin + (((begin + j + k) ^ colour) & 1);
+  run.count = run.firstI < end ? (end - run.firstI + 1) / 2 : 0;
+  run.first = L.lineStart(colour, j, k) + static_cast<std::size_t>((run.firstI + 1) >> 1);
+  return run;
+}
+
+/// Calls f(first, count) for the runs of span cells (unknowns and the gaps between them) of
+/// both colours on plane k.
 template <class F>
-void forEachSpanCellOfPlane(const Level& level, int k, const F& f) {
-  for (int j = 0; j < level.cells.y(); ++j) {
-    const std::size_t line = static_cast<std::size_t>(j + k * level.cells.y());
-    const std::size_t row = level.index(0, j, k);
-    for (int i = level.spanBegin[line]; i < level.spanEnd[line]; ++i)
-      f(row + static_cast<std::size_t>(i));
+void forEachSpanRunOfPlane(const Level& L, int k, const F& f) {
+  for (int j = 0; j < L.cells.y(); ++j) {
+    const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
+    for (int colour = 0; colour < 2; ++colour) {
+      const ColourRun run = colourRun(L, colour, j, k, L.spanBegin[line], L.spanEnd[line]);
+      if (run.count > 0) f(run.first, static_cast<std::size_t>(run.count));
+    }
   }
 }
 
-/// forEachSpanCellOfPlane over every plane, in parallel.
-template <class F>
-void forEachSpanCell(const Level& level, const F& f) {
-  forEachPlane(level, [&](int k) { forEachSpanCellOfPlane(level, k, f); });
+/// Sets the span cells of every plane of `v` (laid out as L's arrays) to 0.
+void clearSpans(const Level& L, std::vector<float>& v) {
+  forEachPlane(L, [&](int k) {
+    forEachSpanRunOfPlane(L, k, [&](std::size_t first, std::size_t count) {
+      std::fill(v.begin() + first, v.begin() + first + count, 0.0f);
+    });
+  });
 }
 
 /// Sizes `L` for `cells` with every coefficient and vector zero, reusing its memory. Everything a
@@ -72,33 +93,45 @@ void forEachSpanCell(const Level& level, const F& f) {
 void resetLevel(Level& L, const Vec3i& cells) {
   const std::size_t lines = static_cast<std::size_t>(cells.y()) * cells.z();
   if (L.cells == cells && L.spanBegin.size() == lines && L.spanEnd.size() == lines) {
+    // One pass over the old spans for all arrays: most of the setup's time is memory traffic.
     forEachPlane(L, [&](int k) {
+      // The runs are short (half a line): one loop storing to every array beats a fill call
+      // per array and run.
+      forEachSpanRunOfPlane(L, k, [&](std::size_t first, std::size_t count) {
+        float* __restrict diag = L.diag.data() + first;
+        float* __restrict ox = L.off[0].data() + first;
+        float* __restrict oy = L.off[1].data() + first;
+        float* __restrict oz = L.off[2].data() + first;
+        float* __restrict invWeight = L.invWeight.data() + first;
+        float* __restrict x = L.x.data() + first;
+        float* __restrict b = L.b.data() + first;
+        for (std::size_t t = 0; t < count; ++t)
+          diag[t] = ox[t] = oy[t] = oz[t] = invWeight[t] = x[t] = b[t] = 0.0f;
+      });
       for (int j = 0; j < L.cells.y(); ++j) {
         const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
-        const std::size_t begin = L.index(L.spanBegin[line], j, k);
-        const std::size_t end =
-            begin + static_cast<std::size_t>(std::max(0, L.spanEnd[line] - L.spanBegin[line]));
-        std::fill(L.diag.begin() + begin, L.diag.begin() + end, 0.0f);
-        for (std::vector<float>& o : L.off)
-          std::fill(o.begin() + begin, o.begin() + end, 0.0f);
-        std::fill(L.invWeight.begin() + begin, L.invWeight.begin() + end, 0.0f);
-        std::fill(L.x.begin() + begin, L.x.begin() + end, 0.0f);
-        std::fill(L.b.begin() + begin, L.b.begin() + end, 0.0f);
+        if (L.spanBegin[line] >= L.spanEnd[line]) continue;
+        const auto first = L.plainX.begin() + L.plainIndex(L.spanBegin[line], j, k);
+        std::fill(first, first + (L.spanEnd[line] - L.spanBegin[line]), 0.0f);
       }
     });
     return;
   }
   L.cells = cells;
-  L.storage = cells + Vec3i(3, 3, 3);
-  L.sy = static_cast<std::size_t>(L.storage.x());
-  L.sz = L.sy * static_cast<std::size_t>(L.storage.y());
-  const std::size_t n = L.sz * static_cast<std::size_t>(L.storage.z());
+  // Storage i runs over -1 .. cells.x + 1 (the halo), at (i + 1) / 2 in its colour's row.
+  L.sy = static_cast<std::size_t>(cells.x() / 2 + 2);
+  L.sz = L.sy * static_cast<std::size_t>(cells.y() + 3);
+  L.half = L.sz * static_cast<std::size_t>(cells.z() + 3);
+  const std::size_t n = 2 * L.half;
   L.diag.assign(n, 0.0f);
   for (std::vector<float>& o : L.off)
     o.assign(n, 0.0f);
   L.invWeight.assign(n, 0.0f);
   L.x.assign(n, 0.0f);
   L.b.assign(n, 0.0f);
+  L.plainSy = static_cast<std::size_t>(cells.x() + 3);
+  L.plainSz = L.plainSy * static_cast<std::size_t>(cells.y() + 3);
+  L.plainX.assign(L.plainSz * static_cast<std::size_t>(cells.z() + 3), 0.0f);
 }
 
 /// Per z-plane, the span cells of its lines (the smoothing's work there).
@@ -112,10 +145,6 @@ void computePlaneCosts(Level& L) {
     }
     L.planeCost[static_cast<std::size_t>(k)] = cost;
   });
-}
-
-std::size_t strideOf(const Level& L, int axis) {
-  return axis == 0 ? 1 : (axis == 1 ? L.sy : L.sz);
 }
 
 /// The next coarser level: 2x2x2 children per cell, a cell an unknown if a child couples to
@@ -149,15 +178,23 @@ void coarsen(const Level& f, Level& c) {
           begin = std::min(begin, f.spanBegin[line]);
           end = std::max(end, f.spanEnd[line]);
         }
+      const std::array<Level::Line, 4> childLines = {f.line(2 * J, 2 * K), f.line(2 * J + 1, 2 * K),
+                                                     f.line(2 * J, 2 * K + 1),
+                                                     f.line(2 * J + 1, 2 * K + 1)};
+      const Level::Line coarseLine = c.line(J, K);
       for (int I = begin / 2; I < (end + 1) / 2; ++I) {
-        const std::size_t cc = c.index(I, J, K);
+        const std::size_t cc = coarseLine.at(I);
         // Fine children beyond the fine box are halo cells (all zero), so no bounds tests.
-        const std::size_t first = f.index(2 * I, 2 * J, 2 * K);
+        const auto child = [&](int di, int dj, int dk) {
+          // Line.at(2I + di), with the parity and halving of 2I + di done by hand.
+          return childLines[static_cast<std::size_t>(dj + 2 * dk)].start[di] +
+                 static_cast<std::size_t>(I + di);
+        };
         double diagSum = 0.0, internal = 0.0;
         for (int dk = 0; dk < 2; ++dk)
           for (int dj = 0; dj < 2; ++dj)
             for (int di = 0; di < 2; ++di) {
-              const std::size_t fc = first + di + dj * f.sy + dk * f.sz;
+              const std::size_t fc = child(di, dj, dk);
               diagSum += f.diag[fc];
               if (di == 0) internal += f.off[0][fc];
               if (dj == 0) internal += f.off[1][fc];
@@ -172,10 +209,15 @@ void coarsen(const Level& f, Level& c) {
         for (int a = 0; a < 3; ++a) {
           if (coarse[a] + 1 >= nc[a]) continue;
           // The 4 children on the +a side of this cell, coupled to those of the next cell.
-          const std::size_t base = first + strideOf(f, a);
-          const std::size_t s1 = strideOf(f, (a + 1) % 3), s2 = strideOf(f, (a + 2) % 3);
-          c.off[a][cc] = static_cast<float>(0.5 * (double(f.off[a][base]) + f.off[a][base + s1] +
-                                                   f.off[a][base + s2] + f.off[a][base + s1 + s2]));
+          const auto onSide = [&](int d1, int d2) {
+            std::array<int, 3> d{};
+            d[a] = 1;
+            d[(a + 1) % 3] = d1;
+            d[(a + 2) % 3] = d2;
+            return double(f.off[a][child(d[0], d[1], d[2])]);
+          };
+          c.off[a][cc] =
+              static_cast<float>(0.5 * (onSide(0, 0) + onSide(1, 0) + onSide(0, 1) + onSide(1, 1)));
         }
       }
       if (spanLast >= 0) {
@@ -200,22 +242,23 @@ void computeProlongationWeights(Level& f, const Level& c) {
   // weights and partial sums are multiples of 1/64, exact in any order.
   static constexpr std::array<double, 4> kLineWeights = {0.75 * 0.75, 0.25 * 0.75, 0.75 * 0.25,
                                                          0.25 * 0.25};
-  const float* parentDiag = c.diag.data();
   forEachPlane(f, [&](int k) {
     const int K = k >> 1, Kside = K + ((k & 1) ? 1 : -1);
     for (int j = 0; j < f.cells.y(); ++j) {
       const std::size_t line = static_cast<std::size_t>(j + k * f.cells.y());
       const int J = j >> 1, Jside = J + ((j & 1) ? 1 : -1);
-      const std::array<std::size_t, 4> parentLines = {
-          c.index(0, J, K), c.index(0, Jside, K), c.index(0, J, Kside), c.index(0, Jside, Kside)};
+      const std::array<Level::Line, 4> parentLines = {c.line(J, K), c.line(Jside, K),
+                                                      c.line(J, Kside), c.line(Jside, Kside)};
+      const Level::Line fineLine = f.line(j, k);
       for (int i = f.spanBegin[line]; i < f.spanEnd[line]; ++i) {
-        const std::size_t fc = f.index(i, j, k);
+        const std::size_t fc = fineLine.at(i);
         if (!f.isUnknown(fc)) continue;
-        const std::ptrdiff_t side = (i & 1) ? 1 : -1;
+        const int I = i >> 1, Iside = I + ((i & 1) ? 1 : -1);
         double sum = 0.0;
         for (int l = 0; l < 4; ++l) {
-          const float* d = parentDiag + parentLines[l] + (i >> 1);
-          sum += kLineWeights[l] * ((d[0] > 0.0f ? 0.75 : 0.0) + (d[side] > 0.0f ? 0.25 : 0.0));
+          const bool own = c.isUnknown(parentLines[l].at(I));
+          const bool side = c.isUnknown(parentLines[l].at(Iside));
+          sum += kLineWeights[l] * ((own ? 0.75 : 0.0) + (side ? 0.25 : 0.0));
         }
         f.invWeight[fc] = sum > 0.0 ? static_cast<float>(1.0 / sum) : 0.0f;
       }
@@ -223,31 +266,96 @@ void computeProlongationWeights(Level& f, const Level& c) {
   });
 }
 
+/// The arrays of a level at one run of cells of a colour, `own` its first cell and `other` the
+/// same place in the other colour's block. The cell at run position t has its x neighbours at
+/// t + west and t + west + 1 of the other block (west = 0 if its storage i, i + 1, is odd,
+/// else -1), its y and z neighbours at t -/+ sy and t -/+ sz there. The loops copy these into
+/// restrict-qualified locals: through members (or arrays of pointers) GCC does not vectorise.
+struct RunStencil {
+  const float* diag;
+  const float* b;
+  const float* xOwn;
+  const float* invWeight;
+  const float *oxOwn, *oyOwn, *ozOwn;
+  const float *oxOther, *oyOther, *ozOther;
+  const float* xOther;
+  std::ptrdiff_t west, sy, sz;
+
+  RunStencil(const Level& L, int colour, std::size_t own, int firstI)
+      : diag(L.diag.data() + own),
+        b(L.b.data() + own),
+        xOwn(L.x.data() + own),
+        invWeight(L.invWeight.data() + own),
+        oxOwn(L.off[0].data() + own),
+        oyOwn(L.off[1].data() + own),
+        ozOwn(L.off[2].data() + own),
+        west(((firstI + 1) & 1) - 1),
+        sy(static_cast<std::ptrdiff_t>(L.sy)),
+        sz(static_cast<std::ptrdiff_t>(L.sz)) {
+    const std::size_t other = colour == 0 ? own + L.half : own - L.half;
+    oxOther = L.off[0].data() + other;
+    oyOther = L.off[1].data() + other;
+    ozOther = L.off[2].data() + other;
+    xOther = L.x.data() + other;
+  }
+};
+
+/// What a loop over a run computes (see runKernel).
+enum class RunPass { RelaxFromZero, Relax, ScaledResidual };
+
+/// One pass over a run of `count` cells of one colour, into out:
+/// - Relax: x = (b - off-diagonal part of A x) / diag, the red-black update;
+/// - RelaxFromZero: x = b / diag, the same as if x were 0 beforehand;
+/// - ScaledResidual: (b - A x) * invWeight, the diagonal term first.
+/// Terms in the plain layout's order. Gaps between unknowns (diag 0, b 0, couplings 0) relax to
+/// +0: their numerator is +0, and the divisor max(diag, FLT_MIN), equal to diag at any unknown,
+/// keeps the loop free of branches (a select on the quotient does not vectorise).
+template <RunPass Pass>
+void runKernel(const RunStencil& s, float* __restrict out, std::ptrdiff_t count) {
+  const float* __restrict b = s.b;
+  const float* __restrict diag = s.diag;
+  const float* __restrict x = s.xOwn;
+  const float* __restrict invWeight = s.invWeight;
+  const float* __restrict ox = s.oxOwn;
+  const float* __restrict oy = s.oyOwn;
+  const float* __restrict oz = s.ozOwn;
+  const float* __restrict oxo = s.oxOther;
+  const float* __restrict oyo = s.oyOther;
+  const float* __restrict ozo = s.ozOther;
+  const float* __restrict xo = s.xOther;
+  const std::ptrdiff_t w = s.west, sy = s.sy, sz = s.sz;
+  for (std::ptrdiff_t t = 0; t < count; ++t) {
+    if constexpr (Pass == RunPass::RelaxFromZero) {
+      out[t] = b[t] / std::max(diag[t], std::numeric_limits<float>::min());
+    } else {
+      const float ownTerm = Pass == RunPass::ScaledResidual ? b[t] - diag[t] * x[t] : b[t];
+      const float r = ownTerm - oxo[t + w] * xo[t + w] - ox[t] * xo[t + w + 1] -
+                      oyo[t - sy] * xo[t - sy] - oy[t] * xo[t + sy] - ozo[t - sz] * xo[t - sz] -
+                      oz[t] * xo[t + sz];
+      if constexpr (Pass == RunPass::Relax) {
+        out[t] = r / std::max(diag[t], std::numeric_limits<float>::min());
+      } else {
+        out[t] = r * invWeight[t];
+      }
+    }
+  }
+}
+
 /// Red-black Gauss-Seidel update of the cells of one colour ((i + j + k) % 2 == colour) on plane
 /// k: each update reads only cells of the other colour.
 /// With zeroGuess the update acts as if x were 0 beforehand (the first sweep of a cycle), which
 /// spares clearing x: every span cell of the colour is written from b alone.
 void relaxPlane(Level& L, int k, int colour, bool zeroGuess) {
-  const float* diag = L.diag.data();
-  const float* ox = L.off[0].data();
-  const float* oy = L.off[1].data();
-  const float* oz = L.off[2].data();
-  const float* b = L.b.data();
-  float* x = L.x.data();
-  const std::size_t sy = L.sy, sz = L.sz;
   for (int j = 0; j < L.cells.y(); ++j) {
     const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
-    const int begin = L.spanBegin[line];
-    const int i0 = begin + (((begin + j + k) ^ colour) & 1);
-    const std::size_t row = L.index(0, j, k);
-    for (int i = i0; i < L.spanEnd[line]; i += 2) {
-      const std::size_t c = row + static_cast<std::size_t>(i);
-      const float s = zeroGuess ? b[c]
-                                : b[c] - ox[c - 1] * x[c - 1] - ox[c] * x[c + 1] -
-                                      oy[c - sy] * x[c - sy] - oy[c] * x[c + sy] -
-                                      oz[c - sz] * x[c - sz] - oz[c] * x[c + sz];
-      // Gaps between unknowns in a span (diag 0) keep x = 0.
-      x[c] = diag[c] > 0.0f ? s / diag[c] : 0.0f;
+    const ColourRun run = colourRun(L, colour, j, k, L.spanBegin[line], L.spanEnd[line]);
+    if (run.count == 0) continue;
+    const RunStencil stencil(L, colour, run.first, run.firstI);
+    float* x = L.x.data() + run.first;
+    if (zeroGuess) {
+      runKernel<RunPass::RelaxFromZero>(stencil, x, run.count);
+    } else {
+      runKernel<RunPass::Relax>(stencil, x, run.count);
     }
   }
 }
@@ -255,15 +363,15 @@ void relaxPlane(Level& L, int k, int colour, bool zeroGuess) {
 /// scaled = (b - A x) / (prolongation weight sum) on plane k, 0 off the unknowns (scaled must be
 /// zero outside the spans already).
 void residualPlane(const Level& L, int k, std::vector<float>& scaled) {
-  const std::size_t sy = L.sy, sz = L.sz;
-  const std::vector<float>& x = L.x;
-  forEachSpanCellOfPlane(L, k, [&](std::size_t c) {
-    const float r = L.b[c] - L.diag[c] * x[c] - L.off[0][c - 1] * x[c - 1] -
-                    L.off[0][c] * x[c + 1] - L.off[1][c - sy] * x[c - sy] -
-                    L.off[1][c] * x[c + sy] - L.off[2][c - sz] * x[c - sz] -
-                    L.off[2][c] * x[c + sz];
-    scaled[c] = r * L.invWeight[c];
-  });
+  for (int j = 0; j < L.cells.y(); ++j) {
+    const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
+    for (int colour = 0; colour < 2; ++colour) {
+      const ColourRun run = colourRun(L, colour, j, k, L.spanBegin[line], L.spanEnd[line]);
+      if (run.count == 0) continue;
+      runKernel<RunPass::ScaledResidual>(RunStencil(L, colour, run.first, run.firstI),
+                                         scaled.data() + run.first, run.count);
+    }
+  }
 }
 
 /// No extra stage in smooth().
@@ -300,45 +408,80 @@ void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess, const Before
 
 /// c.b = P^T r: each coarse unknown gathers the 4x4x4 fine cells whose interpolation uses it.
 void restrictResidual(const Level& f, const std::vector<float>& scaled, Level& c) {
-  forEachSpanCell(c, [&](std::size_t cc) {
-    if (!c.isUnknown(cc)) return;
-    // Storage index -> logical coarse coordinates.
-    const int I = static_cast<int>(cc % c.sy) - 1;
-    const int J = static_cast<int>((cc / c.sy) % static_cast<std::size_t>(c.storage.y())) - 1;
-    const int K = static_cast<int>(cc / c.sz) - 1;
-    const std::size_t first = f.index(2 * I - 1, 2 * J - 1, 2 * K - 1);
-    float sum = 0.0f;
-    for (int dk = 0; dk < 4; ++dk)
-      for (int dj = 0; dj < 4; ++dj) {
-        const float* r = scaled.data() + first + dj * f.sy + dk * f.sz;
-        const float line = kRestrictWeights[0] * r[0] + kRestrictWeights[1] * r[1] +
-                           kRestrictWeights[2] * r[2] + kRestrictWeights[3] * r[3];
-        sum += kRestrictWeights[dj] * kRestrictWeights[dk] * line;
+  forEachPlane(c, [&](int K) {
+    for (int J = 0; J < c.cells.y(); ++J) {
+      const std::size_t line = static_cast<std::size_t>(J + K * c.cells.y());
+      // The 4x4 fine lines under this coarse line: on each, fine cells 2I - 1 .. 2I + 2
+      // alternate colours, starting with colour (1 + j + k) % 2 whatever I, two at each of the
+      // colour rows' places I and I + 1.
+      std::array<const float*, 16> first{}, second{};
+      for (int d = 0; d < 16; ++d) {
+        const int j = 2 * J - 1 + d % 4, k = 2 * K - 1 + d / 4;
+        const int colour = (1 + j + k) & 1;
+        first[d] = scaled.data() + f.lineStart(colour, j, k);
+        second[d] = scaled.data() + f.lineStart(colour ^ 1, j, k);
       }
-    c.b[cc] = sum;
+      const Level::Line coarseLine = c.line(J, K);
+      for (int I = c.spanBegin[line]; I < c.spanEnd[line]; ++I) {
+        const std::size_t cc = coarseLine.at(I);
+        if (!c.isUnknown(cc)) continue;
+        float sum = 0.0f;
+        for (int dk = 0; dk < 4; ++dk)
+          for (int dj = 0; dj < 4; ++dj) {
+            const float* r = first[dj + 4 * dk] + I;
+            const float* s = second[dj + 4 * dk] + I;
+            const float sumOfLine = kRestrictWeights[0] * r[0] + kRestrictWeights[1] * s[0] +
+                                    kRestrictWeights[2] * r[1] + kRestrictWeights[3] * s[1];
+            sum += kRestrictWeights[dj] * kRestrictWeights[dk] * sumOfLine;
+          }
+        c.b[cc] = sum;
+      }
+    }
+  });
+}
+
+/// L.plainX = L.x on the spans (the rest of plainX stays 0).
+void copyToPlain(Level& L) {
+  forEachPlane(L, [&](int k) {
+    for (int j = 0; j < L.cells.y(); ++j) {
+      const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
+      const Level::Line storage = L.line(j, k);
+      float* plain = L.plainX.data() + L.plainIndex(0, j, k);
+      for (int i = L.spanBegin[line]; i < L.spanEnd[line]; ++i)
+        plain[i] = L.x[storage.at(i)];
+    }
   });
 }
 
 /// f.x += P c.x on plane k of f (trilinear from the 8 nearest coarse centres; missing parents
-/// hold x = 0 and invWeight rescales the rest).
+/// hold x = 0 and invWeight rescales the rest, so cells off the unknowns add 0), from c.plainX.
+/// Along a run of fine cells of one colour, i steps by 2: the own parent I = i / 2 steps by 1
+/// and the side parent is I + 1 (odd i) or I - 1 (even i) throughout.
 void prolongAddPlane(const Level& c, Level& f, int k) {
+  const int K = k >> 1, Kside = K + ((k & 1) ? 1 : -1);
   for (int j = 0; j < f.cells.y(); ++j) {
     const std::size_t line = static_cast<std::size_t>(j + k * f.cells.y());
-    for (int i = f.spanBegin[line]; i < f.spanEnd[line]; ++i) {
-      const std::size_t fc = f.index(i, j, k);
-      if (f.invWeight[fc] == 0.0f) continue;
-      const std::size_t own = c.index(i >> 1, j >> 1, k >> 1);
-      const std::ptrdiff_t dx = (i & 1) ? 1 : -1;
-      const std::ptrdiff_t dy = ((j & 1) ? 1 : -1) * static_cast<std::ptrdiff_t>(c.sy);
-      const std::ptrdiff_t dz = ((k & 1) ? 1 : -1) * static_cast<std::ptrdiff_t>(c.sz);
-      const float* x = c.x.data() + own;
-      const float near = 0.75f * x[0] + 0.25f * x[dx];
-      const float nearY = 0.75f * x[dy] + 0.25f * x[dy + dx];
-      const float nearZ = 0.75f * x[dz] + 0.25f * x[dz + dx];
-      const float farYZ = 0.75f * x[dz + dy] + 0.25f * x[dz + dy + dx];
-      const float planeK = 0.75f * near + 0.25f * nearY;
-      const float planeOther = 0.75f * nearZ + 0.25f * farYZ;
-      f.x[fc] += f.invWeight[fc] * (0.75f * planeK + 0.25f * planeOther);
+    const int J = j >> 1, Jside = J + ((j & 1) ? 1 : -1);
+    for (int colour = 0; colour < 2; ++colour) {
+      const ColourRun run = colourRun(f, colour, j, k, f.spanBegin[line], f.spanEnd[line]);
+      if (run.count == 0) continue;
+      const int I = run.firstI >> 1;
+      const std::ptrdiff_t side = (run.firstI & 1) ? 1 : -1;
+      const float* __restrict own = c.plainX.data() + c.plainIndex(I, J, K);
+      const float* __restrict y = c.plainX.data() + c.plainIndex(I, Jside, K);
+      const float* __restrict z = c.plainX.data() + c.plainIndex(I, J, Kside);
+      const float* __restrict yz = c.plainX.data() + c.plainIndex(I, Jside, Kside);
+      const float* __restrict invWeight = f.invWeight.data() + run.first;
+      float* __restrict x = f.x.data() + run.first;
+      for (std::ptrdiff_t t = 0; t < run.count; ++t) {
+        const float near = 0.75f * own[t] + 0.25f * own[t + side];
+        const float nearY = 0.75f * y[t] + 0.25f * y[t + side];
+        const float nearZ = 0.75f * z[t] + 0.25f * z[t + side];
+        const float farYZ = 0.75f * yz[t] + 0.25f * yz[t + side];
+        const float planeK = 0.75f * near + 0.25f * nearY;
+        const float planeOther = 0.75f * nearZ + 0.25f * farYZ;
+        x[t] += invWeight[t] * (0.75f * planeK + 0.25f * planeOther);
+      }
     }
   }
 }
@@ -369,11 +512,11 @@ void MultigridPreconditioner::build(const PoissonSystem& sys) {
       const std::size_t line = static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k;
       const std::size_t cellRow =
           static_cast<std::size_t>(nx) * (j + static_cast<std::size_t>(ny) * k);
-      const std::size_t storageRow = fine.index(0, j, k);
+      const Level::Line storageLine = fine.line(j, k);
       for (int i = sys.lineBegin[line]; i < sys.lineEnd[line]; ++i) {
         const std::int32_t r = sys.unknownOfCell[cellRow + i];
         if (r < 0) continue;
-        const std::size_t c = storageRow + i;
+        const std::size_t c = storageLine.at(i);
         rowStorage_[r] = c;
         fine.diag[c] = static_cast<float>(sys.diag[r]);
         for (int a = 0; a < 3; ++a)
@@ -414,8 +557,9 @@ void MultigridPreconditioner::cycle(int l) {
   smooth(L, kSmoothingSweeps, false, true, NoStage{}, [&](int k) { residualPlane(L, k, scaled); });
   Level& C = levels_[l + 1];
   restrictResidual(L, scaled, C);
-  forEachSpanCell(L, [&](std::size_t c) { scaled[c] = 0.0f; });
+  clearSpans(L, scaled);
   cycle(l + 1);
+  copyToPlain(C);
   smooth(L, kSmoothingSweeps, true, false, [&](int k) { prolongAddPlane(C, L, k); });
 }
 

@@ -51,22 +51,52 @@ class MultigridPreconditioner {
   /// V-cycle from 13.2 to 10.5 ms on 1 thread, at the same CG iterations). M^-1 is then
   /// symmetric to float round-off (~1e-7 of its scale), far below what CG's tolerance resolves;
   /// CG itself keeps its vectors in double.
+  ///
+  /// Every array is split by colour ((i + j + k) % 2, the red-black colour): the cells of colour
+  /// 0 in a block of `half` entries, then those of colour 1, each block in x-y-z order with the
+  /// x axis halved (cell i at (i + 1) / 2 of its row). A half sweep then updates one block in
+  /// unit steps, reading the other block in unit steps, and vectorises; in the plain layout it
+  /// updated every other cell and read every cache line of every array for half of them. With
+  /// the prolongation from plainX (below) this took the V-cycles of basin_dam's first 0.25 s at
+  /// 128^3 from 3.0 to 1.8 s on 1 thread, to the same bits.
   struct Level {
-    Vec3i cells = Vec3i::Zero();  ///< logical cells per axis
-    Vec3i storage = Vec3i::Zero();
-    std::size_t sy = 0, sz = 0;    ///< strides of y and z in storage (x is 1)
+    Vec3i cells = Vec3i::Zero();   ///< logical cells per axis
+    std::size_t sy = 0, sz = 0;    ///< strides of y and z within a colour's block (x is 1)
+    std::size_t half = 0;          ///< entries per colour block; colour 1's block follows 0's
     std::vector<float> diag;       ///< A(c, c); 0 where c is no unknown
     std::vector<float> off[3];     ///< A(c, c + axis) (<= 0), 0 where either side is no unknown
     std::vector<float> invWeight;  ///< 1 / (sum of the prolongation weights of existing parents)
     std::vector<float> x, b;       ///< correction and right-hand side of this level
+    /// x in the plain layout (x-y-z order, the same halo), copied once the level's part of the
+    /// cycle is done, for the finer level's prolongation: its trilinear stencil reads pairs of
+    /// neighbours along x, which the colour split keeps in two blocks.
+    std::vector<float> plainX;
+    std::size_t plainSy = 0, plainSz = 0;  ///< strides of y and z in plainX
     /// Per (j, k) line: the first and one-past-last logical i holding an unknown.
     std::vector<int> spanBegin, spanEnd;
     /// Per z-plane: its span cells (the smoothing's work there), to balance threads by.
     std::vector<std::uint32_t> planeCost;
 
-    std::size_t index(int i, int j, int k) const {
-      return static_cast<std::size_t>(i + 1) + static_cast<std::size_t>(j + 1) * sy +
+    /// Where line (j, k) starts in colour `colour`'s block: its cell i of that colour is at
+    /// lineStart + (i + 1) / 2.
+    std::size_t lineStart(int colour, int j, int k) const {
+      return static_cast<std::size_t>(colour) * half + static_cast<std::size_t>(j + 1) * sy +
              static_cast<std::size_t>(k + 1) * sz;
+    }
+    /// The cells of line (j, k) in both colour blocks: at(i) == index(i, j, k), without the
+    /// line's part of the arithmetic for every cell.
+    struct Line {
+      std::size_t start[2];  ///< start[p]: lineStart of the colour of the cells with i % 2 == p
+      std::size_t at(int i) const { return start[i & 1] + static_cast<std::size_t>((i + 1) >> 1); }
+    };
+    Line line(int j, int k) const {
+      const int parity = (j + k) & 1;
+      return {{lineStart(parity, j, k), lineStart(parity ^ 1, j, k)}};
+    }
+    std::size_t index(int i, int j, int k) const { return line(j, k).at(i); }
+    std::size_t plainIndex(int i, int j, int k) const {
+      return static_cast<std::size_t>(i + 1) + static_cast<std::size_t>(j + 1) * plainSy +
+             static_cast<std::size_t>(k + 1) * plainSz;
     }
     bool isUnknown(std::size_t c) const { return diag[c] > 0.0f; }
   };

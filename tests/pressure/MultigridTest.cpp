@@ -122,6 +122,73 @@ TEST(Multigrid, PreconditionerIsSymmetricPositiveDefinite) {
   }
 }
 
+/// What a hierarchy of one level computes, written out on the system's rows in the plain cell
+/// order: r scaled by the power of two that brings max |r| into [0.5, 1), 16 red-black
+/// Gauss-Seidel sweeps in float (red then black) from x = 0, 16 in the reverse colour order,
+/// scaled back. Each update takes its terms in the order -x, +x, -y, +y, -z, +z neighbour.
+std::vector<double> symmetricRedBlackGaussSeidel(const PoissonSystem& sys,
+                                                 const std::vector<double>& r) {
+  double largest = 0.0;
+  for (double v : r)
+    largest = std::max(largest, std::fabs(v));
+  int exponent = 0;
+  std::frexp(largest, &exponent);
+  const Vec3i n = sys.cells;
+  std::vector<float> x(sys.size(), 0.0f), b(sys.size());
+  for (std::size_t row = 0; row < sys.size(); ++row)
+    b[row] = static_cast<float>(r[row] * std::ldexp(1.0, -exponent));
+  const auto update = [&](int colour) {
+    for (std::size_t row = 0; row < sys.size(); ++row) {
+      const int c = sys.cellOfUnknown[row];
+      const Vec3i at(c % n.x(), (c / n.x()) % n.y(), c / (n.x() * n.y()));
+      if (((at.x() + at.y() + at.z()) & 1) != colour) continue;
+      float s = b[row];
+      for (int a = 0; a < 3; ++a) {
+        const int step = static_cast<int>(sys.stride(a));
+        if (at[a] > 0)
+          if (const std::int32_t lo = sys.unknownOfCell[c - step]; lo >= 0)
+            s -= static_cast<float>(sys.off(a)[lo]) * x[lo];
+        if (at[a] + 1 < n[a])
+          if (const std::int32_t hi = sys.unknownOfCell[c + step]; hi >= 0)
+            s -= static_cast<float>(sys.off(a)[row]) * x[hi];
+      }
+      x[row] = s / static_cast<float>(sys.diag[row]);
+    }
+  };
+  for (int sweep = 0; sweep < 16; ++sweep) {
+    update(0);
+    update(1);
+  }
+  for (int sweep = 0; sweep < 16; ++sweep) {
+    update(1);
+    update(0);
+  }
+  std::vector<double> z(sys.size());
+  for (std::size_t row = 0; row < sys.size(); ++row)
+    z[row] = x[row] * std::ldexp(1.0, exponent);
+  return z;
+}
+
+TEST(Multigrid, OnOneLevelItIsSymmetricRedBlackGaussSeidelToTheLastBit) {
+  // The cycle's storage splits the cells by colour with the x axis halved; this pins its
+  // neighbour indexing (both parities of row start, odd and even sizes, gaps between unknowns
+  // where the sphere covers cells) to the plain-layout smoother.
+  for (const Vec3i& cells : {Vec3i(4, 4, 4), Vec3i(3, 4, 2), Vec3i(4, 3, 3)}) {
+    PressureScene s(cells, 1.0 / 4, true);
+    s.setLiquid([](const Vec3d& x) { return x.y() - 0.8; });
+    s.setSolid([](const Vec3d& x) { return sphereSdf(x, Vec3d(0.5, 0.35, 0.45), 0.2); });
+    s.randomVelocity(5);
+    const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+    ASSERT_GT(sys.size(), 10u);
+    ASSERT_EQ(sys.floatingComponentCount, 0);
+    MultigridPreconditioner mg(sys);
+    ASSERT_EQ(mg.levels(), 1);
+    std::vector<double> z;
+    mg.apply(sys.rhs, z);
+    EXPECT_EQ(z, symmetricRedBlackGaussSeidel(sys, sys.rhs)) << cells.transpose();
+  }
+}
+
 TEST(Multigrid, AppliesExactlyAtEveryScaleOfTheResidual) {
   // The float cycle must not overflow or flush to zero for residuals beyond float's range
   // (3e38 .. 1e-38): M^-1 (2^e r) is 2^e M^-1 r to the last bit, for e far outside it.
