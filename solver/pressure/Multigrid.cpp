@@ -68,7 +68,7 @@ ColourRun colourRun(const Level& L, int colour, int j, int k, int begin, int end
 /// both colours on plane k.
 template <class F>
 void forEachSpanRunOfPlane(const Level& L, int k, const F& f) {
-  for (int j = 0; j < L.cells.y(); ++j) {
+  for (int j = L.firstLine(k); j < L.endLine(k); ++j) {
     const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
     for (int colour = 0; colour < 2; ++colour) {
       const ColourRun run = colourRun(L, colour, j, k, L.spanBegin[line], L.spanEnd[line]);
@@ -92,7 +92,8 @@ void clearSpans(const Level& L, std::vector<float>& v) {
 /// the box, and clearing all of it was most of the setup's time.
 void resetLevel(Level& L, const Vec3i& cells) {
   const std::size_t lines = static_cast<std::size_t>(cells.y()) * cells.z();
-  if (L.cells == cells && L.spanBegin.size() == lines && L.spanEnd.size() == lines) {
+  if (L.cells == cells && L.spanBegin.size() == lines && L.spanEnd.size() == lines &&
+      L.planeLineEnd.size() == static_cast<std::size_t>(cells.z())) {
     // One pass over the old spans for all arrays: most of the setup's time is memory traffic.
     forEachPlane(L, [&](int k) {
       // The runs are short (half a line): one loop storing to every array beats a fill call
@@ -108,7 +109,7 @@ void resetLevel(Level& L, const Vec3i& cells) {
         for (std::size_t t = 0; t < count; ++t)
           diag[t] = ox[t] = oy[t] = oz[t] = invWeight[t] = x[t] = b[t] = 0.0f;
       });
-      for (int j = 0; j < L.cells.y(); ++j) {
+      for (int j = L.firstLine(k); j < L.endLine(k); ++j) {
         const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
         if (L.spanBegin[line] >= L.spanEnd[line]) continue;
         const auto first = L.plainX.begin() + L.plainIndex(L.spanBegin[line], j, k);
@@ -134,16 +135,27 @@ void resetLevel(Level& L, const Vec3i& cells) {
   L.plainX.assign(L.plainSz * static_cast<std::size_t>(cells.z() + 3), 0.0f);
 }
 
-/// Per z-plane, the span cells of its lines (the smoothing's work there).
-void computePlaneCosts(Level& L) {
-  L.planeCost.assign(static_cast<std::size_t>(L.cells.z()), 0);
+/// Per z-plane, the span cells of its lines (the smoothing's work there) and the range of its
+/// lines with a span (all that the per-plane passes visit).
+void computePlaneExtents(Level& L) {
+  const std::size_t planes = static_cast<std::size_t>(L.cells.z());
+  L.planeCost.assign(planes, 0);
+  L.planeLineBegin.assign(planes, 0);
+  L.planeLineEnd.assign(planes, 0);
   forEachPlane(L, [&](int k) {
     std::uint32_t cost = 0;
+    int first = -1, last = -1;
     for (int j = 0; j < L.cells.y(); ++j) {
       const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
-      cost += static_cast<std::uint32_t>(std::max(0, L.spanEnd[line] - L.spanBegin[line]));
+      if (L.spanBegin[line] >= L.spanEnd[line]) continue;
+      cost += static_cast<std::uint32_t>(L.spanEnd[line] - L.spanBegin[line]);
+      if (first < 0) first = j;
+      last = j;
     }
-    L.planeCost[static_cast<std::size_t>(k)] = cost;
+    const std::size_t plane = static_cast<std::size_t>(k);
+    L.planeCost[plane] = cost;
+    L.planeLineBegin[plane] = std::max(first, 0);
+    L.planeLineEnd[plane] = last + 1;
   });
 }
 
@@ -166,7 +178,14 @@ void coarsen(const Level& f, Level& c) {
   c.spanBegin.assign(lines, 0);
   c.spanEnd.assign(lines, 0);
   forEachPlane(c, [&](int K) {
-    for (int J = 0; J < nc.y(); ++J) {
+    // Coarse lines over the fine planes' lines with spans.
+    int firstJ = nc.y(), endJ = 0;
+    for (int dk = 0; dk < 2 && 2 * K + dk < f.cells.z(); ++dk) {
+      if (f.firstLine(2 * K + dk) >= f.endLine(2 * K + dk)) continue;
+      firstJ = std::min(firstJ, f.firstLine(2 * K + dk) / 2);
+      endJ = std::max(endJ, (f.endLine(2 * K + dk) + 1) / 2);
+    }
+    for (int J = firstJ; J < endJ; ++J) {
       int spanFirst = -1, spanLast = -1;  // the line's span of unknowns
       // Coarse cells over the spans of the (up to) 4 fine lines below this coarse line.
       int begin = f.cells.x(), end = 0;
@@ -229,7 +248,7 @@ void coarsen(const Level& f, Level& c) {
   });
   // A coupling towards a vanished pocket cell is 0 already (the pocket couples to nothing
   // outside itself), so the coarse matrix is consistent without a second pass.
-  computePlaneCosts(c);
+  computePlaneExtents(c);
 }
 
 /// Weight sums of the trilinear prolongation from `c` to `f` restricted to the parents that are
@@ -244,7 +263,7 @@ void computeProlongationWeights(Level& f, const Level& c) {
                                                          0.25 * 0.25};
   forEachPlane(f, [&](int k) {
     const int K = k >> 1, Kside = K + ((k & 1) ? 1 : -1);
-    for (int j = 0; j < f.cells.y(); ++j) {
+    for (int j = f.firstLine(k); j < f.endLine(k); ++j) {
       const std::size_t line = static_cast<std::size_t>(j + k * f.cells.y());
       const int J = j >> 1, Jside = J + ((j & 1) ? 1 : -1);
       const std::array<Level::Line, 4> parentLines = {c.line(J, K), c.line(Jside, K),
@@ -346,7 +365,7 @@ void runKernel(const RunStencil& s, float* __restrict out, std::ptrdiff_t count)
 /// With zeroGuess the update acts as if x were 0 beforehand (the first sweep of a cycle), which
 /// spares clearing x: every span cell of the colour is written from b alone.
 void relaxPlane(Level& L, int k, int colour, bool zeroGuess) {
-  for (int j = 0; j < L.cells.y(); ++j) {
+  for (int j = L.firstLine(k); j < L.endLine(k); ++j) {
     const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
     const ColourRun run = colourRun(L, colour, j, k, L.spanBegin[line], L.spanEnd[line]);
     if (run.count == 0) continue;
@@ -363,7 +382,7 @@ void relaxPlane(Level& L, int k, int colour, bool zeroGuess) {
 /// scaled = (b - A x) / (prolongation weight sum) on plane k, 0 off the unknowns (scaled must be
 /// zero outside the spans already).
 void residualPlane(const Level& L, int k, std::vector<float>& scaled) {
-  for (int j = 0; j < L.cells.y(); ++j) {
+  for (int j = L.firstLine(k); j < L.endLine(k); ++j) {
     const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
     for (int colour = 0; colour < 2; ++colour) {
       const ColourRun run = colourRun(L, colour, j, k, L.spanBegin[line], L.spanEnd[line]);
@@ -406,10 +425,13 @@ void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess, const Before
       level.planeCost.data());
 }
 
+/// Coarse cells restricted per pass of restrictResidual's inner loop (its line buffer).
+constexpr int kRestrictChunk = 64;
+
 /// c.b = P^T r: each coarse unknown gathers the 4x4x4 fine cells whose interpolation uses it.
 void restrictResidual(const Level& f, const std::vector<float>& scaled, Level& c) {
   forEachPlane(c, [&](int K) {
-    for (int J = 0; J < c.cells.y(); ++J) {
+    for (int J = c.firstLine(K); J < c.endLine(K); ++J) {
       const std::size_t line = static_cast<std::size_t>(J + K * c.cells.y());
       // The 4x4 fine lines under this coarse line: on each, fine cells 2I - 1 .. 2I + 2
       // alternate colours, starting with colour (1 + j + k) % 2 whatever I, two at each of the
@@ -422,19 +444,29 @@ void restrictResidual(const Level& f, const std::vector<float>& scaled, Level& c
         second[d] = scaled.data() + f.lineStart(colour ^ 1, j, k);
       }
       const Level::Line coarseLine = c.line(J, K);
-      for (int I = c.spanBegin[line]; I < c.spanEnd[line]; ++I) {
-        const std::size_t cc = coarseLine.at(I);
-        if (!c.isUnknown(cc)) continue;
-        float sum = 0.0f;
+      // A chunk of consecutive I at a time, fine line by fine line: every fine line's values
+      // are then unit-stride in I and the loop vectorises; each sum still adds the 16 lines in
+      // the order dk, dj (the coarse cells' colour blocks are written afterwards).
+      for (int I0 = c.spanBegin[line]; I0 < c.spanEnd[line]; I0 += kRestrictChunk) {
+        const int count = std::min(kRestrictChunk, c.spanEnd[line] - I0);
+        std::array<float, kRestrictChunk> sum{};
         for (int dk = 0; dk < 4; ++dk)
           for (int dj = 0; dj < 4; ++dj) {
-            const float* r = first[dj + 4 * dk] + I;
-            const float* s = second[dj + 4 * dk] + I;
-            const float sumOfLine = kRestrictWeights[0] * r[0] + kRestrictWeights[1] * s[0] +
-                                    kRestrictWeights[2] * r[1] + kRestrictWeights[3] * s[1];
-            sum += kRestrictWeights[dj] * kRestrictWeights[dk] * sumOfLine;
+            const float* __restrict r = first[dj + 4 * dk] + I0;
+            const float* __restrict s = second[dj + 4 * dk] + I0;
+            const float weight = kRestrictWeights[dj] * kRestrictWeights[dk];
+            float* __restrict out = sum.data();
+            for (int t = 0; t < count; ++t) {
+              const float sumOfLine = kRestrictWeights[0] * r[t] + kRestrictWeights[1] * s[t] +
+                                      kRestrictWeights[2] * r[t + 1] +
+                                      kRestrictWeights[3] * s[t + 1];
+              out[t] += weight * sumOfLine;
+            }
           }
-        c.b[cc] = sum;
+        for (int t = 0; t < count; ++t) {
+          const std::size_t cc = coarseLine.at(I0 + t);
+          if (c.isUnknown(cc)) c.b[cc] = sum[static_cast<std::size_t>(t)];
+        }
       }
     }
   });
@@ -443,7 +475,7 @@ void restrictResidual(const Level& f, const std::vector<float>& scaled, Level& c
 /// L.plainX = L.x on the spans (the rest of plainX stays 0).
 void copyToPlain(Level& L) {
   forEachPlane(L, [&](int k) {
-    for (int j = 0; j < L.cells.y(); ++j) {
+    for (int j = L.firstLine(k); j < L.endLine(k); ++j) {
       const std::size_t line = static_cast<std::size_t>(j + k * L.cells.y());
       const Level::Line storage = L.line(j, k);
       float* plain = L.plainX.data() + L.plainIndex(0, j, k);
@@ -459,7 +491,7 @@ void copyToPlain(Level& L) {
 /// and the side parent is I + 1 (odd i) or I - 1 (even i) throughout.
 void prolongAddPlane(const Level& c, Level& f, int k) {
   const int K = k >> 1, Kside = K + ((k & 1) ? 1 : -1);
-  for (int j = 0; j < f.cells.y(); ++j) {
+  for (int j = f.firstLine(k); j < f.endLine(k); ++j) {
     const std::size_t line = static_cast<std::size_t>(j + k * f.cells.y());
     const int J = j >> 1, Jside = J + ((j & 1) ? 1 : -1);
     for (int colour = 0; colour < 2; ++colour) {
@@ -528,7 +560,7 @@ void MultigridPreconditioner::build(const PoissonSystem& sys) {
   // fine level's.
   fine.spanBegin = sys.lineBegin;
   fine.spanEnd = sys.lineEnd;
-  computePlaneCosts(fine);
+  computePlaneExtents(fine);
   levelCount_ = 1;
   while (levels_[levelCount_ - 1].cells.maxCoeff() > kCoarsestCells) {
     if (levels_.size() == static_cast<std::size_t>(levelCount_)) levels_.emplace_back();

@@ -76,6 +76,12 @@ class MultigridPreconditioner {
     std::vector<int> spanBegin, spanEnd;
     /// Per z-plane: its span cells (the smoothing's work there), to balance threads by.
     std::vector<std::uint32_t> planeCost;
+    /// Per z-plane: the first and one-past-last j of its lines with a span (empty without
+    /// unknowns). Every pass over a plane visits these lines only, so a level's work follows
+    /// the liquid rather than its box.
+    std::vector<int> planeLineBegin, planeLineEnd;
+    int firstLine(int k) const { return planeLineBegin[static_cast<std::size_t>(k)]; }
+    int endLine(int k) const { return planeLineEnd[static_cast<std::size_t>(k)]; }
 
     /// Where line (j, k) starts in colour `colour`'s block: its cell i of that colour is at
     /// lineStart + (i + 1) / 2.
