@@ -134,7 +134,11 @@ export async function jobPage(main, {signal, params}) {
     return previewUrls.get(f.frame);
   }
 
+  // Calls of showIndex overlap (each waits for its preview); only the newest may set the image,
+  // or a slower fetch of an older frame lands last and the newest frame never shows.
+  let latestShow = 0;
   async function showIndex(i) {
+    const call = ++latestShow;
     const list = withPreview();
     const all = [...frames.values()].sort((a, b) => a.frame - b.frame);
     if (!all.length) return;
@@ -145,7 +149,7 @@ export async function jobPage(main, {signal, params}) {
       const url = await previewUrl(f).catch(() => null);
       // Left while the preview loaded: its blob URL is revoked by now, and an image pointed at a
       // revoked URL logs a failed load (net::ERR_FILE_NOT_FOUND).
-      if (url && !signal.aborted && index === Number(scrub.value)) {
+      if (url && !signal.aborted && call === latestShow) {
         preview.src = url;
         preview.dataset.frame = String(f.frame);
       }
