@@ -13,6 +13,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include "solver/grid/BufferGrowth.h"
+#include "solver/grid/ParallelLoops.h"
 #include "solver/grid/PlanePipeline.h"
 
 namespace nbflip {
@@ -39,8 +40,23 @@ constexpr double kVanishingDiagonal = 1e-5;
 /// cells (restriction stencil of fine cells 2P-1 .. 2P+2).
 constexpr std::array<float, 4> kRestrictWeights = {0.25f, 0.75f, 0.75f, 0.25f};
 
+/// Levels up to this many cells run every pass on the calling thread. A coarse level's pass is a
+/// few microseconds of work, about what a parallel loop costs to start and join, and a V-cycle
+/// runs some 70 of them (basin_dam 64^3 on 2 threads: the pressure phase took 13.1 ms per
+/// substep with them in parallel, against 16.0 on 1 thread).
+constexpr int kOneThreadLevelCells = 32 * 32 * 32;
+
+bool runsOnOneThread(const Level& level) {
+  return level.cells.prod() <= kOneThreadLevelCells;
+}
+
 template <class F>
 void forEachPlane(const Level& level, const F& f) {
+  if (runsOnOneThread(level)) {
+    for (int k = 0; k < level.cells.z(); ++k)
+      f(k);
+    return;
+  }
   tbb::parallel_for(tbb::blocked_range<int>(0, level.cells.z()),
                     [&](const tbb::blocked_range<int>& r) {
                       for (int k = r.begin(); k < r.end(); ++k)
@@ -422,7 +438,7 @@ void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess, const Before
           if constexpr (!std::is_same_v<After, NoStage>) after(k);
         }
       },
-      level.planeCost.data());
+      level.planeCost.data(), runsOnOneThread(level) ? 1 : availableThreads());
 }
 
 /// Coarse cells restricted per pass of restrictResidual's inner loop (its line buffer).
