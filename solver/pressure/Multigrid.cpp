@@ -42,12 +42,12 @@ constexpr std::array<float, 4> kRestrictWeights = {0.25f, 0.75f, 0.75f, 0.25f};
 
 /// Levels up to this many cells run every pass on the calling thread. A coarse level's pass is a
 /// few microseconds of work, about what a parallel loop costs to start and join, and a V-cycle
-/// runs some 70 of them (basin_dam 64^3 on 2 threads: the pressure phase took 13.1 ms per
-/// substep with them in parallel, against 16.0 on 1 thread).
-constexpr int kOneThreadLevelCells = 32 * 32 * 32;
+/// runs some 70 of them (basin_dam 64^3 on 2 threads: the pressure phase took 12.3-12.5 ms per
+/// substep with them in parallel, 11.8 with them here, against 16.0 on 1 thread).
+constexpr std::int64_t kOneThreadLevelCells = 32 * 32 * 32;
 
 bool runsOnOneThread(const Level& level) {
-  return level.cells.prod() <= kOneThreadLevelCells;
+  return std::int64_t{level.cells.x()} * level.cells.y() * level.cells.z() <= kOneThreadLevelCells;
 }
 
 template <class F>
