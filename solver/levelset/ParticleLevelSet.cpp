@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -20,55 +21,61 @@
 namespace nbflip {
 namespace {
 
-struct Offset {
-  Vec3i d;
-  double boxDistance2;  ///< squared distance from a cell centre to the box of the cell at +d, h=1
-  std::ptrdiff_t delta = 0;  ///< linear index step to the cell at +d on the grid of the last search
+// The neighbour cells whose box comes within `reach` (in cells) of a cell centre, as rows along
+// x: for each (dj, dk), the cells dj, dk with di in [-reach, reach]. Particles are binned by cell
+// in cell order, so a row's particles are one range of the binning, two loads however many of
+// its cells are empty; searched cell by cell, a cell in the air visited some 117 cells (mostly
+// empty) for 33 particles on basin_dam 64^3.
+struct RowSegment {
+  int dj = 0, dk = 0;
+  int reach = 0;      ///< the largest |di| whose cell comes within the search's reach
+  double gap2 = 0.0;  ///< squared distance from a cell centre to the row's nearest box, h=1
+  std::ptrdiff_t delta =
+      0;  ///< linear index step to cell (0, dj, dk) on the grid of the last search
 };
 
-// The neighbour cells whose box comes within `reach` (in cells) of a cell centre, nearest box
-// first, so that the search can stop once the next box is farther than the best particle so far.
-// `extent` is the largest offset along an axis in the list: a cell farther than that from every
-// cell holding particles finds none (the box of a cell m cells away along an axis is m - 1/2
-// away), so only cells within it of an occupied one are searched.
-std::vector<Offset> searchOffsets(double reach, int& extent) {
+// The rows nearest first, so that the search can stop once the next row is farther than the best
+// particle so far. `extent` is the largest offset along an axis: a cell farther than that from
+// every cell holding particles finds none (the box of a cell m cells away along an axis is
+// m - 1/2 away), so only cells within it of an occupied one are searched.
+std::vector<RowSegment> searchRows(double reach, int& extent) {
   const int scan = static_cast<int>(std::ceil(reach + 0.5));
-  std::vector<Offset> offsets;
+  const auto gap = [](int d) { return std::max(std::abs(d) - 0.5, 0.0); };
+  std::vector<RowSegment> rows;
   extent = 0;
   for (int k = -scan; k <= scan; ++k)
-    for (int j = -scan; j <= scan; ++j)
-      for (int i = -scan; i <= scan; ++i) {
-        const Vec3d gap = (Vec3i(i, j, k).cwiseAbs().cast<double>().array() - 0.5).cwiseMax(0.0);
-        const double d2 = gap.squaredNorm();
-        if (d2 >= reach * reach) continue;
-        offsets.push_back({Vec3i(i, j, k), d2});
-        extent = std::max(extent, Vec3i(i, j, k).cwiseAbs().maxCoeff());
-      }
-  std::stable_sort(offsets.begin(), offsets.end(), [](const Offset& a, const Offset& b) {
-    return a.boxDistance2 < b.boxDistance2;
-  });
-  return offsets;
+    for (int j = -scan; j <= scan; ++j) {
+      RowSegment row{j, k, -1, gap(j) * gap(j) + gap(k) * gap(k)};
+      for (int i = 0; i <= scan; ++i)
+        if (gap(i) * gap(i) + row.gap2 < reach * reach) row.reach = i;
+      if (row.reach < 0) continue;
+      rows.push_back(row);
+      extent = std::max({extent, row.reach, std::abs(j), std::abs(k)});
+    }
+  std::stable_sort(rows.begin(), rows.end(),
+                   [](const RowSegment& a, const RowSegment& b) { return a.gap2 < b.gap2; });
+  return rows;
 }
 
-// searchOffsets for the reach and grid of the last call on this thread (a run keeps one of each),
-// with each offset's linear index step on that grid, so a substep does not rebuild and sort the
+// searchRows for the reach and grid of the last call on this thread (a run keeps one of each),
+// with each row's linear index step on that grid, so a substep does not rebuild and sort the
 // list. Returned by reference: parallel loops must capture it, since a thread_local named inside
 // them would be each worker's own.
-const std::vector<Offset>& cachedSearchOffsets(double reach, const Vec3i& dims, int& extent) {
-  static thread_local std::vector<Offset> offsets;
+const std::vector<RowSegment>& cachedSearchRows(double reach, const Vec3i& dims, int& extent) {
+  static thread_local std::vector<RowSegment> rows;
   static thread_local double cachedReach = -1.0;
   static thread_local Vec3i cachedDims = Vec3i::Zero();
   static thread_local int cachedExtent = 0;
   if (reach != cachedReach || dims != cachedDims) {
-    offsets = searchOffsets(reach, cachedExtent);
+    rows = searchRows(reach, cachedExtent);
     const std::ptrdiff_t sy = dims.x(), sz = sy * dims.y();
-    for (Offset& o : offsets)
-      o.delta = o.d.x() + sy * o.d.y() + sz * o.d.z();
+    for (RowSegment& r : rows)
+      r.delta = sy * r.dj + sz * r.dk;
     cachedReach = reach;
     cachedDims = dims;
   }
   extent = cachedExtent;
-  return offsets;
+  return rows;
 }
 
 // The cells within `extent` cells (along every axis) of a cell holding particles: a mask over
@@ -162,11 +169,11 @@ void unionOfSpheres(const Vec3f* binned, const ParticleBins& bins, double radius
   // combination band phi^p is used in (phi = min(phi^0 + h, phi^p)), farther cells get farValue.
   const double reach = radius / h + 2.0;
   int extent = 0;
-  const std::vector<Offset>& offsets = cachedSearchOffsets(reach, n, extent);
+  const std::vector<RowSegment>& rows = cachedSearchRows(reach, n, extent);
   const NearOccupied near(bins, extent);
   const std::uint32_t* start = bins.start.data();
   const double reach2 = reach * reach * h * h;
-  const double h2 = h * h;
+  const double h2 = h * h, invH2 = 1.0 / h2;
 
   parallelForRows(n, [&](int j, int k) {
     const bool rowNear = near.rowInBox(j, k);
@@ -182,18 +189,23 @@ void unionOfSpheres(const Vec3f* binned, const ParticleBins& bins, double radius
       const double capReach = static_cast<double>(bound) + radius;
       double best2 = std::min(reach2, capReach * capReach);
       bool hit = false;  // a particle nearer than both reach and the cap
-      // Away from the grid's sides every offset is in the grid: no bounds test per offset.
-      const bool interior = i >= extent && i + extent < n.x() && j >= extent &&
-                            j + extent < n.y() && k >= extent && k + extent < n.z();
-      for (const Offset& o : offsets) {
-        if (o.boxDistance2 * h2 >= best2) break;
-        if (!interior) {
-          const Vec3i c = Vec3i(i, j, k) + o.d;
-          if (!phi.inBounds(c.x(), c.y(), c.z())) continue;
-        }
-        const std::size_t b = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(cell) + o.delta);
-        const std::uint32_t end = start[b + 1];
-        for (std::uint32_t p = start[b]; p < end; ++p) {
+      // Away from the grid's sides every row is in the grid: no bounds test per row.
+      const bool interior = j >= extent && j + extent < n.y() && k >= extent && k + extent < n.z();
+      for (const RowSegment& r : rows) {
+        if (r.gap2 * h2 >= best2) break;
+        if (!interior && (j + r.dj < 0 || j + r.dj >= n.y() || k + r.dk < 0 || k + r.dk >= n.z()))
+          continue;
+        // The row's cells whose box is nearer than the best so far: |di| - 1/2 within the room
+        // the row's own gap leaves.
+        const double room = best2 * invH2 - r.gap2;
+        int m = r.reach;
+        while (m > 0 && (m - 0.5) * (m - 0.5) >= room)
+          --m;
+        const int lo = std::max(-m, -i), hi = std::min(m, n.x() - 1 - i);
+        const std::size_t first =
+            static_cast<std::size_t>(static_cast<std::ptrdiff_t>(cell) + r.delta + lo);
+        const std::uint32_t end = start[first + static_cast<std::size_t>(hi - lo) + 1];
+        for (std::uint32_t p = start[first]; p < end; ++p) {
           const double d2 = (binned[p] - x).squaredNorm();
           if (d2 < best2) {
             best2 = d2;
