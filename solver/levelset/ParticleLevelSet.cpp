@@ -30,8 +30,8 @@ struct RowSegment {
   int dj = 0, dk = 0;
   int reach = 0;      ///< the largest |di| whose cell comes within the search's reach
   double gap2 = 0.0;  ///< squared distance from a cell centre to the row's nearest box, h=1
-  std::ptrdiff_t delta =
-      0;  ///< linear index step to cell (0, dj, dk) on the grid of the last search
+  /// Linear index step to cell (0, dj, dk) on the grid of the last search.
+  std::ptrdiff_t delta = 0;
 };
 
 // The rows nearest first, so that the search can stop once the next row is farther than the best
@@ -177,6 +177,8 @@ void unionOfSpheres(const Vec3f* binned, const ParticleBins& bins, double radius
 
   parallelForRows(n, [&](int j, int k) {
     const bool rowNear = near.rowInBox(j, k);
+    // Away from the grid's sides every row of the search is in the grid: no bounds test per row.
+    const bool interior = j >= extent && j + extent < n.y() && k >= extent && k + extent < n.z();
     for (int i = 0; i < n.x(); ++i) {
       const std::size_t cell = phi.index(i, j, k);
       const float bound = cap.field ? (*cap.field)[cell] + cap.shift : farValue;
@@ -189,8 +191,6 @@ void unionOfSpheres(const Vec3f* binned, const ParticleBins& bins, double radius
       const double capReach = static_cast<double>(bound) + radius;
       double best2 = std::min(reach2, capReach * capReach);
       bool hit = false;  // a particle nearer than both reach and the cap
-      // Away from the grid's sides every row is in the grid: no bounds test per row.
-      const bool interior = j >= extent && j + extent < n.y() && k >= extent && k + extent < n.z();
       for (const RowSegment& r : rows) {
         if (r.gap2 * h2 >= best2) break;
         if (!interior && (j + r.dj < 0 || j + r.dj >= n.y() || k + r.dk < 0 || k + r.dk >= n.z()))

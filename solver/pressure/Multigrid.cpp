@@ -345,6 +345,7 @@ enum class RunPass { RelaxFromZero, Relax, ScaledResidual };
 /// Terms in the plain layout's order. Gaps between unknowns (diag 0, b 0, couplings 0) relax to
 /// +0: their numerator is +0, and the divisor max(diag, FLT_MIN), equal to diag at any unknown,
 /// keeps the loop free of branches (a select on the quotient does not vectorise).
+/// In the relax passes `out` is the run's own x, which they never read through s.xOwn.
 template <RunPass Pass>
 void runKernel(const RunStencil& s, float* __restrict out, std::ptrdiff_t count) {
   const float* __restrict b = s.b;

@@ -89,7 +89,7 @@ class MultigridPreconditioner {
       return static_cast<std::size_t>(colour) * half + static_cast<std::size_t>(j + 1) * sy +
              static_cast<std::size_t>(k + 1) * sz;
     }
-    /// The cells of line (j, k) in both colour blocks: at(i) == index(i, j, k), without the
+    /// The cells of line (j, k) in both colour blocks: at(i) is cell (i, j, k)'s index, without the
     /// line's part of the arithmetic for every cell.
     struct Line {
       std::size_t start[2];  ///< start[p]: lineStart of the colour of the cells with i % 2 == p
@@ -99,7 +99,6 @@ class MultigridPreconditioner {
       const int parity = (j + k) & 1;
       return {{lineStart(parity, j, k), lineStart(parity ^ 1, j, k)}};
     }
-    std::size_t index(int i, int j, int k) const { return line(j, k).at(i); }
     std::size_t plainIndex(int i, int j, int k) const {
       return static_cast<std::size_t>(i + 1) + static_cast<std::size_t>(j + 1) * plainSy +
              static_cast<std::size_t>(k + 1) * plainSz;
