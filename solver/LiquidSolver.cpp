@@ -13,6 +13,7 @@
 
 #include "solver/grid/BufferGrowth.h"
 #include "solver/grid/ParallelLoops.h"
+#include "solver/grid/PointBatch.h"
 #include "solver/levelset/Advection.h"
 #include "solver/levelset/LevelSet.h"
 #include "solver/levelset/LiquidVolume.h"
@@ -58,6 +59,13 @@ void cellsOverlapping(const GridGeometry& g, const Aabb& box, Vec3i& lo, Vec3i& 
     lo[a] = cell(box.min[a], a);
     hi[a] = cell(box.max[a], a);
   }
+}
+
+/// phi.interpolate(points[first + l]) for l < count (<= kLanes), into out (an
+/// NBFLIP_BATCH_KERNEL: built for AVX2 and the baseline).
+NBFLIP_BATCH_KERNEL void interpolateAtPoints(const CellField& phi, const Vec3f* points,
+                                             std::size_t first, int count, double* out) {
+  interpolateLanes(phi, loadLanes(points, first, count), out);
 }
 
 /// One pass of the separable [1 2 1]/4 filter along each axis: damps the cell-scale bumps that
@@ -835,9 +843,17 @@ void LiquidSolver::resampleParticles(double t) {
 
   std::vector<unsigned char>& keep = scratch_.keep;
   assignWithHeadroom(keep, n, static_cast<unsigned char>(1));
-  forEachIndex(n, [&](std::size_t p) {
-    if (liquidPhi_.interpolate(particles_.position[p].cast<double>()) < -band) keep[p] = 0;
-  });
+  // liquidPhi_.interpolate at the particles, kLanes at a time (the same values).
+  forEachIndex((n + kLanes - 1) / kLanes,
+               [&](std::size_t b) {
+                 const std::size_t first = b * kLanes;
+                 const int count = static_cast<int>(std::min<std::size_t>(kLanes, n - first));
+                 double phi[kLanes];
+                 interpolateAtPoints(liquidPhi_, particles_.position.data(), first, count, phi);
+                 for (int l = 0; l < count; ++l)
+                   if (phi[l] < -band) keep[first + static_cast<std::size_t>(l)] = 0;
+               },
+               256);
 
   const std::size_t cellCount = g.cellCount();
   std::vector<int>& toAdd = scratch_.toAdd;

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstddef>
 
+#include "solver/grid/Field3.h"
 #include "solver/grid/MacStencil.h"
 
 namespace nbflip {
@@ -69,6 +70,24 @@ inline void trilinearLanes(const float* data, std::size_t sy, std::size_t sz, co
     out[l] =
         trilinear(data, sy, sz, AxisStencil{x.lo[l], x.hi[l], x.w[l]},
                   AxisStencil{y.lo[l], y.hi[l], y.w[l]}, AxisStencil{z.lo[l], z.hi[l], z.w[l]});
+}
+
+/// field.interpolate(p[l]) for every lane, into out: Field3::interpolate's arithmetic (the
+/// sample-space coordinate (x - origin) / h - offset, then the float blends of trilinear()),
+/// so each lane is the scalar call's value bit for bit.
+inline void interpolateLanes(const Field3<float>& field, const PointLanes& p, double* out) {
+  const GridGeometry& g = field.geometry();
+  const Vec3d offset = sampleOffset(field.location());
+  const Vec3i& n = field.dims();
+  AxisLanes s[3];
+  for (int a = 0; a < 3; ++a) {
+    double q[kLanes];
+    for (int l = 0; l < kLanes; ++l)
+      q[l] = (p.x[a][l] - g.origin[a]) / g.h - offset[a];
+    axisLanes(q, n[a], s[a]);
+  }
+  const std::size_t sy = static_cast<std::size_t>(n.x()), sz = sy * n.y();
+  trilinearLanes(field.array().data(), sy, sz, s[0], s[1], s[2], out);
 }
 
 /// MacStencil(layout, p) per lane: the face and cell-centre stencils along each axis.

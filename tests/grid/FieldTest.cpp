@@ -1,9 +1,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <random>
+#include <vector>
 
 #include "solver/grid/MacGrid.h"
 #include "solver/grid/MacStencil.h"
+#include "solver/grid/PointBatch.h"
 
 namespace nbflip {
 namespace {
@@ -111,6 +115,38 @@ TEST(MacStencil, AtASampleEqualsTheGeneralStencilAtItsPosition) {
           ASSERT_LT((fast - general).cwiseAbs().maxCoeff(), 1e-6) << i << " " << j << " " << k;
           ASSERT_LT((fast - reference).cwiseAbs().maxCoeff(), 1e-5) << i << " " << j << " " << k;
         }
+  }
+}
+
+TEST(Field3, InterpolateLanesIsInterpolateBitForBit) {
+  // interpolateLanes must give each lane what interpolate gives the same point, to the bit:
+  // the particle tests of the resampling use it in its place. Points inside the grid, on its
+  // samples, beyond its sides (clamped) and batches shorter than kLanes (lanes past the count
+  // repeat lane 0), on every location.
+  const GridGeometry g = smallGrid();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> value(-3.0f, 3.0f), coord(-0.4f, 1.1f);
+  for (Location loc :
+       {Location::CellCenter, Location::FaceX, Location::FaceY, Location::FaceZ, Location::Node}) {
+    Field3<float> f(g, loc);
+    for (std::size_t c = 0; c < f.size(); ++c)
+      f[c] = value(rng);
+    std::vector<Vec3f> points;
+    for (int p = 0; p < 200; ++p)
+      points.emplace_back(coord(rng), coord(rng), coord(rng));
+    points.push_back(f.position(1, 2, 3).cast<float>());
+    points.push_back(f.position(0, 0, 0).cast<float>());
+    for (std::size_t first = 0; first < points.size(); first += kLanes) {
+      const int count = static_cast<int>(std::min<std::size_t>(kLanes, points.size() - first));
+      double lanes[kLanes];
+      interpolateLanes(f, loadLanes(points.data(), first, count), lanes);
+      for (int l = 0; l < count; ++l) {
+        const float expected = f.interpolate(points[first + l].cast<double>());
+        const float got = static_cast<float>(lanes[l]);
+        ASSERT_EQ(std::memcmp(&expected, &got, sizeof(float)), 0)
+            << "point " << first + l << ": " << expected << " against " << got;
+      }
+    }
   }
 }
 
