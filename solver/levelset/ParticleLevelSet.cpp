@@ -16,7 +16,6 @@
 
 #include "solver/grid/ParallelLoops.h"
 #include "solver/levelset/LevelSet.h"
-#include "solver/levelset/MaskDilation.h"
 
 namespace nbflip {
 namespace {
@@ -78,16 +77,25 @@ const std::vector<RowSegment>& cachedSearchRows(double reach, const Vec3i& dims,
   return rows;
 }
 
-// The cells within `extent` cells (along every axis) of a cell holding particles: a mask over
-// the box of the occupied cells widened by `extent` and clamped to the grid, false outside it.
-// Only that box is marked and dilated, so a small cloud in a large box costs its own box, not
-// the grid's; the union of spheres searches exactly the cells it marks.
+// The cells whose search (the rows of searchRows) meets a cell holding particles: a mask over the
+// box of the occupied cells widened by `extent` and clamped to the grid, false outside it. Any
+// other cell would examine no particle and end at the far value, so the union of spheres
+// searches exactly the cells it marks and sets the rest directly, with the same result. Marking
+// the cube of `extent` cells around each occupied cell instead (an L-infinity dilation) put twice
+// the search's own 165 cells in it: on basin_dam 64^3 a third of the searched cells found no
+// particle, and they made 80% of the row visits. Only the box is marked, so a small cloud in a
+// large box costs its own box, not the grid's.
 class NearOccupied {
  public:
-  NearOccupied(const ParticleBins& bins, int extent);
+  NearOccupied(const ParticleBins& bins, const std::vector<RowSegment>& rows, int extent);
   bool operator()(int i, int j, int k) const {
-    return i >= lo_.x() && j >= lo_.y() && k >= lo_.z() && i < hi_.x() && j < hi_.y() &&
-           k < hi_.z() && (*mask_)(i - lo_.x(), j - lo_.y(), k - lo_.z());
+    if (!(i >= lo_.x() && j >= lo_.y() && k >= lo_.z() && i < hi_.x() && j < hi_.y() &&
+          k < hi_.z()))
+      return false;
+    const int x = i - lo_.x();
+    const std::size_t row = static_cast<std::size_t>(j - lo_.y()) +
+                            static_cast<std::size_t>(hi_.y() - lo_.y()) * (k - lo_.z());
+    return ((*mask_)[row * words_ + static_cast<std::size_t>(x >> 6)] >> (x & 63)) & 1u;
   }
   /// Whether row (j, k) has any cell in the box.
   bool rowInBox(int j, int k) const {
@@ -96,12 +104,18 @@ class NearOccupied {
 
  private:
   Vec3i lo_ = Vec3i::Zero(), hi_ = Vec3i::Zero();  ///< the box [lo, hi) in cells
-  Array3<unsigned char>* mask_ = nullptr;          ///< over the box, each calling thread's own
+  /// Over the box, a bit per cell: words_ 64-bit words per row along x, rows y then z.
+  std::vector<std::uint64_t>* mask_ = nullptr;  ///< each calling thread's own
+  std::size_t words_ = 0;
 };
 
-NearOccupied::NearOccupied(const ParticleBins& bins, int extent) {
-  static thread_local Array3<unsigned char> mask;
-  mask_ = &mask;  // inside the parallel loops below the thread_local's name would be the worker's
+NearOccupied::NearOccupied(const ParticleBins& bins, const std::vector<RowSegment>& rows,
+                           int extent) {
+  // Kept from call to call (capacity reused); inside the parallel loops below the
+  // thread_locals' names would be the workers' own.
+  static thread_local std::vector<std::uint64_t> mask;
+  static thread_local std::vector<std::uint64_t> runs;
+  mask_ = &mask;
   const Vec3i n = bins.cells;
   // The occupied cells' box, from each row's occupied span.
   struct Box {
@@ -134,21 +148,56 @@ NearOccupied::NearOccupied(const ParticleBins& bins, int extent) {
   lo_ = (box.lo - Vec3i::Constant(extent)).cwiseMax(0);
   hi_ = (box.hi + Vec3i::Constant(extent)).cwiseMin(n);
   const Vec3i d = hi_ - lo_;
-  mask.resize(d, 0);
-  Array3<unsigned char>& m = mask;
   const Vec3i lo = lo_;
-  tbb::parallel_for(tbb::blocked_range<int>(0, d.z()), [&](const tbb::blocked_range<int>& r) {
-    for (int k = r.begin(); k < r.end(); ++k)
-      for (int j = 0; j < d.y(); ++j) {
-        const std::size_t c =
-            static_cast<std::size_t>(lo.x()) +
-            static_cast<std::size_t>(n.x()) * (static_cast<std::size_t>(lo.y() + j) +
-                                               static_cast<std::size_t>(n.y()) * (lo.z() + k));
-        for (int i = 0; i < d.x(); ++i)
-          m(i, j, k) = bins.start[c + i + 1] > bins.start[c + i] ? 1 : 0;
+  // Bit rows: a row's dilation along x is two shifts per word, and OR-ing the search's 45 rows
+  // into a cell row a word operation per 64 cells (a byte per cell took 4 ms per call at 64^3).
+  const std::size_t words = (static_cast<std::size_t>(d.x()) + 63) / 64;
+  const std::size_t rowCount = static_cast<std::size_t>(d.y()) * d.z();
+  const std::size_t level = rowCount * words;
+  words_ = words;
+  // Level m of runs: the occupied cells of the box widened by m cells along x, m = 0..extent
+  // (bits past the box's end may be set; no query reads them).
+  std::vector<std::uint64_t>& run = runs;
+  run.resize(level * (static_cast<std::size_t>(extent) + 1));
+  parallelForRows(d, [&](int j, int k) {
+    const std::size_t row = static_cast<std::size_t>(j) + static_cast<std::size_t>(d.y()) * k;
+    const std::size_t c =
+        static_cast<std::size_t>(lo.x()) +
+        static_cast<std::size_t>(n.x()) *
+            (static_cast<std::size_t>(lo.y() + j) + static_cast<std::size_t>(n.y()) * (lo.z() + k));
+    std::uint64_t* occupied = run.data() + row * words;
+    std::fill_n(occupied, words, std::uint64_t{0});
+    for (int i = 0; i < d.x(); ++i)
+      if (bins.start[c + i + 1] > bins.start[c + i])
+        occupied[i >> 6] |= std::uint64_t{1} << (i & 63);
+    for (int m = 1; m <= extent; ++m) {
+      const std::uint64_t* in = run.data() + level * (m - 1) + row * words;
+      std::uint64_t* out = run.data() + level * m + row * words;
+      for (std::size_t w = 0; w < words; ++w) {
+        const std::uint64_t below = w > 0 ? in[w - 1] >> 63 : 0;
+        const std::uint64_t above = w + 1 < words ? in[w + 1] << 63 : 0;
+        out[w] = in[w] | (in[w] << 1) | below | (in[w] >> 1) | above;
       }
+    }
   });
-  dilateBox(m, extent);
+  // A cell's search meets an occupied cell when one of its rows (dj, dk, reach) does: the row's
+  // cell at (dj, dk) widened by its reach along x. Rows off the box hold no occupied cell.
+  mask.resize(level);
+  std::vector<std::uint64_t>& m = mask;
+  parallelForRows(d, [&](int j, int k) {
+    std::uint64_t* out =
+        m.data() + (static_cast<std::size_t>(j) + static_cast<std::size_t>(d.y()) * k) * words;
+    std::fill_n(out, words, std::uint64_t{0});
+    for (const RowSegment& r : rows) {
+      const int jj = j + r.dj, kk = k + r.dk;
+      if (jj < 0 || jj >= d.y() || kk < 0 || kk >= d.z()) continue;
+      const std::uint64_t* in =
+          run.data() + level * static_cast<std::size_t>(r.reach) +
+          (static_cast<std::size_t>(jj) + static_cast<std::size_t>(d.y()) * kk) * words;
+      for (std::size_t w = 0; w < words; ++w)
+        out[w] |= in[w];
+    }
+  });
 }
 
 // The union of spheres at every cell centre, from particle positions grouped by cell: the
@@ -170,7 +219,7 @@ void unionOfSpheres(const Vec3f* binned, const ParticleBins& bins, double radius
   const double reach = radius / h + 2.0;
   int extent = 0;
   const std::vector<RowSegment>& rows = cachedSearchRows(reach, n, extent);
-  const NearOccupied near(bins, extent);
+  const NearOccupied near(bins, rows, extent);
   const std::uint32_t* start = bins.start.data();
   const double reach2 = reach * reach * h * h;
   const double h2 = h * h, invH2 = 1.0 / h2;

@@ -27,6 +27,30 @@ Particles sphereOfParticles(const GridGeometry& g, const Vec3d& c, double r) {
   return p;
 }
 
+// Checks phi against the brute-force union of spheres: within `reach` of the nearest particle
+// exactly its distance minus the radius, beyond it kFar (cells within 1e-6 of reach are not
+// checked). Counts the cells of each kind into exact and far.
+void expectBruteForceUpToReach(const CellField& phi, const Particles& p, double radius,
+                               double reach, int& exact, int& far) {
+  exact = far = 0;
+  const Vec3i n = phi.dims();
+  for (int k = 0; k < n.z(); ++k)
+    for (int j = 0; j < n.y(); ++j)
+      for (int i = 0; i < n.x(); ++i) {
+        const Vec3d x = phi.geometry().cellCenter(i, j, k);
+        double nearest = std::numeric_limits<double>::infinity();
+        for (const Vec3f& q : p.position)
+          nearest = std::min(nearest, (x - q.cast<double>()).norm());
+        if (nearest < reach - 1e-6) {
+          ASSERT_NEAR(phi(i, j, k), nearest - radius, 1e-6) << i << " " << j << " " << k;
+          ++exact;
+        } else if (nearest > reach + 1e-6) {
+          ASSERT_EQ(phi(i, j, k), kFar) << i << " " << j << " " << k;
+          ++far;
+        }
+      }
+}
+
 TEST(ParticleLevelSet, SingleParticleIsASphereWithinReach) {
   const GridGeometry g = cubeGrid(8, 0.1);
   Particles p;
@@ -101,24 +125,31 @@ TEST(ParticleLevelSet, SmallCloudsInALargeBoxMatchBruteForceUpToTheirReach) {
     CellField phi = makeCellField(g);
     particleLevelSet(*p, radius, kFar, phi);
     int exact = 0, far = 0;
-    for (int k = 0; k < g.cells.z(); ++k)
-      for (int j = 0; j < g.cells.y(); ++j)
-        for (int i = 0; i < g.cells.x(); ++i) {
-          const Vec3d x = g.cellCenter(i, j, k);
-          double nearest = std::numeric_limits<double>::infinity();
-          for (const Vec3f& q : p->position)
-            nearest = std::min(nearest, (x - q.cast<double>()).norm());
-          if (nearest < reach - 1e-6) {
-            ASSERT_NEAR(phi(i, j, k), nearest - radius, 1e-6) << i << " " << j << " " << k;
-            ++exact;
-          } else if (nearest > reach + 1e-6) {
-            ASSERT_EQ(phi(i, j, k), kFar) << i << " " << j << " " << k;
-            ++far;
-          }
-        }
+    expectBruteForceUpToReach(phi, *p, radius, reach, exact, far);
     EXPECT_GT(exact, 200);
     EXPECT_GT(far, 20000);
   }
+}
+
+TEST(ParticleLevelSet, LoneParticlesAtTheWordBordersOfLongRowsMatchBruteForce) {
+  // The cells a search can reach are marked per row in 64-cell words, a row's reach along x
+  // crossing from one word into the next. Lone particles in the last cell of word 0 (cell 63 of
+  // the box, which starts at cell 0 since the first particle sits there) and the first of word 2
+  // (cell 128), both reaching across a border into word 1, one in the middle of word 1, and
+  // at the row's two ends: every cell within reach of one gets its exact distance, every
+  // other the far value.
+  GridGeometry g = cubeGrid(1, 1.0 / 64);
+  g.cells = Vec3i(150, 7, 7);
+  const double h = g.h, radius = 0.875 * h, reach = radius + 2 * h;
+  Particles p;
+  for (double i : {0.5, 63.9, 96.5, 128.1, 149.5})
+    p.add((h * Vec3d(i, 3.5, 3.5)).cast<float>(), Vec3f::Zero());
+  CellField phi = makeCellField(g);
+  particleLevelSet(p, radius, kFar, phi);
+  int exact = 0, far = 0;
+  expectBruteForceUpToReach(phi, p, radius, reach, exact, far);
+  EXPECT_GT(exact, 200);
+  EXPECT_GT(far, 5000);
 }
 
 TEST(ParticleLevelSet, ParticlesOutsideTheGridStillCount) {
