@@ -27,7 +27,7 @@ void particleLevelSet(const Particles& particles, const ParticleBins& bins, doub
 /// phi = min(cap + capShift, the union of spheres): NB-FLIP's combination of the advected grid
 /// level set with the particles' in one pass. Exact, and cheaper than the union alone: a cell
 /// whose cap is below -radius needs no search (no sphere reaches deeper), and the cap bounds the
-/// search elsewhere. `cap` must be cell-centred on phi's grid.
+/// search elsewhere. `cap` must be cell-centred on phi's grid, and another field than phi.
 void particleLevelSetMin(const Particles& particles, const ParticleBins& bins, double radius,
                          float farValue, const CellField& cap, float capShift, CellField& phi);
 

@@ -97,6 +97,9 @@ class NearOccupied {
                             static_cast<std::size_t>(hi_.y() - lo_.y()) * (k - lo_.z());
     return ((*mask_)[row * words_ + static_cast<std::size_t>(x >> 6)] >> (x & 63)) & 1u;
   }
+  /// The box's cells along x: [firstX, endX).
+  int firstX() const { return lo_.x(); }
+  int endX() const { return hi_.x(); }
   /// Whether row (j, k) has any cell in the box.
   bool rowInBox(int j, int k) const {
     return j >= lo_.y() && k >= lo_.z() && j < hi_.y() && k < hi_.z();
@@ -225,16 +228,24 @@ void unionOfSpheres(const Vec3f* binned, const ParticleBins& bins, double radius
   const double h2 = h * h, invH2 = 1.0 / h2;
 
   parallelForRows(n, [&](int j, int k) {
-    const bool rowNear = near.rowInBox(j, k);
+    // First every cell as if no sphere reached it, min(cap, far): one loop over the row that
+    // the compiler vectorises (most of a large box's rows hold nothing else). Then the searched
+    // cells, only within the box of the occupied cells.
+    float* out = &phi(0, j, k);
+    const float* capRow = cap.field ? &(*cap.field)(0, j, k) : nullptr;
+    if (capRow) {
+      for (int i = 0; i < n.x(); ++i)
+        out[i] = std::min(capRow[i] + cap.shift, farValue);
+    } else {
+      std::fill(out, out + n.x(), farValue);
+    }
+    if (!near.rowInBox(j, k)) return;
     // Away from the grid's sides every row of the search is in the grid: no bounds test per row.
     const bool interior = j >= extent && j + extent < n.y() && k >= extent && k + extent < n.z();
-    for (int i = 0; i < n.x(); ++i) {
+    for (int i = near.firstX(); i < near.endX(); ++i) {
+      const float bound = capRow ? capRow[i] + cap.shift : farValue;
+      if (!near(i, j, k) || bound <= -radius) continue;  // min(cap, far) already
       const std::size_t cell = phi.index(i, j, k);
-      const float bound = cap.field ? (*cap.field)[cell] + cap.shift : farValue;
-      if (!rowNear || !near(i, j, k) || bound <= -radius) {
-        phi[cell] = std::min(bound, farValue);
-        continue;
-      }
       const Vec3f x = g.cellCenter(i, j, k).cast<float>();
       // Particles farther than the cap's distance cannot lower the result.
       const double capReach = static_cast<double>(bound) + radius;
@@ -263,7 +274,7 @@ void unionOfSpheres(const Vec3f* binned, const ParticleBins& bins, double radius
         }
       }
       const float value = hit ? static_cast<float>(std::sqrt(best2) - radius) : farValue;
-      phi[cell] = std::min(bound, value);
+      out[i] = std::min(bound, value);
     }
   });
 }
@@ -326,6 +337,8 @@ void particleLevelSetMin(const Particles& particles, const ParticleBins& bins, d
   requireMatchingBins(particles, bins, phi);
   if (cap.dims() != phi.dims() || cap.location() != Location::CellCenter)
     throw std::runtime_error("particleLevelSetMin: the cap field does not match phi's grid");
+  // Each row of phi is written before its cap is read again.
+  if (&cap == &phi) throw std::runtime_error("particleLevelSetMin: the cap must not be phi itself");
   unionOfSpheres(particles.position.data(), bins, radius, farValue, Cap{&cap, capShift}, phi);
 }
 

@@ -216,6 +216,9 @@ TEST(ParticleLevelSet, MinWithACapEqualsTheMinOfTheUnionAndTheCap) {
   EXPECT_THROW(
       particleLevelSetMin(p, bins, radius, kFar, makeCellField(cubeGrid(8, 0.125)), shift, capped),
       std::runtime_error);
+  // phi is written row by row before the cap is read again: one field cannot be both.
+  EXPECT_THROW(particleLevelSetMin(p, bins, radius, kFar, capped, shift, capped),
+               std::runtime_error);
 }
 
 TEST(ParticleLevelSet, RejectsBadInput) {
