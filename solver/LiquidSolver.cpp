@@ -805,12 +805,9 @@ void LiquidSolver::extrapolateVelocity() {
   for (int a = 0; a < 3; ++a) {
     auto& u = velocity_[a].array().values();
     const auto& valid = validFaces_[a].array().values();
+    // A select rather than a conditional store: the loop vectorises (it runs over every face).
     forEachIndex(
-        u.size(),
-        [&](std::size_t f) {
-          if (!valid[f]) u[f] = 0.0f;
-        },
-        8192);
+        u.size(), [&](std::size_t f) { u[f] = valid[f] ? u[f] : 0.0f; }, 8192);
   }
 }
 
@@ -1178,6 +1175,7 @@ double LiquidSolver::liquidVolume() const {
 
 double LiquidSolver::kineticEnergy() const {
   const double h = geometry_.h;
+  const float wetBelow = static_cast<float>(h);
   const Vec3i n = geometry_.cells;
   // Deterministic splitting (one slab per leaf): the same sum on every run and thread count, so
   // two runs' stats.jsonl compare equal.
@@ -1187,6 +1185,8 @@ double LiquidSolver::kineticEnergy() const {
         for (int k = r.begin(); k < r.end(); ++k)
           for (int j = 0; j < n.y(); ++j)
             for (int i = 0; i < n.x(); ++i) {
+              // phi >= h gives frac 0 without the division (most of a large box).
+              if (liquidPhi_(i, j, k) >= wetBelow) continue;
               const double frac = std::clamp(0.5 - liquidPhi_(i, j, k) / h, 0.0, 1.0);
               if (frac <= 0.0) continue;
               const double u = 0.5 * (velocity_.u()(i, j, k) + velocity_.u()(i + 1, j, k));
