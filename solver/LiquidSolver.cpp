@@ -707,8 +707,11 @@ void LiquidSolver::combineVelocities() {
   const double r = combinationWidth();
   const bool nb = narrowBand();
   // In an air tile (phi >= phiAdvectionLimit() > -r on every cell of it and its neighbours, so no
-  // particle within a face's P2G reach either) every face takes the second branch below: u^0,
-  // invalid; in FLIP, zero, invalid.
+  // particle within a face's P2G reach either) every face would take the second branch below:
+  // u^0 (in FLIP zero), invalid. Only the mark is written there. No reader takes an air tile's
+  // u* for a value: G2P samples it at the particles (none within a face of an air tile), the
+  // extrapolations read valid faces only, and the pressure leaves the air faces invalid, so that
+  // the velocity's extrapolation and zeroing overwrite whatever the forces made of them.
   const ActiveTiles* tiles = activeSet_ ? &tiles_ : nullptr;
   for (int a = 0; a < 3; ++a) {
     auto& out = intermediateVelocity_[a];
@@ -721,11 +724,6 @@ void LiquidSolver::combineVelocities() {
         out.dims(), tiles,
         [&](int i0, int i1, int j, int k) {
           const std::size_t f0 = out.index(i0, j, k), f1 = f0 + static_cast<std::size_t>(i1 - i0);
-          float* o = out.array().data();
-          if (nb)
-            std::copy(u0.array().data() + f0, u0.array().data() + f1, o + f0);
-          else
-            std::fill(o + f0, o + f1, 0.0f);
           std::fill(valid.array().data() + f0, valid.array().data() + f1,
                     static_cast<unsigned char>(0));
         },
