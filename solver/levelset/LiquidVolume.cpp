@@ -76,12 +76,32 @@ struct BrickAxis {
   double width(int b) const { return b == 0 || b == n ? 0.5 * h : h; }
 };
 
-/// Each row of cells' lowest and highest value, and whether it holds a NaN, over cells lo .. hi
-/// along x: a row of bricks whose four rows of corners are all >= 0 is empty, all < 0 full.
-struct RowRange {
-  float lowest = 0.0f, highest = 0.0f;
-  bool nan = false;
-};
+/// The lowest and highest phi of each row of cells (j, k) in [y0, y1] x [z0, z1] over cells
+/// x0 .. x1, at (j - y0) + (y1 - y0 + 1)(k - z0); a row holding a NaN gets NaN in both, which
+/// fails every comparison, so the screens that read these (a row of bricks all empty or all
+/// full) never pass a row with a NaN and its bricks are read one by one.
+void rowRanges(const CellField& phi, int x0, int x1, int y0, int y1, int z0, int z1,
+               std::vector<float>& lowest, std::vector<float>& highest) {
+  const std::size_t rowsY = static_cast<std::size_t>(y1 - y0 + 1);
+  lowest.resize(rowsY * static_cast<std::size_t>(z1 - z0 + 1));
+  highest.resize(lowest.size());
+  tbb::parallel_for(tbb::blocked_range<int>(z0, z1 + 1), [&](const auto& r) {
+    for (int k = r.begin(); k < r.end(); ++k)
+      for (int j = y0; j <= y1; ++j) {
+        const float* v = &phi(0, j, k);
+        float lo = v[x0], hi = v[x0];
+        bool nan = false;
+        for (int i = x0; i <= x1; ++i) {
+          lo = std::min(lo, v[i]);
+          hi = std::max(hi, v[i]);
+          nan = nan || std::isnan(v[i]);
+        }
+        const std::size_t row = static_cast<std::size_t>(j - y0) + rowsY * (k - z0);
+        lowest[row] = nan ? std::numeric_limits<float>::quiet_NaN() : lo;
+        highest[row] = nan ? std::numeric_limits<float>::quiet_NaN() : hi;
+      }
+  });
+}
 
 /// Sums over the bricks [lo, hi] (inclusive brick indices): per z-plane partial sums added in
 /// order, so the result does not depend on the number of threads. A row of bricks that the
@@ -99,25 +119,10 @@ double sumBricks(const CellField& phi, const Vec3i& lo, const Vec3i& hi) {
   const int x0 = ax.lowCell(lo.x()), x1 = ax.highCell(hi.x());
   const int y0 = ay.lowCell(lo.y()), y1 = ay.highCell(hi.y());
   const int z0 = az.lowCell(lo.z()), z1 = az.highCell(hi.z());
-  const int rowsY = y1 - y0 + 1;
-  std::vector<RowRange> ranges(static_cast<std::size_t>(rowsY) * (z1 - z0 + 1));
-  tbb::parallel_for(tbb::blocked_range<int>(z0, z1 + 1), [&](const auto& r) {
-    for (int k = r.begin(); k < r.end(); ++k)
-      for (int j = y0; j <= y1; ++j) {
-        const float* v = &phi(0, j, k);
-        float lowest = v[x0], highest = v[x0];
-        bool nan = false;
-        for (int i = x0; i <= x1; ++i) {
-          lowest = std::min(lowest, v[i]);
-          highest = std::max(highest, v[i]);
-          nan = nan || std::isnan(v[i]);
-        }
-        ranges[static_cast<std::size_t>(j - y0) + static_cast<std::size_t>(rowsY) * (k - z0)] = {
-            lowest, highest, nan};
-      }
-  });
-  const auto range = [&](int j, int k) -> const RowRange& {
-    return ranges[static_cast<std::size_t>(j - y0) + static_cast<std::size_t>(rowsY) * (k - z0)];
+  std::vector<float> lowest, highest;
+  rowRanges(phi, x0, x1, y0, y1, z0, z1, lowest, highest);
+  const auto row = [&](int j, int k) {
+    return static_cast<std::size_t>(j - y0) + static_cast<std::size_t>(y1 - y0 + 1) * (k - z0);
   };
   std::vector<double> planes(static_cast<std::size_t>(hi.z() - lo.z() + 1), 0.0);
   tbb::parallel_for(tbb::blocked_range<int>(lo.z(), hi.z() + 1), [&](const auto& r) {
@@ -126,18 +131,16 @@ double sumBricks(const CellField& phi, const Vec3i& lo, const Vec3i& hi) {
       double plane = 0.0;
       for (int by = lo.y(); by <= hi.y(); ++by) {
         const int cy0 = ay.lowCell(by), cy1 = ay.highCell(by);
-        const RowRange* corners[4] = {&range(cy0, cz0), &range(cy1, cz0), &range(cy0, cz1),
-                                      &range(cy1, cz1)};
-        bool nan = false, empty = true, full = true;
-        for (const RowRange* c : corners) {
-          nan = nan || c->nan;
-          empty = empty && c->lowest >= 0.0f;
-          full = full && c->highest < 0.0f;
+        const std::size_t corners[4] = {row(cy0, cz0), row(cy1, cz0), row(cy0, cz1), row(cy1, cz1)};
+        bool empty = true, full = true;
+        for (const std::size_t c : corners) {
+          empty = empty && lowest[c] >= 0.0f;
+          full = full && highest[c] < 0.0f;
         }
-        if (!nan && empty) continue;  // every brick's fraction is 0
+        if (empty) continue;  // every brick's fraction is 0
         for (int bx = lo.x(); bx <= hi.x(); ++bx) {
           const double weight = ax.width(bx) * ay.width(by) * az.width(bz);
-          if (!nan && full) {
+          if (full) {
             plane += 1.0 * weight;  // fraction 1, as brickNegativeFraction gives it
             continue;
           }
@@ -216,22 +219,7 @@ double ShiftedVolume::measure(const CellField& phi, double reach, const CellFlag
   // Each row of cells' min and max (NaN rows get NaN, which no screen below passes): a row of
   // bricks whose four rows of corners are all beyond the reach is empty, or full, as a whole,
   // without its columns being looked at. Far from the surface that is most of the box.
-  const std::size_t rows = static_cast<std::size_t>(n.y()) * n.z();
-  rowMin_.resize(rows);
-  rowMax_.resize(rows);
-  parallelForRows(n, [&](int j, int k) {
-    const float* v = &phi(0, j, k);
-    float lo = v[0], hi = v[0];
-    bool nan = false;
-    for (int i = 0; i < n.x(); ++i) {
-      lo = std::min(lo, v[i]);
-      hi = std::max(hi, v[i]);
-      nan = nan || std::isnan(v[i]);
-    }
-    const std::size_t row = static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * k;
-    rowMin_[row] = nan ? std::numeric_limits<float>::quiet_NaN() : lo;
-    rowMax_[row] = nan ? std::numeric_limits<float>::quiet_NaN() : hi;
-  });
+  rowRanges(phi, 0, n.x() - 1, 0, n.y() - 1, 0, n.z() - 1, rowMin_, rowMax_);
   // A full row of bricks adds the widths in the order the brick loop does.
   double fullRowWidth = 0.0;
   for (int bx = 0; bx <= n.x(); ++bx)

@@ -88,22 +88,21 @@ const std::vector<RowSegment>& cachedSearchRows(double reach, const Vec3i& dims,
 class NearOccupied {
  public:
   NearOccupied(const ParticleBins& bins, const std::vector<RowSegment>& rows, int extent);
-  bool operator()(int i, int j, int k) const {
-    if (!(i >= lo_.x() && j >= lo_.y() && k >= lo_.z() && i < hi_.x() && j < hi_.y() &&
-          k < hi_.z()))
-      return false;
+  /// Row (j, k) of the mask, or nullptr if the row has no cell in the box.
+  const std::uint64_t* row(int j, int k) const {
+    if (!(j >= lo_.y() && k >= lo_.z() && j < hi_.y() && k < hi_.z())) return nullptr;
+    const std::size_t r = static_cast<std::size_t>(j - lo_.y()) +
+                          static_cast<std::size_t>(hi_.y() - lo_.y()) * (k - lo_.z());
+    return mask_->data() + r * words_;
+  }
+  /// Whether cell i of a row from row() is marked; i in [firstX, endX).
+  bool marked(const std::uint64_t* row, int i) const {
     const int x = i - lo_.x();
-    const std::size_t row = static_cast<std::size_t>(j - lo_.y()) +
-                            static_cast<std::size_t>(hi_.y() - lo_.y()) * (k - lo_.z());
-    return ((*mask_)[row * words_ + static_cast<std::size_t>(x >> 6)] >> (x & 63)) & 1u;
+    return (row[x >> 6] >> (x & 63)) & 1u;
   }
   /// The box's cells along x: [firstX, endX).
   int firstX() const { return lo_.x(); }
   int endX() const { return hi_.x(); }
-  /// Whether row (j, k) has any cell in the box.
-  bool rowInBox(int j, int k) const {
-    return j >= lo_.y() && k >= lo_.z() && j < hi_.y() && k < hi_.z();
-  }
 
  private:
   Vec3i lo_ = Vec3i::Zero(), hi_ = Vec3i::Zero();  ///< the box [lo, hi) in cells
@@ -239,12 +238,13 @@ void unionOfSpheres(const Vec3f* binned, const ParticleBins& bins, double radius
     } else {
       std::fill(out, out + n.x(), farValue);
     }
-    if (!near.rowInBox(j, k)) return;
+    const std::uint64_t* nearRow = near.row(j, k);
+    if (!nearRow) return;
     // Away from the grid's sides every row of the search is in the grid: no bounds test per row.
     const bool interior = j >= extent && j + extent < n.y() && k >= extent && k + extent < n.z();
     for (int i = near.firstX(); i < near.endX(); ++i) {
       const float bound = capRow ? capRow[i] + cap.shift : farValue;
-      if (!near(i, j, k) || bound <= -radius) continue;  // min(cap, far) already
+      if (!near.marked(nearRow, i) || bound <= -radius) continue;  // min(cap, far) already
       const std::size_t cell = phi.index(i, j, k);
       const Vec3f x = g.cellCenter(i, j, k).cast<float>();
       // Particles farther than the cap's distance cannot lower the result.
