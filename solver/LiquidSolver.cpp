@@ -698,6 +698,19 @@ double LiquidSolver::particleBandDepth() const {
   return std::max(bandWidth() - surfaceErosion(), combinationWidth());
 }
 
+int LiquidSolver::resampleMaxPerCell() const {
+  // The reference keeps 8..16 per cell (twice the seeding density). A cell's count walks up and
+  // down as particles stream through it, is lifted back to 8 whenever it falls below and cut only
+  // above 16, so it ratchets up: on basin_dam 64^3 the cells of the resampling band held 11-12
+  // on average from frame 30 on (8 at t = 0). A quarter above the seeding density keeps the
+  // ratchet short: 19% fewer particles over the run (136k -> 110k mean), with the dam break's
+  // front, kinetic energy and volume, the still tank and the sloshing tank as before. What is
+  // cut is excess in cells that keep the seeding density, below the surface layer [-h, 0],
+  // which is never resampled.
+  const int ppc = scene_.solver.particlesPerCell;
+  return ppc + std::max(1, ppc / 4);
+}
+
 double LiquidSolver::surfaceErosion() const {
   const double spacing = geometry_.h / std::cbrt(double(scene_.solver.particlesPerCell));
   return std::max(0.0, particleRadius() - 0.64 * spacing);
@@ -826,14 +839,14 @@ void LiquidSolver::transferGridToParticles() {
 
 void LiquidSolver::resampleParticles(double t) {
   // Ferstl et al. 2016, section 4.2: delete particles deeper than R; in the resampling band
-  // -R <= phi <= -h keep between particles_per_cell and twice that per cell, new particles taking
-  // the grid velocity. Nothing is added or removed in [-h, 0] so the surface is not disturbed.
-  // R is measured from the particles' own surface (particleBandDepth).
+  // -R <= phi <= -h keep between particles_per_cell and resampleMaxPerCell() per cell, new
+  // particles taking the grid velocity. Nothing is added or removed in [-h, 0] so the surface is
+  // not disturbed. R is measured from the particles' own surface (particleBandDepth).
   const GridGeometry& g = geometry_;
   const double h = g.h;
   const double band = particleBandDepth();
   const int minCount = scene_.solver.particlesPerCell;
-  const int maxCount = 2 * minCount;
+  const int maxCount = resampleMaxPerCell();
   const std::size_t n = particles_.size();
 
   std::vector<unsigned char>& keep = scratch_.keep;

@@ -89,6 +89,8 @@ class LiquidSolver {
   /// Narrow band R and combination band r in metres.
   double bandWidth() const { return scene_.solver.narrowBand.width * geometry_.h; }
   double combinationWidth() const { return scene_.solver.narrowBand.combination * geometry_.h; }
+  /// NB-FLIP resampling cuts a cell of the resampling band to this many particles.
+  int resampleMaxPerCell() const;
 
   /// Liquid volume (m^3): the volume the level set encloses, sub-cell accurate (enclosedVolume in
   /// levelset/LiquidVolume.h).

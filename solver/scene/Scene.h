@@ -55,7 +55,7 @@ struct NarrowBandSettings {
 struct SolverSettings {
   Method method = Method::NbFlip;
   double flipRatio = 0.97;   ///< FLIP share of the particle velocity update (1 = pure FLIP)
-  int particlesPerCell = 8;  ///< seeding density; NB-FLIP resampling keeps 8..16 per cell
+  int particlesPerCell = 8;  ///< seeding density; NB-FLIP resampling keeps 8..10 per cell
   NarrowBandSettings narrowBand;
   double cfl = 3.0;      ///< max cells a particle may travel per substep
   int maxSubsteps = 16;  ///< per frame; past this the substep exceeds the CFL limit

@@ -4,10 +4,12 @@
 #include <cmath>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include <tbb/global_control.h>
 
 #include "solver/LiquidSolver.h"
+#include "solver/particles/ParticleBins.h"
 #include "tests/solver/SolverTestScenes.h"
 
 namespace nbflip {
@@ -121,6 +123,35 @@ TEST(Solver, NarrowBandKeepsFarFewerParticlesAllWithinTheBand) {
   const double band = a.bandWidth() + 0.5 * a.geometry().h;  // interpolation slack of half a cell
   for (const auto& x : a.particles().position)
     ASSERT_GE(a.liquidPhi().interpolate(x.cast<double>()), -band);
+}
+
+TEST(Solver, NarrowBandResamplingHoldsBandCellsAtAQuarterAboveTheSeedingDensity) {
+  // Resampling cuts each cell of the resampling band to ppc + ppc/4 = 10 particles (8 per cell
+  // seeded). A dam falling into a basin streams particles through the band; with the reference's
+  // cut at 2 ppc = 16, cells here hold 11 and more within a few frames.
+  Scene s = testing::basinDam(24, Method::NbFlip);
+  LiquidSolver solver(s, {});
+  solver.initialize();
+  ASSERT_EQ(solver.resampleMaxPerCell(), 10);
+  const GridGeometry& g = solver.geometry();
+  const double h = g.h;
+  std::size_t bandCells = 0;
+  for (int frame = 1; frame <= 6; ++frame) {
+    solver.advanceTo(frame / 30.0);
+    std::vector<int> count(g.cellCount(), 0);
+    for (const auto& x : solver.particles().position) {
+      const Vec3i c = cellOf(g, x);
+      ++count[solver.liquidPhi().index(c.x(), c.y(), c.z())];
+    }
+    // Cells between -r = -2h and -h lie in the resampling band -R' <= phi <= -h (R' >= r).
+    for (std::size_t c = 0; c < count.size(); ++c) {
+      const double phi = solver.liquidPhi()[c];
+      if (phi > -h || phi < -2.0 * h) continue;
+      ++bandCells;
+      ASSERT_LE(count[c], 10) << "frame " << frame << " cell " << c << " phi/h " << phi / h;
+    }
+  }
+  EXPECT_GT(bandCells, 1000u);
 }
 
 TEST(Solver, NoParticleEndsAStepInsideASolid) {
