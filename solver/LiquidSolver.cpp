@@ -150,7 +150,10 @@ LiquidSolver::LiquidSolver(const Scene& scene, const ShapeBuildOptions& shapeOpt
 
 RedistanceBand LiquidSolver::levelSetReach() const {
   // In the liquid, what reads phi deepest is the particle band: R, plus a cell so that "deeper
-  // than R" is still told apart after phi^0 + h, plus one more for the deep tiles. In the air,
+  // than R" is still told apart after phi^0 + h. (A further cell, for the active set's deep
+  // tiles, went: no phase reads them, and the 8-cell tiles with all their neighbours at the clamp
+  // are nearly absent at these depths; one ring fewer took the level set of basin_dam 64^3 from
+  // 14.2 to 13.4 ms per substep, 128^3 from 67 to 64.) In the air,
   // three cells, as the reference NB-FLIP extrapolates its level set (extrapolateLsSimple with
   // distance 3): the readers there are the CFL measure (phi < h), the outflow (dry beyond 2h),
   // the union of spheres (0.875 h), the smoothing (one cell) and grid advection, which advects
@@ -160,7 +163,7 @@ RedistanceBand LiquidSolver::levelSetReach() const {
   // cells (8 at cfl 5) for grid advection's region alone, and redistancing 16 rings cost twice
   // what the 8 rings of this band do.
   const double width = scene_.solver.narrowBand.width;
-  return RedistanceBand{static_cast<int>(std::ceil(width + 2.0)), 3};
+  return RedistanceBand{static_cast<int>(std::ceil(width + 1.0)), 3};
 }
 
 int LiquidSolver::velocityReachCells() const {

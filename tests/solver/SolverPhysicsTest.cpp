@@ -154,6 +154,42 @@ TEST(Solver, NarrowBandResamplingHoldsBandCellsAtAQuarterAboveTheSeedingDensity)
   EXPECT_GT(bandCells, 1000u);
 }
 
+TEST(Solver, TheLevelSetIsADistanceThroughTheParticleBand) {
+  // Resampling tells particles deeper than R = 3h from the rest by phi, so phi must be the
+  // distance to the surface down to R and below -R deeper (the redistancing reaches R + 1 cells
+  // into the liquid, less the erosion of 0.55 h): checked on a still pool, 16 cells deep, in the
+  // middle column. The particles must fill the band (the combination band r = 2h at least) and
+  // nothing deeper.
+  Scene s = testing::tank(Vec3d(0.5, 0.5, 0.25), 32, Method::NbFlip);
+  const double depth = 0.25;
+  s.fluids.push_back({box(Vec3d(0, 0, 0), Vec3d(0.5, depth, 0.25)), Vec3d::Zero()});
+  LiquidSolver solver(s, {});
+  solver.initialize();
+  solver.advanceTo(0.2);
+  const GridGeometry& g = solver.geometry();
+  const double h = g.h, R = solver.bandWidth();
+  const CellField& phi = solver.liquidPhi();
+  const int i = g.cells.x() / 2, k = g.cells.z() / 2;
+  int top = 0;
+  while (top + 1 < g.cells.y() && phi(i, top + 1, k) < 0)
+    ++top;
+  const double a = phi(i, top, k), b = phi(i, top + 1, k);
+  const double surface = g.cellCenter(i, top, k).y() + h * a / (a - b);
+  ASSERT_NEAR(surface, depth, 0.1 * h);
+  for (int j = 0; j <= top; ++j) {
+    const double d = surface - g.cellCenter(i, j, k).y();
+    if (d <= R)
+      EXPECT_NEAR(phi(i, j, k), -d, 0.1 * h) << "cell j=" << j << ", depth/h " << d / h;
+    else
+      EXPECT_LT(phi(i, j, k), -R) << "cell j=" << j << ", depth/h " << d / h;
+  }
+  double deepest = 0.0;
+  for (const auto& x : solver.particles().position)
+    deepest = std::max(deepest, surface - x.y());
+  EXPECT_GT(deepest, solver.combinationWidth());
+  EXPECT_LT(deepest, R + 0.5 * h);
+}
+
 TEST(Solver, NoParticleEndsAStepInsideASolid) {
   Scene s = testing::damBreak(24, Method::NbFlip);
   ObstacleSettings o;
