@@ -25,6 +25,17 @@ double maxParticleSpeed(const Particles& p) {
   return m;
 }
 
+/// The free surface of column (i, k): the zero crossing of phi above its highest liquid cell
+/// counted up from the bottom, linear between the two cells; that cell in `top`.
+double surfaceHeight(const CellField& phi, int i, int k, int& top) {
+  const GridGeometry& g = phi.geometry();
+  top = 0;
+  while (top + 1 < g.cells.y() && phi(i, top + 1, k) < 0)
+    ++top;
+  const double a = phi(i, top, k), b = phi(i, top + 1, k);
+  return g.cellCenter(i, top, k).y() + g.h * a / (a - b);
+}
+
 class StillWater : public ::testing::TestWithParam<Method> {};
 
 TEST_P(StillWater, StaysStillWithHydrostaticPressure) {
@@ -50,10 +61,7 @@ TEST_P(StillWater, StaysStillWithHydrostaticPressure) {
   const CellField& phi = solver.liquidPhi();
   const int i = g.cells.x() / 2, k = g.cells.z() / 2;
   int top = 0;
-  while (top + 1 < g.cells.y() && phi(i, top + 1, k) < 0)
-    ++top;
-  const double a = phi(i, top, k), b = phi(i, top + 1, k);
-  const double surface = g.cellCenter(i, top, k).y() + g.h * a / (a - b);
+  const double surface = surfaceHeight(phi, i, k, top);
   EXPECT_NEAR(surface, depth, 0.1 * g.h);
   const double rhoG = s.solver.density * 9.81;
   for (int j = 0; j < top - 1; ++j) {
@@ -171,10 +179,7 @@ TEST(Solver, TheLevelSetIsADistanceThroughTheParticleBand) {
   const CellField& phi = solver.liquidPhi();
   const int i = g.cells.x() / 2, k = g.cells.z() / 2;
   int top = 0;
-  while (top + 1 < g.cells.y() && phi(i, top + 1, k) < 0)
-    ++top;
-  const double a = phi(i, top, k), b = phi(i, top + 1, k);
-  const double surface = g.cellCenter(i, top, k).y() + h * a / (a - b);
+  const double surface = surfaceHeight(phi, i, k, top);
   ASSERT_NEAR(surface, depth, 0.1 * h);
   for (int j = 0; j <= top; ++j) {
     const double d = surface - g.cellCenter(i, j, k).y();
