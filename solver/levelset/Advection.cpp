@@ -152,15 +152,40 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
       [&](int i0, int i1, int j, int k) {
         int pending[kLanes];
         int count = 0;
-        for (int i = i0; i < i1; ++i) {
-          if (region && regionPhi(i, j, k, dst.position(i, j, k)) >= region->maxPhi) {
-            dst(i, j, k) = src(i, j, k);
-            continue;
-          }
+        const auto queue = [&](int i) {
           pending[count++] = i;
           if (count == kLanes) {
             traceLanes(pending, count, j, k);
             count = 0;
+          }
+        };
+        if (!sameGrid) {
+          for (int i = i0; i < i1; ++i) {
+            if (region && regionPhi(i, j, k, dst.position(i, j, k)) >= region->maxPhi)
+              dst(i, j, k) = src(i, j, k);
+            else
+              queue(i);
+          }
+        } else {
+          // The stretch starts as a copy of src and the samples within the region are traced
+          // over it. Their region phi is regionPhi's, read from one or two rows of phi with no
+          // per-sample index arithmetic: that arithmetic made the scan of every non-air sample
+          // of four fields cost as much as the traces of the phi band (basin_dam 64^3,
+          // advect_grid 13.2-13.5 -> 10.2-11.4 ms per substep, the same bits).
+          std::copy(&src(i0, j, k), &src(i0, j, k) + (i1 - i0), &dst(i0, j, k));
+          const Field3<float>& phi = region->phi;
+          const Vec3i pn = phi.dims();
+          const float* lo = &phi(0, faceAxis == 1 ? std::max(j - 1, 0) : j,
+                                 faceAxis == 2 ? std::max(k - 1, 0) : k);
+          const float* hi = &phi(0, faceAxis == 1 ? std::min(j, pn.y() - 1) : j,
+                                 faceAxis == 2 ? std::min(k, pn.z() - 1) : k);
+          const float maxPhi = region->maxPhi;
+          for (int i = i0; i < i1; ++i) {
+            const float v = faceAxis == 0
+                                ? 0.5f * (lo[std::max(i - 1, 0)] + lo[std::min(i, pn.x() - 1)])
+                            : faceAxis > 0 ? 0.5f * (lo[i] + hi[i])
+                                           : lo[i];
+            if (v < maxPhi) queue(i);
           }
         }
         if (count > 0) traceLanes(pending, count, j, k);

@@ -123,6 +123,42 @@ TEST(Advection, AirTilesGiveTheSameAsTheRegionTestAlone) {
     });
 }
 
+TEST(Advection, AFaceIsInTheRegionByTheMeanOfItsTwoCellsPhi) {
+  // Each velocity component's face samples: traced (the full advection's value) exactly where
+  // the mean of the region phi of the face's two cells (one at a domain side) is below maxPhi,
+  // src elsewhere. phi is a ball's distance off the grid's centre, so a face read from the wrong
+  // rows or axis, or the sides read unclamped, changes which faces are traced.
+  const GridGeometry g = cubeGrid(20, 0.05);
+  CellField phi = makeCellField(g);
+  setField(phi, [](const Vec3d& x) { return (x - Vec3d(0.42, 0.37, 0.61)).norm() - 0.45; });
+  MacGrid vel(g);
+  for (int a = 0; a < 3; ++a)
+    setField(vel[a], [a](const Vec3d& x) { return std::sin(3.0 * x[(a + 1) % 3]) - x[a]; });
+  const float maxPhi = 0.0f;
+  const AdvectionRegion region{phi, maxPhi};
+  MacGrid full(g), part(g);
+  advectVelocity(vel, vel, 0.03, full);
+  advectVelocity(vel, vel, 0.03, part, &region);
+  for (int c = 0; c < 3; ++c) {
+    const Vec3i n = vel[c].dims();
+    int traced = 0, copied = 0, sidesTraced = 0;
+    for (int k = 0; k < n.z(); ++k)
+      for (int j = 0; j < n.y(); ++j)
+        for (int i = 0; i < n.x(); ++i) {
+          const bool in = cellFieldAtFace(phi, c, i, j, k) < maxPhi;
+          const float want = in ? full[c](i, j, k) : vel[c](i, j, k);
+          ASSERT_EQ(part[c](i, j, k), want)
+              << "component " << c << " at " << i << " " << j << " " << k;
+          (in ? traced : copied) += 1;
+          const int along = Vec3i(i, j, k)[c];
+          if (in && (along == 0 || along == n[c] - 1)) ++sidesTraced;
+        }
+    EXPECT_GT(traced, 1000) << "component " << c;
+    EXPECT_GT(copied, 1000) << "component " << c;
+    EXPECT_GT(sidesTraced, 50) << "component " << c;
+  }
+}
+
 TEST(Advection, VelocityComponentsAdvectAtTheirOwnFaces) {
   const GridGeometry g = cubeGrid(12, 0.1);
   const Vec3d u(-0.25, 0.15, 0.3);
