@@ -735,7 +735,6 @@ void LiquidSolver::combineVelocities() {
     const auto& up = particleVelocity_[a];
     const auto& mask = particleMask_[a];
     const auto& u0 = gridAdvected_[a];
-    const int nCells = liquidPhi_.dims()[a];
     forEachStretchByTile(
         out.dims(), tiles,
         [&](int i0, int i1, int j, int k) {
@@ -752,21 +751,10 @@ void LiquidSolver::combineVelocities() {
             }
             return;
           }
-          // phi at face (i, j, k) is cellFieldAtFace's mean of the cells below and above it
-          // along a (clamped at the sides): along x two entries of one cell row, along y or z
-          // the same entry of two rows.
-          const float* phi = liquidPhi_.array().data();
-          const int jLo = a == 1 ? std::max(0, j - 1) : j,
-                    jHi = a == 1 ? std::min(nCells - 1, j) : j;
-          const int kLo = a == 2 ? std::max(0, k - 1) : k,
-                    kHi = a == 2 ? std::min(nCells - 1, k) : k;
-          const float* lowRow = phi + liquidPhi_.index(0, jLo, kLo);
-          const float* highRow = phi + liquidPhi_.index(0, jHi, kHi);
+          const CellFieldAlongFaceRow phiAtFace(liquidPhi_, a, j, k);
           for (int i = i0; i < i1; ++i) {
             const std::size_t f = f0 + static_cast<std::size_t>(i - i0);
-            const float mean =
-                a == 0 ? 0.5f * (lowRow[std::max(0, i - 1)] + highRow[std::min(nCells - 1, i)])
-                       : 0.5f * (lowRow[i] + highRow[i]);
+            const float mean = phiAtFace(i);
             const double phiFace = mean;
             // The sharp switch of NB-FLIP (paper Eq. 5): particle velocity in the combination
             // band, the advected grid velocity deeper inside, and u^0 marked invalid where the

@@ -67,6 +67,30 @@ inline float cellFieldAtFace(const Field3<float>& cells, int axis, int i, int j,
   return 0.5f * (cells(lo[0], lo[1], lo[2]) + cells(hi[0], hi[1], hi[2]));
 }
 
+/// cellFieldAtFace along one row of faces of `axis` (fixed j, k; i along x), with the one or two
+/// rows of cells it reads found once: along x two entries of one cell row, along y or z the same
+/// entry of two rows. Loops over the faces of a row read it without per-face index arithmetic.
+class CellFieldAlongFaceRow {
+ public:
+  CellFieldAlongFaceRow(const Field3<float>& cells, int axis, int j, int k)
+      : axis_(axis), nx_(cells.dims().x()) {
+    const Vec3i n = cells.dims();
+    low_ = &cells(0, axis == 1 ? std::max(0, j - 1) : j, axis == 2 ? std::max(0, k - 1) : k);
+    high_ =
+        &cells(0, axis == 1 ? std::min(n.y() - 1, j) : j, axis == 2 ? std::min(n.z() - 1, k) : k);
+  }
+  /// cellFieldAtFace(cells, axis, i, j, k), bit for bit.
+  float operator()(int i) const {
+    return axis_ == 0 ? 0.5f * (low_[std::max(0, i - 1)] + high_[std::min(nx_ - 1, i)])
+                      : 0.5f * (low_[i] + high_[i]);
+  }
+
+ private:
+  int axis_, nx_;
+  const float* low_;
+  const float* high_;
+};
+
 using FaceWeights = MacField<float>;       ///< e.g. open area fraction of each face in [0,1]
 using FaceMask = MacField<unsigned char>;  ///< e.g. 1 where a face velocity is known
 

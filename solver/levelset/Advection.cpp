@@ -168,23 +168,17 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
           }
         } else {
           // The stretch starts as a copy of src and the samples within the region are traced
-          // over it. Their region phi is regionPhi's, read from one or two rows of phi with no
-          // per-sample index arithmetic: that arithmetic made the scan of every non-air sample
-          // of four fields cost as much as the traces of the phi band (basin_dam 64^3,
+          // over it. Their region phi is regionPhi's, read along the row (CellFieldAlongFaceRow)
+          // with no per-sample index arithmetic: that arithmetic made the scan of every non-air
+          // sample of four fields cost as much as the traces of the phi band (basin_dam 64^3,
           // advect_grid 13.2-13.5 -> 10.2-11.4 ms per substep, the same bits).
           std::copy(&src(i0, j, k), &src(i0, j, k) + (i1 - i0), &dst(i0, j, k));
           const Field3<float>& phi = region->phi;
-          const Vec3i pn = phi.dims();
-          const float* lo = &phi(0, faceAxis == 1 ? std::max(j - 1, 0) : j,
-                                 faceAxis == 2 ? std::max(k - 1, 0) : k);
-          const float* hi = &phi(0, faceAxis == 1 ? std::min(j, pn.y() - 1) : j,
-                                 faceAxis == 2 ? std::min(k, pn.z() - 1) : k);
+          const CellFieldAlongFaceRow faceRow(phi, std::max(faceAxis, 0), j, k);
+          const float* cellRow = &phi(0, j, k);
           const float maxPhi = region->maxPhi;
           for (int i = i0; i < i1; ++i) {
-            const float v = faceAxis == 0
-                                ? 0.5f * (lo[std::max(i - 1, 0)] + lo[std::min(i, pn.x() - 1)])
-                            : faceAxis > 0 ? 0.5f * (lo[i] + hi[i])
-                                           : lo[i];
+            const float v = faceAxis >= 0 ? faceRow(i) : cellRow[i];
             if (v < maxPhi) queue(i);
           }
         }
