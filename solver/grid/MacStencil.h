@@ -169,4 +169,72 @@ struct MacStencil {
   }
 };
 
+/// The velocity at the samples of one row (fixed j, k; i along x) of a field at `loc` on the
+/// velocity's own grid: MacStencil::atSample(layout, loc, (i, j, k)).sampleOnSamples(layout, v)
+/// bit for bit. Along a row only the x stencils change, so each component's y and z stencils, its
+/// corner rows and which of its blends are skipped are found once per row: per sample there are
+/// the loads and the blends (semi-Lagrangian advection's first velocity sample, once per trace).
+class RowOfSamplesVelocity {
+ public:
+  RowOfSamplesVelocity(const MacLayout& layout, const MacGrid& v, Location loc, int j, int k)
+      : onXFace_(sampleOffset(loc).x() == 0.0), nx_(layout.cells().x()) {
+    const MacStencil st = MacStencil::atSample(layout, loc, Vec3i(0, j, k));
+    for (int c = 0; c < 3; ++c) {
+      const AxisStencil& y = st.along(c, 1);
+      const AxisStencil& z = st.along(c, 2);
+      const float* data = v[c].array().data();
+      const std::size_t sy = layout.rowStride(c), sz = layout.slabStride(c);
+      Component& m = component_[c];
+      m.corner[0] = data + sy * y.lo + sz * z.lo;
+      m.corner[1] = data + sy * y.hi + sz * z.lo;
+      m.corner[2] = data + sy * y.lo + sz * z.hi;
+      m.corner[3] = data + sy * y.hi + sz * z.hi;
+      m.ySplit = y.lo != y.hi;
+      m.zSplit = z.lo != z.hi;
+      m.wy = static_cast<float>(y.w);
+      m.wz = static_cast<float>(z.w);
+    }
+  }
+
+  /// The velocity at sample i of the row.
+  Vec3d operator()(int i) const {
+    Vec3d out;
+    for (int c = 0; c < 3; ++c) {
+      // atSample's x stencils: component 0 on the x faces, the others at the cell centres.
+      int x0 = i, x1 = i;
+      float wx = 0.0f;
+      if ((c == 0) != onXFace_) {  // halfway between two samples (clamped at the sides)
+        x0 = c == 0 ? i : std::max(i - 1, 0);
+        x1 = c == 0 ? i + 1 : std::min(i, nx_ - 1);
+        wx = 0.5f;
+      }
+      const Component& m = component_[c];
+      // trilinearOnSamples' blends in its order: x, then y, then z, each skipped on a sample.
+      const auto edge = [&](int corner) {
+        const float a = m.corner[corner][x0];
+        if (x0 == x1) return a;
+        return a + (m.corner[corner][x1] - a) * wx;
+      };
+      const auto plane = [&](int zSide) {
+        const float e0 = edge(2 * zSide);
+        if (!m.ySplit) return e0;
+        return e0 + (edge(2 * zSide + 1) - e0) * m.wy;
+      };
+      const float c0 = plane(0);
+      out[c] = m.zSplit ? c0 + (plane(1) - c0) * m.wz : c0;
+    }
+    return out;
+  }
+
+ private:
+  struct Component {
+    const float* corner[4];  ///< rows (y lo, z lo), (y hi, z lo), (y lo, z hi), (y hi, z hi)
+    bool ySplit, zSplit;
+    float wy, wz;
+  };
+  bool onXFace_;
+  int nx_;
+  Component component_[3];
+};
+
 }  // namespace nbflip

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -63,9 +64,9 @@ class VelocitySampler {
   void operator()(const PointLanes& x, PointLanes& out) const {
     sampleMacLanes(layout_, grid_, x, out);
   }
-  /// The velocity at sample idx of a field at `loc` on the velocity's own grid.
-  Vec3d atSample(Location loc, const Vec3i& idx) const {
-    return MacStencil::atSample(layout_, loc, idx).sampleOnSamples(layout_, grid_);
+  /// The velocity at the samples of row (j, k) of a field at `loc` on the velocity's own grid.
+  RowOfSamplesVelocity atRowSamples(Location loc, int j, int k) const {
+    return RowOfSamplesVelocity(layout_, grid_, loc, j, k);
   }
   const GridGeometry& geometry() const { return grid_.geometry(); }
 
@@ -115,7 +116,7 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
     return faceAxis >= 0 ? cellFieldAtFace(region->phi, faceAxis, i, j, k) : region->phi(i, j, k);
   };
   // The first velocity sample of the trace is at the sample itself; on the velocity's own grid
-  // it comes from MacStencil::atSample, without the general point's index arithmetic.
+  // it comes from RowOfSamplesVelocity, without the general point's index arithmetic.
   const bool onVelocityGrid = velocity.geometry() == dst.geometry();
   const Location loc = dst.location();
   const ActiveTiles* tiles = sameGrid ? region->tiles : nullptr;
@@ -127,12 +128,13 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
   // cost of advect_grid; particles keep the third-order trace. Samples to trace are collected
   // along a row and traced kLanes at a time (PointBatch.h): per lane the scalar arithmetic.
   const double halfDt = 0.5 * dt;
-  const auto traceLanes = [&](const int* is, int count, int j, int k) {
+  const auto traceLanes = [&](const int* is, int count, int j, int k,
+                              const RowOfSamplesVelocity* rowVelocity) {
     PointLanes x, mid;
     for (int l = 0; l < kLanes; ++l) {
       const int i = is[l < count ? l : 0];
       const Vec3d p = dst.position(i, j, k);
-      const Vec3d k1 = onVelocityGrid ? velocity.atSample(loc, Vec3i(i, j, k)) : velocity(p);
+      const Vec3d k1 = rowVelocity ? (*rowVelocity)(i) : velocity(p);
       for (int a = 0; a < 3; ++a) {
         x.x[a][l] = p[a];
         mid.x[a][l] = p[a] - halfDt * k1[a];
@@ -152,10 +154,13 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
       [&](int i0, int i1, int j, int k) {
         int pending[kLanes];
         int count = 0;
+        const std::optional<RowOfSamplesVelocity> rowVelocity =
+            onVelocityGrid ? std::optional(velocity.atRowSamples(loc, j, k)) : std::nullopt;
+        const RowOfSamplesVelocity* firstSample = rowVelocity ? &*rowVelocity : nullptr;
         const auto queue = [&](int i) {
           pending[count++] = i;
           if (count == kLanes) {
-            traceLanes(pending, count, j, k);
+            traceLanes(pending, count, j, k, firstSample);
             count = 0;
           }
         };
@@ -182,7 +187,7 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
             if (v < maxPhi) queue(i);
           }
         }
-        if (count > 0) traceLanes(pending, count, j, k);
+        if (count > 0) traceLanes(pending, count, j, k, firstSample);
       });
 }
 

@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <bit>
+#include <cstdint>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -108,9 +111,15 @@ TEST(MacStencil, AtASampleEqualsTheGeneralStencilAtItsPosition) {
           const Vec3d fast = st.sample(layout, v);
           // Skipping the blends of axes on a sample changes nothing (-0 == +0 here).
           const Vec3d skipped = st.sampleOnSamples(layout, v);
-          for (int c = 0; c < 3; ++c)
+          // Nor does finding the row's part of the stencils once (bit for bit, signed zeros too).
+          const Vec3d byRow = RowOfSamplesVelocity(layout, v, loc, j, k)(i);
+          for (int c = 0; c < 3; ++c) {
             ASSERT_EQ(skipped[c], fast[c])
                 << "component " << c << " at " << i << " " << j << " " << k;
+            ASSERT_EQ(std::bit_cast<std::uint64_t>(byRow[c]),
+                      std::bit_cast<std::uint64_t>(skipped[c]))
+                << "component " << c << " at " << i << " " << j << " " << k;
+          }
           const Vec3d general = MacStencil(layout, samples.position(i, j, k)).sample(layout, v);
           const Vec3d reference = v.velocity(samples.position(i, j, k));
           ASSERT_LT((fast - general).cwiseAbs().maxCoeff(), 1e-6) << i << " " << j << " " << k;
