@@ -60,31 +60,6 @@ inline double trilinear(const float* data, std::size_t sy, std::size_t sz, const
   return c0 + (c1 - c0) * wz;
 }
 
-/// trilinear() when every axis stencil with lo == hi has its blend skipped: for the stencils of
-/// MacStencil::atSample, half of whose axes sit on a sample, a third of the loads and blends.
-/// Equal to trilinear() bit for bit but for the sign of a zero (a + (a - a) w is +0 for a = -0),
-/// which no sum or product downstream can tell from -0 once added to a nonzero value.
-inline double trilinearOnSamples(const float* data, std::size_t sy, std::size_t sz,
-                                 const AxisStencil& x, const AxisStencil& y, const AxisStencil& z) {
-  const TrilinearCorners t(sy, sz, x, y, z);
-  const std::size_t x0 = t.x0, x1 = t.x1, y0 = t.y0, y1 = t.y1, z0 = t.z0, z1 = t.z1;
-  const float wx = t.wx, wy = t.wy, wz = t.wz;
-  auto edge = [&](std::size_t yy, std::size_t zz) {
-    const float a = data[x0 + yy + zz];
-    if (x0 == x1) return a;
-    const float b = data[x1 + yy + zz];
-    return a + (b - a) * wx;
-  };
-  auto plane = [&](std::size_t zz) {
-    const float e0 = edge(y0, zz);
-    if (y0 == y1) return e0;
-    return e0 + (edge(y1, zz) - e0) * wy;
-  };
-  const float c0 = plane(z0);
-  if (z0 == z1) return c0;
-  return c0 + (plane(z1) - c0) * wz;
-}
-
 /// Where the samples of a MAC grid are: cells, 1/h and origin/h, and each face array's strides.
 class MacLayout {
  public:
@@ -154,14 +129,6 @@ struct MacStencil {
     return trilinear(data, layout.rowStride(c), layout.slabStride(c), along(c, 0), along(c, 1),
                      along(c, 2));
   }
-  /// sample() through trilinearOnSamples: for stencils from atSample.
-  Vec3d sampleOnSamples(const MacLayout& layout, const MacGrid& v) const {
-    Vec3d out;
-    for (int c = 0; c < 3; ++c)
-      out[c] = trilinearOnSamples(v[c].array().data(), layout.rowStride(c), layout.slabStride(c),
-                                  along(c, 0), along(c, 1), along(c, 2));
-    return out;
-  }
   /// The velocity of `v` at the point.
   Vec3d sample(const MacLayout& layout, const MacGrid& v) const {
     return Vec3d(sample(layout, 0, v[0].array().data()), sample(layout, 1, v[1].array().data()),
@@ -170,10 +137,12 @@ struct MacStencil {
 };
 
 /// The velocity at the samples of one row (fixed j, k; i along x) of a field at `loc` on the
-/// velocity's own grid: MacStencil::atSample(layout, loc, (i, j, k)).sampleOnSamples(layout, v)
-/// bit for bit. Along a row only the x stencils change, so each component's y and z stencils, its
-/// corner rows and which of its blends are skipped are found once per row: per sample there are
-/// the loads and the blends (semi-Lagrangian advection's first velocity sample, once per trace).
+/// velocity's own grid: MacStencil::atSample(layout, loc, (i, j, k)).sample(layout, v), with the
+/// blend of every axis on which a component sits on a sample skipped (a third of the loads and
+/// blends) and what is constant along the row (the y and z stencils, each component's corner
+/// rows, which blends are skipped) found once. Equal to that sample() bit for bit but for the
+/// sign of a zero (a + (a - a) w is +0 for a = -0), which no sum or product downstream can tell
+/// from -0 once added to a nonzero value. Semi-Lagrangian advection's first velocity sample.
 class RowOfSamplesVelocity {
  public:
   RowOfSamplesVelocity(const MacLayout& layout, const MacGrid& v, Location loc, int j, int k)
@@ -209,7 +178,7 @@ class RowOfSamplesVelocity {
         wx = 0.5f;
       }
       const Component& m = component_[c];
-      // trilinearOnSamples' blends in its order: x, then y, then z, each skipped on a sample.
+      // trilinear()'s blends in its order, x, then y, then z, each skipped on a sample.
       const auto edge = [&](int corner) {
         const float a = m.corner[corner][x0];
         if (x0 == x1) return a;
