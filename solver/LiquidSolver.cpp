@@ -1,7 +1,9 @@
 #include "solver/LiquidSolver.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
@@ -1154,12 +1156,23 @@ std::string LiquidSolver::whereNow() const {
 }
 
 void LiquidSolver::checkFinite(const char* phase) const {
+  // A float is NaN or infinite exactly when its exponent bits are all set. Or-ing those tests
+  // over the raw coordinates is a loop the compiler vectorises; Vec3f::allFinite per particle
+  // with an early exit was not (0.5% of basin_dam 64^3's time, twice a substep).
+  static_assert(sizeof(Vec3f) == 3 * sizeof(float));
+  constexpr std::uint32_t kExponent = 0x7f800000u;
+  const auto anyNonFinite = [&](const std::vector<Vec3f>& v, std::size_t begin, std::size_t end) {
+    const float* x = v.data()->data();
+    std::uint32_t bad = 0;
+    for (std::size_t f = 3 * begin; f < 3 * end; ++f)
+      bad |= (std::bit_cast<std::uint32_t>(x[f]) & kExponent) == kExponent;
+    return bad != 0;
+  };
   const bool bad = tbb::parallel_reduce(
       tbb::blocked_range<std::size_t>(0, particles_.size(), 8192), false,
       [&](const auto& r, bool acc) {
-        for (std::size_t p = r.begin(); p < r.end() && !acc; ++p)
-          acc = !particles_.position[p].allFinite() || !particles_.velocity[p].allFinite();
-        return acc;
+        return acc || anyNonFinite(particles_.position, r.begin(), r.end()) ||
+               anyNonFinite(particles_.velocity, r.begin(), r.end());
       },
       [](bool a, bool b) { return a || b; });
   if (bad)

@@ -55,6 +55,33 @@ TEST(NonFiniteState, ANaNGridVelocityFailsTheSubstepByName) {
   }
 }
 
+TEST(NonFiniteState, OneParticleVelocityComponentNonFiniteFailsTheSubstepByName) {
+  // Any one float of the particle state is looked at: each component of the first, a middle and
+  // the last particle's velocity (the last also ends the check's range), NaN and infinite.
+  Scene s = testing::damBreak(8, Method::NbFlip);
+  LiquidSolver reference(s, {});
+  reference.initialize();
+  const SolverSnapshot start = reference.snapshot();
+  const std::size_t n = start.particles.size();
+  ASSERT_GT(n, 100u);
+  for (const float bad :
+       {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()})
+    for (const std::size_t p : {std::size_t{0}, n / 2, n - 1})
+      for (int c = 0; c < 3; ++c) {
+        SCOPED_TRACE("particle " + std::to_string(p) + " component " + std::to_string(c));
+        LiquidSolver solver(s, {});
+        solver.initialize();
+        SolverSnapshot state = start;
+        state.particles.velocity[p][c] = bad;
+        solver.restore(std::move(state));
+        const std::string m = failureOf([&] { solver.advanceTo(1.0 / 30); });
+        EXPECT_NE(m.find("a particle's position or velocity is NaN or infinite after phase "
+                         "advect_particles at t = 0 s (frame 1)"),
+                  std::string::npos)
+            << m;
+      }
+}
+
 TEST(NonFiniteState, NaNFarFromTheLiquidNeverIndexesOutsideTheGrid) {
   // Only the faces in air are NaN: the CFL scan does not see them, the grid advection samples
   // them; the run goes on or fails by name, and never reads outside an array.
