@@ -8,6 +8,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include "solver/grid/ActiveTiles.h"
 #include "solver/grid/BufferGrowth.h"
@@ -162,8 +163,21 @@ void PressureStencil::validate(const MacGrid& velocity, const PressureInput& in)
   }
   for (int a = 0; a < 3; ++a) {
     const std::vector<float>& w = in.faceOpen[a].array().values();
-    const auto bad =
-        std::find_if(w.begin(), w.end(), [](float f) { return !(f >= 0.0f && f <= 1.0f); });
+    const auto outside = [](float f) { return !(f >= 0.0f && f <= 1.0f); };
+    // Every substep reads every face: first a branch-free test over the whole array (it
+    // vectorises and splits over the threads; find_if's early exit did neither, 2.2 ms per
+    // substep at 128^3), and the search for the first bad value only when there is one.
+    const bool anyBad = tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, w.size(), 1 << 16), false,
+        [&](const tbb::blocked_range<std::size_t>& r, bool found) {
+          unsigned bad = 0;  // bitwise, not ||: no branch per value
+          for (std::size_t f = r.begin(); f < r.end(); ++f)
+            bad |= static_cast<unsigned>(!(w[f] >= 0.0f)) | static_cast<unsigned>(!(w[f] <= 1.0f));
+          return found || bad != 0;
+        },
+        [](bool x, bool y) { return x || y; });
+    if (!anyBad) continue;
+    const auto bad = std::find_if(w.begin(), w.end(), outside);
     if (bad != w.end())
       throw std::runtime_error(std::string("pressure projection: faceOpen.") + "uvw"[a] + " has " +
                                std::to_string(*bad) + " at sample " +

@@ -2,6 +2,9 @@
 
 #include <limits>
 #include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 #include <tbb/global_control.h>
 
@@ -137,6 +140,34 @@ TEST(PoissonSystem, RejectsBadInput) {
   const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
   x.assign(sys.size() + 1, 0.0);
   EXPECT_THROW(solvePcg(sys, x, s.settings), std::runtime_error);
+}
+
+TEST(PoissonSystem, AnOpenFractionOutsideZeroToOneIsNamedWhereverItIs) {
+  // 48^3: each face array spans several of the check's chunks. One bad value at a time, on each
+  // axis, at the first, a middle and the last face: the error names the axis, the value and the
+  // sample, and a clean array passes.
+  PressureScene s(Vec3i(48, 48, 48), 1.0 / 48, true);
+  s.setLiquid([](const Vec3d& x) { return x.y() - 0.5; });
+  EXPECT_NO_THROW(assemblePoisson(s.velocity, s.input()));
+  for (int a = 0; a < 3; ++a) {
+    std::vector<float>& w = s.open[a].array().values();
+    for (const std::size_t at : {std::size_t{0}, w.size() / 2 + 7, w.size() - 1})
+      for (const float bad : {1.5f, -0.25f, std::numeric_limits<float>::quiet_NaN()}) {
+        const float kept = w[at];
+        w[at] = bad;
+        std::string message;
+        try {
+          assemblePoisson(s.velocity, s.input());
+        } catch (const std::runtime_error& e) {
+          message = e.what();
+        }
+        w[at] = kept;
+        const std::string want = std::string("faceOpen.") + "uvw"[a] + " has " +
+                                 std::to_string(bad) + " at sample " + std::to_string(at) +
+                                 ", outside [0, 1]";
+        EXPECT_NE(message.find(want), std::string::npos) << "got: " << message;
+      }
+  }
 }
 
 }  // namespace
