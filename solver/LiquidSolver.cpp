@@ -856,38 +856,46 @@ void LiquidSolver::resampleParticles(double t) {
                },
                256);
 
-  const std::size_t cellCount = g.cellCount();
-  std::vector<int>& toAdd = scratch_.toAdd;
-  resizeWithHeadroom(toAdd, cellCount);
-  forEachIndex(
-      cellCount, [&](std::size_t c) { toAdd[c] = 0; }, 16384);
-  // Air tiles (phi >= phiAdvectionLimit() > -h, on the level set as it is now) hold no cell of
-  // the resampling band (-R <= phi <= -h): both cell loops skip them.
+  // How many each band cell needs, and per row of cells the sum, so that the new particles get
+  // fixed slots (in cell order, the same as a prefix sum over every cell) and are written in
+  // parallel. Air tiles (phi >= phiAdvectionLimit() > -h, on the level set as it is now) hold no
+  // cell of the resampling band (-R <= phi <= -h): every loop here skips them, and toAdd is
+  // neither written nor read there (a dense fill and prefix sum were 7 of the 24 ms this phase
+  // took per substep early in basin_dam 128^3).
+  const Vec3i dims = liquidPhi_.dims();
   const ActiveTiles* tiles = activeSet_ ? &tiles_ : nullptr;
-  const auto nothingInAir = [](int, int, int, int) {};
-  forEachSampleByTile(liquidPhi_.dims(), tiles, nothingInAir, [&](int i, int j, int k) {
-    const std::size_t c = liquidPhi_.index(i, j, k);
-    const double phi = liquidPhi_[c];
-    if (phi < -band || phi > -h) return;
-    int alive = 0;
-    for (std::uint32_t p = bins_.begin(c); p < bins_.end(c); ++p) {
-      if (!keep[p]) continue;
-      if (alive >= maxCount)
-        keep[p] = 0;  // too many: drop the cell's last ones
-      else
-        ++alive;
-    }
-    toAdd[c] = std::max(0, minCount - alive);
+  std::vector<int>& toAdd = scratch_.toAdd;
+  resizeWithHeadroom(toAdd, g.cellCount());
+  std::vector<std::size_t>& rowFirst = scratch_.rowFirstSlot;
+  const std::size_t rows = static_cast<std::size_t>(dims.y()) * dims.z();
+  resizeWithHeadroom(rowFirst, rows + 1);
+  const auto nothingInAir = [](int, int) {};
+  parallelForRows(dims, [&](int j, int k) {
+    std::size_t rowSum = 0;
+    forEachStretchOfRow(tiles, dims.x(), j, k, nothingInAir, [&](int i0, int i1) {
+      for (int i = i0; i < i1; ++i) {
+        const std::size_t c = liquidPhi_.index(i, j, k);
+        const double phi = liquidPhi_[c];
+        toAdd[c] = 0;
+        if (phi < -band || phi > -h) continue;
+        int alive = 0;
+        for (std::uint32_t p = bins_.begin(c); p < bins_.end(c); ++p) {
+          if (!keep[p]) continue;
+          if (alive >= maxCount)
+            keep[p] = 0;  // too many: drop the cell's last ones
+          else
+            ++alive;
+        }
+        toAdd[c] = std::max(0, minCount - alive);
+        rowSum += static_cast<std::size_t>(toAdd[c]);
+      }
+    });
+    rowFirst[static_cast<std::size_t>(j) + static_cast<std::size_t>(dims.y()) * k + 1] = rowSum;
   });
-
-  // Prefix sum of the additions so new particles are written in parallel at fixed slots.
-  std::vector<std::size_t>& offset = scratch_.offset;
-  offset.resize(cellCount + 1);
-  offset[0] = 0;
-  inclusivePrefixSums<std::size_t>(
-      cellCount, [&](std::size_t c) { return static_cast<std::size_t>(toAdd[c]); },
-      [&](std::size_t c, std::size_t sum) { offset[c + 1] = sum; });
-  const std::size_t added = offset[cellCount];
+  rowFirst[0] = 0;
+  for (std::size_t r = 0; r < rows; ++r)
+    rowFirst[r + 1] += rowFirst[r];
+  const std::size_t added = rowFirst[rows];
   std::vector<Vec3f>& newPos = scratch_.newPositions;
   std::vector<Vec3f>& newVel = scratch_.newVelocities;
   std::vector<unsigned char>& newKeep = scratch_.newKeep;
@@ -895,17 +903,22 @@ void LiquidSolver::resampleParticles(double t) {
   resizeWithHeadroom(newVel, added);
   assignWithHeadroom(newKeep, added, static_cast<unsigned char>(0));
   const ParticleSeeder seeder(g, scene_.solver.seed);
-  forEachSampleByTile(liquidPhi_.dims(), tiles, nothingInAir, [&](int i, int j, int k) {
-    const std::size_t c = liquidPhi_.index(i, j, k);
-    for (int s = 0; s < toAdd[c]; ++s) {
-      const std::size_t slot = offset[c] + s;
-      const Vec3d x = seeder.position(SeedPurpose::Resample, substepCount_, Vec3i(i, j, k), s);
-      if (liquidPhi_.interpolate(x) > -0.5 * h) continue;
-      if (!clearOfSolids(x, t)) continue;
-      newPos[slot] = x.cast<float>();
-      newVel[slot] = velocity_.velocity(x).cast<float>();
-      newKeep[slot] = 1;
-    }
+  parallelForRows(dims, [&](int j, int k) {
+    std::size_t slot =
+        rowFirst[static_cast<std::size_t>(j) + static_cast<std::size_t>(dims.y()) * k];
+    forEachStretchOfRow(tiles, dims.x(), j, k, nothingInAir, [&](int i0, int i1) {
+      for (int i = i0; i < i1; ++i) {
+        const std::size_t c = liquidPhi_.index(i, j, k);
+        for (int s = 0; s < toAdd[c]; ++s, ++slot) {
+          const Vec3d x = seeder.position(SeedPurpose::Resample, substepCount_, Vec3i(i, j, k), s);
+          if (liquidPhi_.interpolate(x) > -0.5 * h) continue;
+          if (!clearOfSolids(x, t)) continue;
+          newPos[slot] = x.cast<float>();
+          newVel[slot] = velocity_.velocity(x).cast<float>();
+          newKeep[slot] = 1;
+        }
+      }
+    });
   });
 
   particles_.compact(keep);

@@ -225,8 +225,8 @@ class LiquidSolver {
   /// The particle phases' per-substep vectors, kept so that their storage is reused.
   struct ParticleScratch {
     std::vector<unsigned char> keep, newKeep;
-    std::vector<int> toAdd;
-    std::vector<std::size_t> offset;
+    std::vector<int> toAdd;  ///< per cell of a non-air tile: particles the resampling adds
+    std::vector<std::size_t> rowFirstSlot;  ///< per row of cells: its first new particle's slot
     std::vector<Vec3f> newPositions, newVelocities;
   } scratch_;
 };

@@ -143,7 +143,7 @@ TEST(Solver, NarrowBandResamplingHoldsBandCellsAtAQuarterAboveTheSeedingDensity)
   ASSERT_EQ(solver.resampleMaxPerCell(), 10);
   const GridGeometry& g = solver.geometry();
   const double h = g.h;
-  std::size_t bandCells = 0;
+  std::size_t bandCells = 0, deepBandCells = 0;
   for (int frame = 1; frame <= 6; ++frame) {
     solver.advanceTo(frame / 30.0);
     std::vector<int> count(g.cellCount(), 0);
@@ -157,9 +157,16 @@ TEST(Solver, NarrowBandResamplingHoldsBandCellsAtAQuarterAboveTheSeedingDensity)
       if (phi > -h || phi < -2.0 * h) continue;
       ++bandCells;
       ASSERT_LE(count[c], 10) << "frame " << frame << " cell " << c << " phi/h " << phi / h;
+      // Topped up to ppc: every candidate seeded in a cell this deep lies below -h/2 (phi is a
+      // distance, a cell's points lie within 0.87 h of its centre), so none is rejected.
+      if (phi <= -1.6 * h) {
+        ++deepBandCells;
+        ASSERT_GE(count[c], 8) << "frame " << frame << " cell " << c << " phi/h " << phi / h;
+      }
     }
   }
   EXPECT_GT(bandCells, 1000u);
+  EXPECT_GT(deepBandCells, 300u);
 }
 
 TEST(Solver, TheLevelSetIsADistanceThroughTheParticleBand) {
