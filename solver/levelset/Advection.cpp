@@ -179,12 +179,15 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
           // advect_grid 13.2-13.5 -> 10.2-11.4 ms per substep, the same bits).
           std::copy(&src(i0, j, k), &src(i0, j, k) + (i1 - i0), &dst(i0, j, k));
           const Field3<float>& phi = region->phi;
-          const CellFieldAlongFaceRow faceRow(phi, std::max(faceAxis, 0), j, k);
-          const float* cellRow = &phi(0, j, k);
           const float maxPhi = region->maxPhi;
-          for (int i = i0; i < i1; ++i) {
-            const float v = faceAxis >= 0 ? faceRow(i) : cellRow[i];
-            if (v < maxPhi) queue(i);
+          if (faceAxis >= 0) {
+            const CellFieldAlongFaceRow faceRow(phi, faceAxis, j, k);
+            for (int i = i0; i < i1; ++i)
+              if (faceRow(i) < maxPhi) queue(i);
+          } else {
+            const float* cellRow = &phi(0, j, k);  // (j, k) is a row of cells here
+            for (int i = i0; i < i1; ++i)
+              if (cellRow[i] < maxPhi) queue(i);
           }
         }
         if (count > 0) traceLanes(pending, count, j, k, firstSample);
