@@ -100,7 +100,14 @@ def load(directory):
     files = sorted(pathlib.Path(directory).glob("*.json"))
     for path in files:
         try:
-            doc = json.loads(path.read_text(), object_pairs_hook=keep_repeated_keys)
+            text = path.read_text()
+            if not text.strip():
+                # Google Benchmark writes nothing, and exits 0, when --benchmark_filter matches
+                # none of a program's benchmarks (bench.sh passes one filter to every program).
+                print(f"{path.name}: empty (no benchmark of {path.stem} matched the filter), "
+                      "skipped", file=sys.stderr)
+                continue
+            doc = json.loads(text, object_pairs_hook=keep_repeated_keys)
         except (OSError, json.JSONDecodeError) as e:
             raise SystemExit(f"{path}: not a Google Benchmark JSON file ({e})")
         program = path.stem

@@ -34,6 +34,9 @@ if(TARGET nbflip_server)
 endif()
 # The fuzz targets' entry points over their regression inputs and seeds (fuzz/, make fuzz).
 add_subdirectory(regression)
+# scripts/bench_table.py, the benchmark table of scripts/bench.sh (Python's standard library only).
+add_test(NAME BenchTable.SkipsTheEmptyResultsOfAFilterAndTablesTheRest
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/bench_table_test.py)
 if(TARGET nbflipd)
   add_subdirectory(contract)
   add_subdirectory(browser)
