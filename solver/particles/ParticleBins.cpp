@@ -1,7 +1,6 @@
 #include "solver/particles/ParticleBins.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 
 #include <tbb/blocked_range.h>
@@ -46,49 +45,28 @@ void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBi
   bins.cells = g.cells;
   bins.start.assign(cellCount + 1, 0);
 
-  // Counting sort, all passes parallel: count with atomic increments, prefix-sum, scatter through
-  // atomic cursors, then restore the original order inside each cell (a few particles each), so
-  // the result is a stable sort whatever the thread count. On one thread the counts and the
-  // scatter use plain increments, and the scatter in input order is stable already, so there is
-  // nothing to restore: the locked increments were most of the sort's time there.
-  const bool oneThread = availableThreads() == 1;
+  // Counting sort, stable: the keys in parallel, the counts and the scatter in input order on
+  // the calling thread, the prefix sum and the permutations in parallel. Counting and
+  // scattering with atomic increments on every thread (and then restoring each cell's input
+  // order, to stay stable) was slower on 2 threads than this on one: basin_dam 128^3, 0.92
+  // against 0.74 s over the first 0.7 s. The serial passes touch 4 + 8 bytes per particle.
   const auto keyOf = [&](std::size_t p) {
     const Vec3i c = cellOf(g, particles.position[p]);
     return static_cast<std::uint32_t>(c.x() + g.cells.x() * (c.y() + g.cells.y() * c.z()));
   };
-  if (oneThread) {
-    for (std::size_t p = 0; p < n; ++p) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
+    for (std::size_t p = r.begin(); p < r.end(); ++p)
       key[p] = keyOf(p);
-      ++bins.start[key[p] + 1];
-    }
-  } else {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
-      for (std::size_t p = r.begin(); p < r.end(); ++p) {
-        key[p] = keyOf(p);
-        std::atomic_ref<std::uint32_t>(bins.start[key[p] + 1])
-            .fetch_add(1, std::memory_order_relaxed);
-      }
-    });
-  }
+  });
+  for (std::size_t p = 0; p < n; ++p)
+    ++bins.start[key[p] + 1];
   // Counts -> starts: an inclusive prefix sum over every cell, in parallel (exact in integers).
   inclusivePrefixSums<std::uint32_t>(
       cellCount, [&](std::size_t c) { return bins.start[c + 1]; },
       [&](std::size_t c, std::uint32_t sum) { bins.start[c + 1] = sum; });
   cursor.assign(bins.start.begin(), bins.start.end() - 1);
-  if (oneThread) {
-    for (std::size_t p = 0; p < n; ++p)
-      order[cursor[key[p]]++] = static_cast<std::uint32_t>(p);
-  } else {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
-      for (std::size_t p = r.begin(); p < r.end(); ++p)
-        order[std::atomic_ref<std::uint32_t>(cursor[key[p]])
-                  .fetch_add(1, std::memory_order_relaxed)] = static_cast<std::uint32_t>(p);
-    });
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cellCount, 4096), [&](const auto& r) {
-      for (std::size_t c = r.begin(); c < r.end(); ++c)
-        std::sort(order.begin() + bins.start[c], order.begin() + bins.start[c + 1]);
-    });
-  }
+  for (std::size_t p = 0; p < n; ++p)
+    order[cursor[key[p]]++] = static_cast<std::uint32_t>(p);
 
   auto permute = [&](auto& values, auto& sorted) {
     resizeWithHeadroom(sorted, values.size());
