@@ -36,8 +36,10 @@ bool pollEvents(EventCursor& s, std::string& out) {
       !c.store.waitForEvent(s.id, s.last, std::chrono::milliseconds(0)))
     return true;
   s.missed = missed;
-  const auto events = c.store.eventsAfter(s.id, s.last, 256);
-  if (!events.empty()) {
+  // Appends what the store holds after `last`; false when that is nothing.
+  const auto sendNew = [&] {
+    const auto events = c.store.eventsAfter(s.id, s.last, 256);
+    if (events.empty()) return false;
     for (const StoredEvent& e : events) {
       out += "id: " + std::to_string(e.seq) + "\nevent: " + e.type + "\ndata: " + e.data + "\n\n";
       s.last = e.seq;
@@ -45,9 +47,14 @@ bool pollEvents(EventCursor& s, std::string& out) {
     s.check = true;  // there may be more than one batch
     s.lastSent = now;
     return true;
-  }
+  };
+  if (sendNew()) return true;
   const auto job = c.store.get(s.id);
-  if (!job || isTerminal(job->status)) return false;
+  // A job's final status and its status event commit together, possibly between the read of
+  // the events above and the job's: read them once more, so the stream never ends without
+  // them (seen on a farm node streaming a job another node finished).
+  if (!job) return false;
+  if (isTerminal(job->status)) return sendNew();
   s.check = false;
   if (keepAliveDue) {
     out += ": keep-alive\n\n";
