@@ -25,6 +25,12 @@ std::string failureOf(F&& f) {
   return "";
 }
 
+/// What advancing `solver` from `state` to frameEnd throws ("" when nothing).
+std::string failureFrom(LiquidSolver& solver, SolverSnapshot state, double frameEnd) {
+  solver.restore(std::move(state));
+  return failureOf([&] { solver.advanceTo(frameEnd); });
+}
+
 TEST(NonFiniteState, AFluidFasterThanFloatFailsAtInitialize) {
   for (const double speed : {4e38, 1e100}) {
     Scene s = testing::damBreak(8, Method::NbFlip);
@@ -46,8 +52,7 @@ TEST(NonFiniteState, ANaNGridVelocityFailsTheSubstepByName) {
     solver.advanceTo(1.0 / 30);
     SolverSnapshot state = solver.snapshot();
     state.velocity[1].fill(std::numeric_limits<float>::quiet_NaN());
-    solver.restore(std::move(state));
-    const std::string m = failureOf([&] { solver.advanceTo(2.0 / 30); });
+    const std::string m = failureFrom(solver, std::move(state), 2.0 / 30);
     EXPECT_NE(m.find("the grid velocity near the liquid is NaN or infinite at t = 0.0333333 s "
                      "(frame 2)"),
               std::string::npos)
@@ -59,9 +64,9 @@ TEST(NonFiniteState, OneParticleVelocityComponentNonFiniteFailsTheSubstepByName)
   // Any one float of the particle state is looked at: each component of the first, a middle and
   // the last particle's velocity (the last also ends the check's range), NaN and infinite.
   Scene s = testing::damBreak(8, Method::NbFlip);
-  LiquidSolver reference(s, {});
-  reference.initialize();
-  const SolverSnapshot start = reference.snapshot();
+  LiquidSolver solver(s, {});
+  solver.initialize();
+  const SolverSnapshot start = solver.snapshot();
   const std::size_t n = start.particles.size();
   ASSERT_GT(n, 100u);
   for (const float bad :
@@ -69,12 +74,9 @@ TEST(NonFiniteState, OneParticleVelocityComponentNonFiniteFailsTheSubstepByName)
     for (const std::size_t p : {std::size_t{0}, n / 2, n - 1})
       for (int c = 0; c < 3; ++c) {
         SCOPED_TRACE("particle " + std::to_string(p) + " component " + std::to_string(c));
-        LiquidSolver solver(s, {});
-        solver.initialize();
-        SolverSnapshot state = start;
+        SolverSnapshot state = start;  // restore() replaces the whole state, failed or not
         state.particles.velocity[p][c] = bad;
-        solver.restore(std::move(state));
-        const std::string m = failureOf([&] { solver.advanceTo(1.0 / 30); });
+        const std::string m = failureFrom(solver, std::move(state), 1.0 / 30);
         EXPECT_NE(m.find("a particle's position or velocity is NaN or infinite after phase "
                          "advect_particles at t = 0 s (frame 1)"),
                   std::string::npos)
