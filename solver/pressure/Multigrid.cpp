@@ -445,6 +445,21 @@ void smooth(Level& level, int sweeps, bool reverse, bool zeroGuess, const Before
 /// Coarse cells restricted per pass of restrictResidual's inner loop (its line buffer).
 constexpr int kRestrictChunk = 64;
 
+/// out[t] += weight * (the restriction's x-stencil over one fine line at coarse cell t), t in
+/// [0, count): r holds the line's fine cells 2I - 1 and 2I + 1, s the cells 2I and 2I + 2, at
+/// r[t], r[t + 1], s[t], s[t + 1]. A function of its own, so that the pointers are restrict
+/// parameters of a call that is not inlined: inside restrictResidual's loop nest, taken from its
+/// arrays of line pointers, GCC 12 found their evolution "not affine" and left the loop scalar.
+[[gnu::noinline]] void accumulateRestrictedLine(const float* __restrict r,
+                                                const float* __restrict s, float weight,
+                                                float* __restrict out, int count) {
+  for (int t = 0; t < count; ++t) {
+    const float sumOfLine = kRestrictWeights[0] * r[t] + kRestrictWeights[1] * s[t] +
+                            kRestrictWeights[2] * r[t + 1] + kRestrictWeights[3] * s[t + 1];
+    out[t] += weight * sumOfLine;
+  }
+}
+
 /// c.b = P^T r: each coarse unknown gathers the 4x4x4 fine cells whose interpolation uses it.
 void restrictResidual(const Level& f, const std::vector<float>& scaled, Level& c) {
   forEachPlane(c, [&](int K) {
@@ -468,18 +483,10 @@ void restrictResidual(const Level& f, const std::vector<float>& scaled, Level& c
         const int count = std::min(kRestrictChunk, c.spanEnd[line] - I0);
         std::array<float, kRestrictChunk> sum{};
         for (int dk = 0; dk < 4; ++dk)
-          for (int dj = 0; dj < 4; ++dj) {
-            const float* __restrict r = first[dj + 4 * dk] + I0;
-            const float* __restrict s = second[dj + 4 * dk] + I0;
-            const float weight = kRestrictWeights[dj] * kRestrictWeights[dk];
-            float* __restrict out = sum.data();
-            for (int t = 0; t < count; ++t) {
-              const float sumOfLine = kRestrictWeights[0] * r[t] + kRestrictWeights[1] * s[t] +
-                                      kRestrictWeights[2] * r[t + 1] +
-                                      kRestrictWeights[3] * s[t + 1];
-              out[t] += weight * sumOfLine;
-            }
-          }
+          for (int dj = 0; dj < 4; ++dj)
+            accumulateRestrictedLine(first[dj + 4 * dk] + I0, second[dj + 4 * dk] + I0,
+                                     kRestrictWeights[dj] * kRestrictWeights[dk], sum.data(),
+                                     count);
         for (int t = 0; t < count; ++t) {
           const std::size_t cc = coarseLine.at(I0 + t);
           if (c.isUnknown(cc)) c.b[cc] = sum[static_cast<std::size_t>(t)];

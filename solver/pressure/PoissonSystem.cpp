@@ -117,15 +117,34 @@ void makeFloatingComponentsCompatible(PoissonSystem& sys, std::vector<char>& anc
   const std::size_t n = sys.size();
   std::vector<std::int32_t>& parent = sys.floatingComponent;
   resizeWithHeadroom(parent, n);
+  // A run of rows coupled along x (row r - 1 to r where offX[r - 1] != 0) joins without a find:
+  // each row takes the run's first row as parent. The y and z couplings then unite runs, and a
+  // row whose x-predecessor in its run was coupled along the same axis to the x-predecessor of
+  // its own upper neighbour adds nothing (both pairs are in one set already): in the liquid's
+  // bulk only a run's first row looks for roots. One find per coupling took 5.3 ms per substep
+  // at 128^3 (basin_dam), serially. Roots stay each set's smallest row whatever the order of
+  // the unions, so the labels below are the same.
   for (std::size_t r = 0; r < n; ++r)
-    parent[r] = static_cast<std::int32_t>(r);
-  for (std::size_t r = 0; r < n; ++r)
-    for (int a = 0; a < 3; ++a) {
-      if (sys.off(a)[r] == 0.0) continue;
+    parent[r] = r > 0 && sys.offX[r - 1] != 0.0 ? parent[r - 1] : static_cast<std::int32_t>(r);
+  for (int a = 1; a < 3; ++a) {
+    const std::vector<double>& off = sys.off(a);
+    std::int32_t previousUpper = -1;  // row r - 1's upper neighbour along a, if coupled
+    for (std::size_t r = 0; r < n; ++r) {
+      if (off[r] == 0.0) {
+        previousUpper = -1;
+        continue;
+      }
+      const std::int32_t upper = sys.upperRow(r, a);
+      // Then upper is previousUpper + 1, the cell after it along x.
+      const bool joined =
+          previousUpper >= 0 && sys.offX[r - 1] != 0.0 && sys.offX[previousUpper] != 0.0;
+      previousUpper = upper;
+      if (joined) continue;
       const std::int32_t lo = findRoot(parent, static_cast<std::int32_t>(r));
-      const std::int32_t hi = findRoot(parent, sys.upperRow(r, a));
+      const std::int32_t hi = findRoot(parent, upper);
       if (lo != hi) parent[std::max(lo, hi)] = std::min(lo, hi);
     }
+  }
   // In row order every parent is final before its children: one step reaches the root. Each
   // root then collects whether any of its rows has an air face.
   for (std::size_t r = 0; r < n; ++r) {

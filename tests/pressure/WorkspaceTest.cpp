@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <deque>
+#include <random>
 #include <vector>
 
 #include <tbb/global_control.h>
@@ -279,6 +281,78 @@ TEST(PoissonSystem, FloatingComponentsAreNumberedInRowOrderAndMadeCompatible) {
     EXPECT_GT(magnitude[c], 0.0) << c;
     // b orthogonal to the constant null vector of the sealed chamber, up to round-off.
     EXPECT_LT(std::fabs(sum[c]), 1e-12 * magnitude[c]) << c;
+  }
+}
+
+TEST(PoissonSystem, FloatingComponentsMatchAFloodFillWhereverWallsSplitTheLiquid) {
+  // A sealed, brim-full box cut into many pieces by randomly closed faces (70% of them, past
+  // the percolation threshold), with a few air cells anchoring some pieces: the labels must be
+  // those of a breadth-first flood fill over the system's couplings, floating ids in order of each
+  // piece's first row. Runs of rows along x coupled to runs above them whose own x-coupling is cut
+  // are common here, which is what the union-find's shortcut for joined runs must not take for
+  // joined.
+  for (unsigned seed = 1; seed <= 4; ++seed) {
+    PressureScene s(Vec3i(14, 11, 9), 1.0 / 14, false);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    s.setLiquid([&](const Vec3d&) { return uni(rng) < 0.03 ? 1.0 : -1.0; });
+    for (int a = 0; a < 3; ++a)
+      for (std::size_t f = 0; f < s.open[a].size(); ++f)
+        if (uni(rng) < 0.7) s.open[a][f] = 0.0f;
+    s.randomVelocity(seed);
+    const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
+    ASSERT_GT(sys.size(), 900u);
+    const std::size_t n = sys.size();
+    // Neighbour lists from the couplings, and the rows with an open face to an air cell.
+    std::vector<std::vector<std::int32_t>> near(n);
+    for (std::size_t r = 0; r < n; ++r)
+      for (int a = 0; a < 3; ++a)
+        if (sys.off(a)[r] != 0.0) {
+          const std::int32_t u = sys.upperRow(r, a);
+          near[r].push_back(u);
+          near[static_cast<std::size_t>(u)].push_back(static_cast<std::int32_t>(r));
+        }
+    std::vector<char> anchored(n, 0);
+    for (std::size_t r = 0; r < n; ++r) {
+      const int c = sys.cellOfUnknown[r];
+      const Vec3i q(c % 14, (c / 14) % 11, c / (14 * 11));
+      for (int a = 0; a < 3; ++a)
+        for (int side = 0; side < 2; ++side) {
+          Vec3i m = q, face = q;
+          m[a] += side ? 1 : -1;
+          face[a] += side;
+          if (m[a] < 0 || m[a] >= s.g.cells[a]) continue;
+          if (s.phi(m.x(), m.y(), m.z()) >= 0.0f && s.open[a](face.x(), face.y(), face.z()) > 0.0f)
+            anchored[r] = 1;
+        }
+    }
+    std::vector<int> want(n, -2);
+    int floating = 0;
+    for (std::size_t first = 0; first < n; ++first) {
+      if (want[first] != -2) continue;
+      std::vector<std::size_t> members{first};
+      std::deque<std::size_t> queue{first};
+      want[first] = -3;
+      bool isAnchored = false;
+      while (!queue.empty()) {
+        const std::size_t r = queue.front();
+        queue.pop_front();
+        isAnchored = isAnchored || anchored[r];
+        for (const std::int32_t m : near[r])
+          if (want[static_cast<std::size_t>(m)] == -2) {
+            want[static_cast<std::size_t>(m)] = -3;
+            members.push_back(static_cast<std::size_t>(m));
+            queue.push_back(static_cast<std::size_t>(m));
+          }
+      }
+      const int id = isAnchored ? -1 : floating++;
+      for (const std::size_t r : members)
+        want[r] = id;
+    }
+    ASSERT_GT(floating, 3) << "seed " << seed;
+    ASSERT_EQ(sys.floatingComponentCount, floating) << "seed " << seed;
+    for (std::size_t r = 0; r < n; ++r)
+      ASSERT_EQ(sys.floatingComponent[r], want[r]) << "seed " << seed << ", row " << r;
   }
 }
 
