@@ -640,9 +640,17 @@ void MultigridPreconditioner::apply(const std::vector<double>& r, std::vector<do
   const double largest = tbb::parallel_reduce(
       tbb::blocked_range<std::size_t>(0, n, 4096), 0.0,
       [&](const tbb::blocked_range<std::size_t>& range, double m) {
-        for (std::size_t i = range.begin(); i < range.end(); ++i)
-          m = std::max(m, std::fabs((*in)[i]));
-        return m;
+        // Four running maxima, so that the loop vectorises: a single one is a chain of
+        // dependent max instructions, which GCC leaves scalar. The largest value is the same.
+        const double* v = in->data();
+        std::array<double, 4> lane = {m, m, m, m};
+        std::size_t i = range.begin();
+        for (; i + 4 <= range.end(); i += 4)
+          for (int l = 0; l < 4; ++l)
+            lane[l] = std::max(lane[l], std::fabs(v[i + l]));
+        for (; i < range.end(); ++i)
+          lane[0] = std::max(lane[0], std::fabs(v[i]));
+        return std::max(std::max(lane[0], lane[1]), std::max(lane[2], lane[3]));
       },
       [](double a, double b) { return std::max(a, b); });
   int exponent = 0;
