@@ -721,6 +721,30 @@ double LiquidSolver::surfaceErosion() const {
   return std::max(0.0, particleRadius() - 0.64 * spacing);
 }
 
+namespace {
+
+/// The sharp switch of NB-FLIP (paper Eq. 5) over `count` faces whose phi is the mean of lo[t]
+/// and hi[t]: particle velocity in the combination band (phi >= -r), the advected grid velocity
+/// deeper inside, and u^0 marked invalid where the band has no particle data. A smooth blend
+/// would inject energy. Branch-free over restrict pointers, in a call of its own so that GCC
+/// vectorises it (through the row accessor and the short-circuit test it did not).
+[[gnu::noinline]] void combineFaces(const float* __restrict lo, const float* __restrict hi,
+                                    const unsigned char* __restrict mask,
+                                    const float* __restrict up, const float* __restrict u0,
+                                    float* __restrict out, unsigned char* __restrict valid,
+                                    std::size_t count, double r) {
+  for (std::size_t t = 0; t < count; ++t) {
+    const float mean = 0.5f * (lo[t] + hi[t]);
+    const double phiFace = mean;
+    const bool fromParticles = (phiFace >= -r) & (mask[t] != 0);
+    const float particle = up[t], grid = u0[t];  // both loaded: a select, not a branch
+    out[t] = fromParticles ? particle : grid;
+    valid[t] = static_cast<unsigned char>(fromParticles | (phiFace < -r));
+  }
+}
+
+}  // namespace
+
 void LiquidSolver::combineVelocities() {
   const double r = combinationWidth();
   const bool nb = narrowBand();
@@ -753,18 +777,22 @@ void LiquidSolver::combineVelocities() {
             }
             return;
           }
+          // The face's phi is the mean of its two cells. Where they advance one cell per face
+          // the whole stretch goes to one call, the faces at the domain's x sides one by one.
           const CellFieldAlongFaceRow phiAtFace(liquidPhi_, a, j, k);
-          for (int i = i0; i < i1; ++i) {
-            const std::size_t f = f0 + static_cast<std::size_t>(i - i0);
-            const float mean = phiAtFace(i);
-            const double phiFace = mean;
-            // The sharp switch of NB-FLIP (paper Eq. 5): particle velocity in the combination
-            // band, the advected grid velocity deeper inside, and u^0 marked invalid where the
-            // band has no particle data. A smooth blend would inject energy.
-            const bool fromParticles = phiFace >= -r && mask[f];
-            out[f] = fromParticles ? up[f] : u0[f];
-            valid[f] = fromParticles || phiFace < -r;
-          }
+          const auto combine = [&](int b, int e) {
+            const std::size_t f = f0 + static_cast<std::size_t>(b - i0);
+            combineFaces(phiAtFace.lowCell(b), phiAtFace.highCell(b), mask.array().data() + f,
+                         up.array().data() + f, u0.array().data() + f, out.array().data() + f,
+                         valid.array().data() + f, static_cast<std::size_t>(e - b), r);
+          };
+          const int b = std::clamp(phiAtFace.strideBegin(), i0, i1);
+          const int e = std::clamp(phiAtFace.strideEnd(out.dims().x()), b, i1);
+          for (int i = i0; i < b; ++i)
+            combine(i, i + 1);
+          if (b < e) combine(b, e);
+          for (int i = e; i < i1; ++i)
+            combine(i, i + 1);
         });
   }
   // Faces next to the liquid without particle data get their neighbours' velocity.

@@ -80,10 +80,16 @@ class CellFieldAlongFaceRow {
         &cells(0, axis == 1 ? std::min(n.y() - 1, j) : j, axis == 2 ? std::min(n.z() - 1, k) : k);
   }
   /// cellFieldAtFace(cells, axis, i, j, k), bit for bit.
-  float operator()(int i) const {
-    return axis_ == 0 ? 0.5f * (low_[std::max(0, i - 1)] + high_[std::min(nx_ - 1, i)])
-                      : 0.5f * (low_[i] + high_[i]);
-  }
+  float operator()(int i) const { return 0.5f * (*lowCell(i) + *highCell(i)); }
+  /// The cells whose mean that is: below and above face i along the axis (the end cell for
+  /// both at the domain's x sides).
+  const float* lowCell(int i) const { return low_ + (axis_ == 0 ? std::max(0, i - 1) : i); }
+  const float* highCell(int i) const { return high_ + (axis_ == 0 ? std::min(nx_ - 1, i) : i); }
+  /// The faces [strideBegin(), strideEnd(faces)) of a row of `faces` whose two cells advance one
+  /// cell per face: a loop over them can read lowCell(b)[t] and highCell(b)[t] for face b + t.
+  /// Every face but the two at the domain's x sides.
+  int strideBegin() const { return axis_ == 0 ? 1 : 0; }
+  int strideEnd(int faces) const { return axis_ == 0 ? nx_ : faces; }
 
  private:
   int axis_, nx_;

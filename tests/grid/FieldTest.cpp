@@ -91,6 +91,45 @@ TEST(MacGrid, CellFieldAtFaceIsTheTrilinearValueThere) {
   }
 }
 
+TEST(MacGrid, AFaceRowGivesEachFacesCellsAndTheStretchWhereTheyAdvanceTogether) {
+  // CellFieldAlongFaceRow along every face row of every axis: its value is cellFieldAtFace's,
+  // from the cells lowCell and highCell point at, and within [strideBegin, strideEnd) those
+  // cells advance one per face (what a vectorised loop over the stretch reads). The two x faces
+  // at the domain's sides read their end cell twice.
+  const GridGeometry g = smallGrid();
+  CellField phi = makeCellField(g);
+  for (std::size_t n = 0; n < phi.size(); ++n)
+    phi[n] = static_cast<float>(std::sin(0.7 * n) + 0.01 * n);
+  for (int a = 0; a < 3; ++a) {
+    const Field3<float> faces(g, faceLocation(a));
+    const int nf = faces.dims().x();
+    for (int k = 0; k < faces.dims().z(); ++k)
+      for (int j = 0; j < faces.dims().y(); ++j) {
+        const CellFieldAlongFaceRow row(phi, a, j, k);
+        const int b = row.strideBegin(), e = row.strideEnd(nf);
+        ASSERT_EQ(b, a == 0 ? 1 : 0);
+        ASSERT_EQ(e, a == 0 ? nf - 1 : nf);
+        for (int i = 0; i < nf; ++i) {
+          ASSERT_EQ(row(i), cellFieldAtFace(phi, a, i, j, k)) << a << " " << i << " " << j;
+          Vec3i lo(std::clamp(i - (a == 0), 0, g.cells.x() - 1), j, k);
+          Vec3i hi(std::min(i, g.cells.x() - 1), j, k);
+          if (a > 0) {
+            lo = Vec3i(i, j, k);
+            lo[a] = std::max(0, lo[a] - 1);
+            hi = Vec3i(i, j, k);
+            hi[a] = std::min(g.cells[a] - 1, hi[a]);
+          }
+          ASSERT_EQ(row.lowCell(i), &phi(lo.x(), lo.y(), lo.z())) << a << " " << i << " " << j;
+          ASSERT_EQ(row.highCell(i), &phi(hi.x(), hi.y(), hi.z())) << a << " " << i << " " << j;
+          if (i >= b && i < e) {
+            ASSERT_EQ(row.lowCell(b) + (i - b), row.lowCell(i));
+            ASSERT_EQ(row.highCell(b) + (i - b), row.highCell(i));
+          }
+        }
+      }
+  }
+}
+
 TEST(MacStencil, AtASampleEqualsTheGeneralStencilAtItsPosition) {
   const GridGeometry g = smallGrid();
   MacGrid v(g);
