@@ -25,12 +25,18 @@ void ActiveTiles::build(const Field3<float>& phi, float airFrom, float deepTo) {
       cellRange(static_cast<std::uint32_t>(t), lo, hi);
       bool air = true, deep = true;
       for (int k = lo.z(); k < hi.z() && (air || deep); ++k)
-        for (int j = lo.y(); j < hi.y(); ++j)
+        for (int j = lo.y(); j < hi.y(); ++j) {
+          // Integer flags combined bitwise over a row pointer: the tile's rows are tested
+          // without a branch per cell.
+          const float* row = &phi(0, j, k);
+          unsigned rowAir = 1, rowDeep = 1;
           for (int i = lo.x(); i < hi.x(); ++i) {
-            const float v = phi(i, j, k);
-            air = air && v >= airFrom;
-            deep = deep && v <= deepTo;
+            rowAir &= static_cast<unsigned>(row[i] >= airFrom);
+            rowDeep &= static_cast<unsigned>(row[i] <= deepTo);
           }
+          air = air && rowAir;
+          deep = deep && rowDeep;
+        }
       raw_[t] = static_cast<std::uint8_t>((air ? 1 : 0) | (deep ? 2 : 0));
     }
   });

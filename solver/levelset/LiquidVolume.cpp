@@ -80,6 +80,33 @@ struct BrickAxis {
 /// x0 .. x1, at (j - y0) + (y1 - y0 + 1)(k - z0); a row holding a NaN gets NaN in both, which
 /// fails every comparison, so the screens that read these (a row of bricks all empty or all
 /// full) never pass a row with a NaN and its bricks are read one by one.
+/// lowest and highest of v[x0 .. x1], both NaN if one is. Four running minima and maxima and a
+/// bitwise NaN flag: one of each was a chain of dependent, branchy instructions. Without a NaN
+/// the extremes are the same in any order.
+void rowRange(const float* v, int x0, int x1, float& lowest, float& highest) {
+  std::array<float, 4> lo, hi;
+  lo.fill(v[x0]);
+  hi.fill(v[x0]);
+  unsigned nan = 0;
+  int i = x0;
+  for (; i + 3 <= x1; i += 4)
+    for (int l = 0; l < 4; ++l) {
+      const float x = v[i + l];
+      lo[static_cast<std::size_t>(l)] = std::min(lo[static_cast<std::size_t>(l)], x);
+      hi[static_cast<std::size_t>(l)] = std::max(hi[static_cast<std::size_t>(l)], x);
+      nan |= static_cast<unsigned>(x != x);
+    }
+  for (; i <= x1; ++i) {
+    lo[0] = std::min(lo[0], v[i]);
+    hi[0] = std::max(hi[0], v[i]);
+    nan |= static_cast<unsigned>(v[i] != v[i]);
+  }
+  lowest = nan ? std::numeric_limits<float>::quiet_NaN()
+               : std::min(std::min(lo[0], lo[1]), std::min(lo[2], lo[3]));
+  highest = nan ? std::numeric_limits<float>::quiet_NaN()
+                : std::max(std::max(hi[0], hi[1]), std::max(hi[2], hi[3]));
+}
+
 void rowRanges(const CellField& phi, int x0, int x1, int y0, int y1, int z0, int z1,
                std::vector<float>& lowest, std::vector<float>& highest) {
   const std::size_t rowsY = static_cast<std::size_t>(y1 - y0 + 1);
@@ -88,17 +115,8 @@ void rowRanges(const CellField& phi, int x0, int x1, int y0, int y1, int z0, int
   tbb::parallel_for(tbb::blocked_range<int>(z0, z1 + 1), [&](const auto& r) {
     for (int k = r.begin(); k < r.end(); ++k)
       for (int j = y0; j <= y1; ++j) {
-        const float* v = &phi(0, j, k);
-        float lo = v[x0], hi = v[x0];
-        bool nan = false;
-        for (int i = x0; i <= x1; ++i) {
-          lo = std::min(lo, v[i]);
-          hi = std::max(hi, v[i]);
-          nan = nan || std::isnan(v[i]);
-        }
         const std::size_t row = static_cast<std::size_t>(j - y0) + rowsY * (k - z0);
-        lowest[row] = nan ? std::numeric_limits<float>::quiet_NaN() : lo;
-        highest[row] = nan ? std::numeric_limits<float>::quiet_NaN() : hi;
+        rowRange(&phi(0, j, k), x0, x1, lowest[row], highest[row]);
       }
   });
 }

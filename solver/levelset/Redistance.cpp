@@ -273,24 +273,34 @@ enum RowSummary : unsigned char {
   kAllClamped = 16,
 };
 
+/// The summary of one row of nx values. Integer flags combined bitwise, not bools through ||
+/// and &&, in a call of its own: so the loop vectorises (it runs over every row of the box,
+/// 3 ms per substep at 128^3 as scalar code, which it was inside summariseRows' lambda).
+[[gnu::noinline]] unsigned char summariseRow(const float* __restrict v, int nx, float insideLimit,
+                                             float outsideLimit) {
+  unsigned in = 0, out = 0, zero = 0, nan = 0, clamped = 1;
+  for (int i = 0; i < nx; ++i) {
+    const float x = v[i];
+    const unsigned cellInside = inside(x);
+    const float clamp = cellInside ? -insideLimit : outsideLimit;
+    in |= cellInside;
+    out |= cellInside ^ 1u;
+    zero |= static_cast<unsigned>(x == 0.0f);
+    nan |= static_cast<unsigned>(x != x);
+    clamped &= static_cast<unsigned>(x == clamp);
+  }
+  return static_cast<unsigned char>((in ? kHasInside : 0) | (out ? kHasOutside : 0) |
+                                    (zero ? kHasZero : 0) | (nan ? kHasNaN : 0) |
+                                    (clamped ? kAllClamped : 0));
+}
+
 void summariseRows(const CellField& phi, float insideLimit, float outsideLimit,
                    std::vector<unsigned char>& summary) {
   const Vec3i n = phi.dims();
   summary.resize(static_cast<std::size_t>(n.y()) * n.z());
   parallelForRows(n, [&](int j, int k) {
-    const float* v = &phi(0, j, k);
-    bool in = false, out = false, zero = false, nan = false, clamped = true;
-    for (int i = 0; i < n.x(); ++i) {
-      const bool cellInside = inside(v[i]);
-      in = in || cellInside;
-      out = out || !cellInside;
-      zero = zero || v[i] == 0.0f;
-      nan = nan || std::isnan(v[i]);
-      clamped = clamped && v[i] == (cellInside ? -insideLimit : outsideLimit);
-    }
-    summary[static_cast<std::size_t>(j + n.y() * k)] = static_cast<unsigned char>(
-        (in ? kHasInside : 0) | (out ? kHasOutside : 0) | (zero ? kHasZero : 0) |
-        (nan ? kHasNaN : 0) | (clamped ? kAllClamped : 0));
+    summary[static_cast<std::size_t>(j + n.y() * k)] =
+        summariseRow(&phi(0, j, k), n.x(), insideLimit, outsideLimit);
   });
 }
 
