@@ -111,22 +111,48 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
   std::vector<float>& value = ws.value;
   std::vector<unsigned char>& queued = ws.queued;
   if (queued.size() < valid.size()) queued.resize(valid.size(), 0);  // the largest grid seen
+  // A ring's samples are marked queued until they are written; the first ring's here, the
+  // others' when they are claimed. Writing a ring also clears its marks, so `queued` is all zero
+  // again when the call ends.
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t f = r.begin(); f < r.end(); ++f)
+                        queued[front[f]] = 1;
+                    });
   for (int layer = 0; layer < layers && !front.empty(); ++layer) {
     resizeWithHeadroom(value, front.size());
+    const bool claimNext = layer + 1 < layers;
+    for (auto& mine : ws.found)
+      mine.clear();
+    // One visit of each sample's neighbours: the mean of the valid ones, and the claims of the
+    // next ring, the still-invalid neighbours not queued (not of this ring, not yet claimed).
+    // Before, the claims were a second pass over the ring after it was written, which found the
+    // neighbours (and the sample's coordinates) again. The claim is a relaxed load and store,
+    // not an exchange (a locked instruction per neighbour): two threads may then both list a
+    // sample, which computes and writes the same value twice. The ring's order depends on the
+    // threads; its values do not, since every value of a ring reads only samples valid before
+    // it.
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
+                        auto& mine = ws.found.local();
                         for (std::size_t f = r.begin(); f < r.end(); ++f) {
                           double sum = 0.0;
                           int count = 0;
                           forEachNeighbour(front[f], dims, [&](std::size_t m) {
-                            if (!valid[m]) return;
-                            sum += field[m];
-                            ++count;
+                            if (valid[m]) {
+                              sum += field[m];
+                              ++count;
+                              return;
+                            }
+                            if (!claimNext) return;
+                            std::atomic_ref<unsigned char> claim(queued[m]);
+                            if (claim.load(std::memory_order_relaxed) != 0) return;
+                            claim.store(1, std::memory_order_relaxed);
+                            mine.push_back(m);
                           });
                           value[f] = static_cast<float>(sum / count);
                         }
                       });
-    // Writing a ring also clears its claims, so `queued` is all zero again when the call ends.
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t f = r.begin(); f < r.end(); ++f) {
@@ -135,26 +161,7 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
                           queued[front[f]] = 0;
                         }
                       });
-    if (layer + 1 == layers) break;
-    // The next ring: the still-invalid neighbours of this one, claimed through `queued`. The
-    // claim is a relaxed load and store, not an exchange (a locked instruction per neighbour):
-    // two threads may then both list a sample, which computes and writes the same value twice.
-    // The ring's order depends on the threads; its values do not, since every value of a ring
-    // reads only samples valid before it.
-    for (auto& mine : ws.found)
-      mine.clear();
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, front.size()),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                        auto& mine = ws.found.local();
-                        for (std::size_t f = r.begin(); f < r.end(); ++f)
-                          forEachNeighbour(front[f], dims, [&](std::size_t m) {
-                            if (valid[m]) return;
-                            std::atomic_ref<unsigned char> claim(queued[m]);
-                            if (claim.load(std::memory_order_relaxed) != 0) return;
-                            claim.store(1, std::memory_order_relaxed);
-                            mine.push_back(m);
-                          });
-                      });
+    if (!claimNext) break;
     std::vector<std::size_t>& ring = ws.ring;
     std::size_t found = 0;
     for (const auto& mine : ws.found)
@@ -165,6 +172,7 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
       ring.insert(ring.end(), mine.begin(), mine.end());
     front.swap(ring);
   }
+  // Rings cut short by `layers` leave no claim behind: the last ring claims nothing.
 }
 
 void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers) {
