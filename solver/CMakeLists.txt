@@ -13,7 +13,8 @@ nbflip_component(levelset DEPS nbflip_grid nbflip_particles TBB::tbb)
 # The traces of grid and particle advection (the stencil clamps of PointBatch.h) vectorise only
 # when GCC may assume floating-point operations do not trap: it otherwise keeps selects whose
 # arms it sank into branches. The same results, bit for bit; README.md, "Build flags".
-set_source_files_properties(levelset/Advection.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+set_source_files_properties(levelset/Advection.cpp pressure/PoissonSystem.cpp
+                            PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 nbflip_component(pressure DEPS nbflip_grid nbflip_scene TBB::tbb)  # Scene.h: PressureSettings
 nbflip_component(io DEPS nbflip_grid nbflip_particles nbflip_scene OpenVDB::openvdb TBB::tbb
                  hdf5::hdf5_cpp hdf5::hdf5 PNG::PNG nlohmann_json::nlohmann_json)

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -78,6 +79,17 @@ class CellRow {
     return a == 0 ? phi_[i + (side ? 1 : -1)] : nbPhi_[a][side][i];
   }
 
+  /// The rows behind these, indexed by cell i, for a loop over a stretch of the row: the face on
+  /// `side` along a (open fraction, velocity, solid velocity), the neighbours' level set
+  /// (nullptr along x, where it is phi() shifted by one, and beyond the grid's sides) and whether
+  /// the face is a wall (along x: only at the row's end on that side).
+  const float* phiRow() const { return phi_; }
+  const float* openRow(int a, int side) const { return open_[a][side]; }
+  const float* velocityRow(int a, int side) const { return u_[a][side]; }
+  const float* solidVelocityRow(int a, int side) const { return us_[a][side]; }
+  const float* neighbourPhiRow(int a, int side) const { return nbPhi_[a][side]; }
+  bool wall(int a, int side) const { return wall_[a][side]; }
+
  private:
   int nx_;
   const float* phi_;
@@ -96,6 +108,111 @@ void forEachRowInParallel(const Vec3i& n, const F& f) {
       for (int j = 0; j < n.y(); ++j)
         f(j, k);
   });
+}
+
+/// Cells of a row whose coefficients are computed together (the assembly's line buffers).
+constexpr int kAssemblyChunk = 64;
+
+/// The sums one cell's row of A and b gathers over its six faces, for a chunk of a row of cells.
+struct ChunkSums {
+  std::array<double, kAssemblyChunk> diag, netFlux;
+  std::array<std::array<double, kAssemblyChunk>, 3> off;  ///< to the neighbour above, per axis
+  std::array<unsigned char, kAssemblyChunk> dirichlet;
+};
+
+/// Adds one face of each of `count` cells to their sums (diag, netFlux, dirichlet, and with
+/// Upper the coupling above), face t of cell t: its flux w u + (1 - w) u_solid with the side's
+/// sign, and where it is open, its coefficient c = w scale on the diagonal, or c / theta towards
+/// a non-liquid neighbour (ghost fluid; the open side's theta without a neighbour in the grid),
+/// which makes the row a Dirichlet one. A closed face adds +0 to the diagonal, which leaves it as
+/// it was. Branch-free, and built with -fno-trapping-math (solver/CMakeLists.txt), so that the
+/// loop vectorises: per cell the per-face branches of the general path cost most of the
+/// assembly. The same arithmetic as CellRow's, face after face in the same order.
+template <bool HasNeighbour, bool Upper>
+[[gnu::noinline]] void addFaceTerms(const float* __restrict open, const float* __restrict u,
+                                    const float* __restrict us,
+                                    const float* __restrict neighbourPhi, double sign, double scale,
+                                    double* __restrict diag, double* __restrict netFlux,
+                                    double* __restrict off, unsigned char* __restrict dirichlet,
+                                    int count) {
+  for (int t = 0; t < count; ++t) {
+    const double w = open[t];
+    netFlux[t] += sign * (w * u[t] + (1.0 - w) * us[t]);
+    const double c = w * scale;
+    const bool isOpen = w > 0.0;
+    bool liquidNeighbour = false;
+    if constexpr (HasNeighbour) liquidNeighbour = neighbourPhi[t] < 0.0;
+    // A ghost-fluid face's term (a division) is left to the caller, which sums the diagonal of
+    // such a row again in full: a division per face and lane cost more than the branches saved.
+    diag[t] += isOpen & liquidNeighbour ? c : 0.0;
+    if constexpr (Upper) off[t] = isOpen & liquidNeighbour ? -c : 0.0;
+    dirichlet[t] |= static_cast<unsigned char>(isOpen & !liquidNeighbour);
+  }
+}
+
+/// The diagonal of a Dirichlet row (cell i of `row`), face by face as the general path sums it:
+/// c towards a liquid neighbour, c / theta (ghost fluid) towards any other.
+double dirichletDiagonal(const CellRow& row, int i, double scale) {
+  double diag = 0.0;
+  for (int a = 0; a < 3; ++a)
+    for (int side = 0; side < 2; ++side) {
+      const double open = row.open(a, side, i);
+      if (open <= 0.0) continue;
+      const double c = open * scale;
+      const bool inside = row.neighbourInside(a, side, i);
+      if (inside && row.neighbourPhi(a, side, i) < 0.0) {
+        diag += c;
+      } else {
+        diag += c / (inside ? PressureStencil::interfaceFraction(row.phi(i),
+                                                                 row.neighbourPhi(a, side, i))
+                            : PressureStencil::kOpenSideTheta);
+      }
+    }
+  return diag;
+}
+
+/// The sums of cells [c0, c1) of `row` into `sums` (index i - c0), every face in the order of
+/// the general path: axes x, y, z, each its low then its high side.
+void chunkSums(const CellRow& row, int c0, int c1, double scale, ChunkSums& sums) {
+  static constexpr std::array<float, kAssemblyChunk> kClosed{};  // a wall's open fractions
+  const int count = c1 - c0, nx = row.size();
+  std::fill(sums.diag.begin(), sums.diag.begin() + count, 0.0);
+  std::fill(sums.netFlux.begin(), sums.netFlux.begin() + count, 0.0);
+  std::fill(sums.dirichlet.begin(), sums.dirichlet.begin() + count, 0);
+  // Face rows from cell `from` on, a wall's open fractions 0, into the sums at `from - c0`.
+  const auto add = [&](int a, int side, int from, int to, const float* neighbourPhi, bool wall) {
+    if (from >= to) return;
+    const int t = from - c0;
+    const float* open = wall ? kClosed.data() : row.openRow(a, side) + from;
+    const float* u = row.velocityRow(a, side) + from;
+    const float* us = row.solidVelocityRow(a, side) + from;
+    double* off = sums.off[static_cast<std::size_t>(a)].data() + t;
+    const double sign = side ? 1.0 : -1.0;
+    const auto run = [&](auto hasNeighbour, auto upper) {
+      addFaceTerms<decltype(hasNeighbour)::value, decltype(upper)::value>(
+          open, u, us, neighbourPhi, sign, scale, sums.diag.data() + t, sums.netFlux.data() + t,
+          off, sums.dirichlet.data() + t, to - from);
+    };
+    using Yes = std::true_type;
+    using No = std::false_type;
+    if (neighbourPhi) {
+      side ? run(Yes{}, Yes{}) : run(Yes{}, No{});
+    } else {
+      side ? run(No{}, Yes{}) : run(No{}, No{});
+    }
+  };
+  // Along x the neighbours are the row's own cells, but for the row's two end cells, whose end
+  // face is the domain's side (a wall when the boundary is one).
+  const float* cells = row.phiRow();
+  if (c0 == 0) add(0, 0, 0, 1, nullptr, row.wall(0, 0));
+  add(0, 0, std::max(c0, 1), c1, cells + std::max(c0, 1) - 1, false);
+  add(0, 1, c0, std::min(c1, nx - 1), cells + c0 + 1, false);
+  if (c1 == nx) add(0, 1, nx - 1, nx, nullptr, row.wall(0, 1));
+  for (int a = 1; a < 3; ++a)
+    for (int side = 0; side < 2; ++side) {
+      const float* neighbours = row.neighbourPhiRow(a, side);
+      add(a, side, c0, c1, neighbours ? neighbours + c0 : nullptr, row.wall(a, side));
+    }
 }
 
 /// Union-find root with path halving; parent[x] <= x throughout (the root of a set is its
@@ -355,6 +472,7 @@ void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSy
 
   // Row numbers and coefficients, plane by plane (each plane's rows are its own).
   tbb::parallel_for(tbb::blocked_range<int>(0, n.z()), [&](const tbb::blocked_range<int>& planes) {
+    ChunkSums sums;  // on the stack: a few kB
     for (int k = planes.begin(); k < planes.end(); ++k) {
       std::size_t r = planeRows[static_cast<std::size_t>(k)];
       for (int j = 0; j < n.y(); ++j) {
@@ -362,37 +480,24 @@ void assemblePoisson(const MacGrid& velocity, const PressureInput& in, PoissonSy
         if (sys.lineBegin[line] >= sys.lineEnd[line]) continue;
         const CellRow row(velocity, in, j, k);
         const std::size_t first = in.liquidPhi.index(0, j, k);
-        for (int i = sys.lineBegin[line]; i < sys.lineEnd[line]; ++i) {
-          if (sys.unknownOfCell[first + i] < 0) continue;
-          sys.unknownOfCell[first + i] = static_cast<std::int32_t>(r);
-          sys.cellOfUnknown[r] = static_cast<std::int32_t>(first + i);
-          double diag = 0.0;
-          double netFlux = 0.0;
-          bool dirichlet = false;
-          for (int a = 0; a < 3; ++a) {
-            off[a][r] = 0.0;
-            for (int side = 0; side < 2; ++side) {
-              netFlux += (side ? 1 : -1) * row.flux(a, side, i);
-              const double open = row.open(a, side, i);
-              if (open <= 0.0) continue;
-              const double c = open * scale;
-              const bool inside = row.neighbourInside(a, side, i);
-              if (inside && row.neighbourPhi(a, side, i) < 0.0) {
-                diag += c;
-                if (side) off[a][r] = -c;
-              } else {
-                diag += c / (inside ? PressureStencil::interfaceFraction(
-                                          row.phi(i), row.neighbourPhi(a, side, i))
-                                    : PressureStencil::kOpenSideTheta);
-                dirichlet = true;
-              }
-            }
+        // Every cell of the line's span in chunks, then the unknowns among them take rows.
+        for (int c0 = sys.lineBegin[line]; c0 < sys.lineEnd[line]; c0 += kAssemblyChunk) {
+          const int c1 = std::min(c0 + kAssemblyChunk, sys.lineEnd[line]);
+          chunkSums(row, c0, c1, scale, sums);
+          for (int i = c0; i < c1; ++i) {
+            if (sys.unknownOfCell[first + i] < 0) continue;
+            const std::size_t t = static_cast<std::size_t>(i - c0);
+            sys.unknownOfCell[first + i] = static_cast<std::int32_t>(r);
+            sys.cellOfUnknown[r] = static_cast<std::int32_t>(first + i);
+            for (int a = 0; a < 3; ++a)
+              off[a][r] = sums.off[static_cast<std::size_t>(a)][t];
+            sys.diag[r] = sums.dirichlet[t] ? dirichletDiagonal(row, i, scale) : sums.diag[t];
+            // A p = b with b = -div u* + s leaves div u = s after the update (s = 0:
+            // incompressible).
+            sys.rhs[r] = -sums.netFlux[t] / h + in.divergenceSource;
+            anchored[r] = sums.dirichlet[t] ? 1 : 0;
+            ++r;
           }
-          sys.diag[r] = diag;
-          // A p = b with b = -div u* + s leaves div u = s after the update (s = 0: incompressible).
-          sys.rhs[r] = -netFlux / h + in.divergenceSource;
-          anchored[r] = dirichlet ? 1 : 0;
-          ++r;
         }
       }
     }
