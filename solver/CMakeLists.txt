@@ -10,9 +10,10 @@ target_compile_definitions(nbflip_shapes PRIVATE
 nbflip_component(particles DEPS nbflip_grid TBB::tbb)
 nbflip_component(transfer DEPS nbflip_grid nbflip_particles TBB::tbb)
 nbflip_component(levelset DEPS nbflip_grid nbflip_particles TBB::tbb)
-# The traces of grid and particle advection (the stencil clamps of PointBatch.h) vectorise only
-# when GCC may assume floating-point operations do not trap: it otherwise keeps selects whose
-# arms it sank into branches. The same results, bit for bit; README.md, "Build flags".
+# The traces of grid and particle advection (the stencil clamps of PointBatch.h) and the
+# pressure assembly's face terms vectorise only when GCC may assume floating-point operations do
+# not trap: it otherwise keeps selects whose arms it sank into branches. The same results, bit
+# for bit; README.md, "Build flags".
 set_source_files_properties(levelset/Advection.cpp pressure/PoissonSystem.cpp
                             PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 nbflip_component(pressure DEPS nbflip_grid nbflip_scene TBB::tbb)  # Scene.h: PressureSettings

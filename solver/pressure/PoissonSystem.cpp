@@ -64,12 +64,6 @@ class CellRow {
     const bool rowEnd = a > 0 || i == (side ? nx_ - 1 : 0);
     return wall_[a][side] && rowEnd ? 0.0 : double(open_[a][side][i]);
   }
-  /// Volume flux density through that face: liquid velocity on the open part, the solid's on
-  /// the covered part (paper Algorithm 2 `Usolid`, fractional per Batty, Bertails, Bridson 2007).
-  double flux(int a, int side, int i) const {
-    const double w = open(a, side, i);
-    return w * u_[a][side][i] + (1.0 - w) * us_[a][side][i];
-  }
   /// Whether the neighbour beyond that face is a cell of the grid.
   bool neighbourInside(int a, int side, int i) const {
     return a == 0 ? (side ? i + 1 < nx_ : i > 0) : nbPhi_[a][side] != nullptr;
@@ -121,13 +115,15 @@ struct ChunkSums {
 };
 
 /// Adds one face of each of `count` cells to their sums (diag, netFlux, dirichlet, and with
-/// Upper the coupling above), face t of cell t: its flux w u + (1 - w) u_solid with the side's
-/// sign, and where it is open, its coefficient c = w scale on the diagonal, or c / theta towards
-/// a non-liquid neighbour (ghost fluid; the open side's theta without a neighbour in the grid),
-/// which makes the row a Dirichlet one. A closed face adds +0 to the diagonal, which leaves it as
-/// it was. Branch-free, and built with -fno-trapping-math (solver/CMakeLists.txt), so that the
-/// loop vectorises: per cell the per-face branches of the general path cost most of the
-/// assembly. The same arithmetic as CellRow's, face after face in the same order.
+/// Upper the coupling above), face t of cell t: its volume flux density w u + (1 - w) u_solid
+/// with the side's sign (liquid velocity on the open part, the solid's on the covered part: paper
+/// Algorithm 2 `Usolid`, fractional per Batty, Bertails, Bridson 2007), and where it is open, its
+/// coefficient c = w scale on the diagonal, or c / theta towards a non-liquid neighbour (ghost
+/// fluid; the open side's theta without a neighbour in the grid), which makes the row a Dirichlet
+/// one. A closed face adds +0 to the diagonal, which leaves it as it was. Branch-free, and built
+/// with -fno-trapping-math (solver/CMakeLists.txt), so that the loop vectorises: per cell the
+/// per-face branches of the general path cost most of the assembly. The same arithmetic as
+/// CellRow's, face after face in the same order.
 template <bool HasNeighbour, bool Upper>
 [[gnu::noinline]] void addFaceTerms(const float* __restrict open, const float* __restrict u,
                                     const float* __restrict us,
