@@ -76,10 +76,6 @@ struct BrickAxis {
   double width(int b) const { return b == 0 || b == n ? 0.5 * h : h; }
 };
 
-/// The lowest and highest phi of each row of cells (j, k) in [y0, y1] x [z0, z1] over cells
-/// x0 .. x1, at (j - y0) + (y1 - y0 + 1)(k - z0); a row holding a NaN gets NaN in both, which
-/// fails every comparison, so the screens that read these (a row of bricks all empty or all
-/// full) never pass a row with a NaN and its bricks are read one by one.
 /// lowest and highest of v[x0 .. x1], both NaN if one is. Four running minima and maxima and a
 /// bitwise NaN flag: one of each was a chain of dependent, branchy instructions. Without a NaN
 /// the extremes are the same in any order.
@@ -107,6 +103,10 @@ void rowRange(const float* v, int x0, int x1, float& lowest, float& highest) {
                 : std::max(std::max(hi[0], hi[1]), std::max(hi[2], hi[3]));
 }
 
+/// The lowest and highest phi of each row of cells (j, k) in [y0, y1] x [z0, z1] over cells
+/// x0 .. x1, at (j - y0) + (y1 - y0 + 1)(k - z0); a row holding a NaN gets NaN in both, which
+/// fails every comparison, so the screens that read these (a row of bricks all empty or all
+/// full) never pass a row with a NaN and its bricks are read one by one.
 void rowRanges(const CellField& phi, int x0, int x1, int y0, int y1, int z0, int z1,
                std::vector<float>& lowest, std::vector<float>& highest) {
   const std::size_t rowsY = static_cast<std::size_t>(y1 - y0 + 1);

@@ -640,8 +640,8 @@ void MultigridPreconditioner::apply(const std::vector<double>& r, std::vector<do
   const double largest = tbb::parallel_reduce(
       tbb::blocked_range<std::size_t>(0, n, 4096), 0.0,
       [&](const tbb::blocked_range<std::size_t>& range, double m) {
-        // Four running maxima, so that the loop vectorises: a single one is a chain of
-        // dependent max instructions, which GCC leaves scalar. The largest value is the same.
+        // Four running maxima: a single one is a chain of dependent max instructions (GCC does
+        // not reorder the reduction itself). The largest value is the same.
         const double* v = in->data();
         std::array<double, 4> lane = {m, m, m, m};
         std::size_t i = range.begin();
