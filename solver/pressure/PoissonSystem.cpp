@@ -117,13 +117,14 @@ struct ChunkSums {
 /// Adds one face of each of `count` cells to their sums (diag, netFlux, dirichlet, and with
 /// Upper the coupling above), face t of cell t: its volume flux density w u + (1 - w) u_solid
 /// with the side's sign (liquid velocity on the open part, the solid's on the covered part: paper
-/// Algorithm 2 `Usolid`, fractional per Batty, Bertails, Bridson 2007), and where it is open, its
-/// coefficient c = w scale on the diagonal, or c / theta towards a non-liquid neighbour (ghost
-/// fluid; the open side's theta without a neighbour in the grid), which makes the row a Dirichlet
-/// one. A closed face adds +0 to the diagonal, which leaves it as it was. Branch-free, and built
-/// with -fno-trapping-math (solver/CMakeLists.txt), so that the loop vectorises: per cell the
-/// per-face branches of the general path cost most of the assembly. The same arithmetic as
-/// CellRow's, face after face in the same order.
+/// Algorithm 2 `Usolid`, fractional per Batty, Bertails, Bridson 2007); where it is open towards
+/// a liquid neighbour, its coefficient c = w scale on the diagonal and, on the high side, -c as
+/// the coupling; where it is open towards anything else (no neighbour in the grid, or one not
+/// liquid), only the mark that makes the row a Dirichlet one, whose diagonal dirichletDiagonal()
+/// sums again with the ghost-fluid terms. Any other face adds +0 to the diagonal, which leaves it
+/// as it was. Branch-free, and built with -fno-trapping-math (solver/CMakeLists.txt), so that the
+/// loop vectorises: per cell the per-face branches cost most of the assembly. The same arithmetic
+/// as the per-face path, face after face in the same order.
 template <bool HasNeighbour, bool Upper>
 [[gnu::noinline]] void addFaceTerms(const float* __restrict open, const float* __restrict u,
                                     const float* __restrict us,
