@@ -831,7 +831,9 @@ PressureResult LiquidSolver::solvePressure(double dt) {
 }
 
 void LiquidSolver::extrapolateVelocity() {
-  extrapolate(velocity_, validFaces_, velocityReachCells(), levelSetWorkspace_);
+  // The projection marked only faces next to liquid, which lie in tiles that are not air.
+  extrapolate(velocity_, validFaces_, velocityReachCells(), levelSetWorkspace_,
+              activeSet_ ? &tiles_ : nullptr);
   // Faces farther from the liquid than the extrapolation reaches are never read by particles or
   // the band; zero them so they cannot accumulate gravity step after step.
   for (int a = 0; a < 3; ++a) {

@@ -62,9 +62,11 @@ void ActiveTiles::build(const Field3<float>& phi, float airFrom, float deepTo) {
   });
   nonAir_.clear();
   nonAirCells_ = 0;
+  rowNonAir_.assign(static_cast<std::size_t>(tiles_.y()) * tiles_.z(), 0);
   for (std::size_t t = 0; t < count; ++t) {
     if (kind_[t] == Kind::Air) continue;
     nonAir_.push_back(static_cast<std::uint32_t>(t));
+    rowNonAir_[t / static_cast<std::size_t>(tiles_.x())] = 1;
     Vec3i lo, hi;
     cellRange(static_cast<std::uint32_t>(t), lo, hi);
     const Vec3i span = hi - lo;

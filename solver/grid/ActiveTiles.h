@@ -38,6 +38,14 @@ class ActiveTiles {
                  static_cast<std::size_t>(tiles_.x()) *
                      (static_cast<std::size_t>(tj) + static_cast<std::size_t>(tiles_.y()) * tk)];
   }
+  /// Whether the row of tiles (tj, tk) along x holds a tile that is not air.
+  bool rowHasNonAir(int tj, int tk) const {
+    return rowNonAir_[static_cast<std::size_t>(tj) + static_cast<std::size_t>(tiles_.y()) * tk] !=
+           0;
+  }
+  /// Whether row (j, k) of samples along x (cells or faces of these tiles' grid) crosses a tile
+  /// that is not air.
+  bool rowCrossesNonAir(int j, int k) const { return rowHasNonAir(tileOf(j, 1), tileOf(k, 2)); }
   /// Tiles that are not air (linear tile indices, increasing), and their cell count.
   const std::vector<std::uint32_t>& nonAir() const { return nonAir_; }
   std::size_t nonAirCells() const { return nonAirCells_; }
@@ -51,33 +59,62 @@ class ActiveTiles {
   std::vector<Kind> kind_;
   std::vector<std::uint8_t> raw_;  ///< per tile before the neighbour rule: bit 0 air, bit 1 deep
   std::vector<std::uint32_t> nonAir_;
+  std::vector<std::uint8_t> rowNonAir_;  ///< per row of tiles (tj, tk): 1 if one is not air
   std::size_t nonAirCells_ = 0;
 };
 
 /// Cuts row (j, k) of a field `nx` samples long (cells or faces of the tiles' grid) at tile
-/// borders: a stretch [i0, i1) that lies in an air tile goes to air(i0, i1), every other tile's
-/// stretch to other(i0, i1) (neighbouring non-air stretches may come in one call), in increasing
-/// i. Without tiles (the dense path) the row is one `other` stretch.
+/// borders: a stretch [i0, i1) that lies in air tiles goes to air(i0, i1), every other tile's
+/// stretch to other(i0, i1), in increasing i; neighbouring stretches of one kind come in one
+/// call (one per tile cost a call, and a loop too short to vectorise, per 8 samples: most of
+/// what a large box's air rows took). Without tiles (the dense path) the row is one `other`
+/// stretch.
+template <class Air, class Other>
+void forEachStretchOfRows(const ActiveTiles* tiles, int nx, int j, int k, int j2, int k2,
+                          const Air& air, const Other& other);
+
 template <class Air, class Other>
 void forEachStretchOfRow(const ActiveTiles* tiles, int nx, int j, int k, const Air& air,
                          const Other& other) {
+  forEachStretchOfRows(tiles, nx, j, k, j, k, air, other);
+}
+
+/// forEachStretchOfRow where a stretch is air only where row (j2, k2) crosses air tiles too: for
+/// faces on a tile's lowest plane, whose other cell lies in the tile below.
+template <class Air, class Other>
+void forEachStretchOfRows(const ActiveTiles* tiles, int nx, int j, int k, int j2, int k2,
+                          const Air& air, const Other& other) {
   if (!tiles) {
     other(0, nx);
     return;
   }
   const int tj = tiles->tileOf(j, 1), tk = tiles->tileOf(k, 2);
-  int open = 0;  // start of the non-air stretch not yet handed over
+  const int tj2 = tiles->tileOf(j2, 1), tk2 = tiles->tileOf(k2, 2);
+  int open = 0;  // start of the stretch not yet handed over
+  bool openIsAir = false;
   for (int i = 0; i < nx;) {
     const int ti = tiles->tileOf(i, 0);
     const int end = ti + 1 == tiles->tiles().x() ? nx : (ti + 1) * ActiveTiles::kTile;
-    if (tiles->kind(ti, tj, tk) == ActiveTiles::Kind::Air) {
-      if (open < i) other(open, i);
-      air(i, end);
-      open = end;
+    const bool isAir = tiles->kind(ti, tj, tk) == ActiveTiles::Kind::Air &&
+                       tiles->kind(ti, tj2, tk2) == ActiveTiles::Kind::Air;
+    if (isAir != openIsAir && open < i) {
+      if (openIsAir) {
+        air(open, i);
+      } else {
+        other(open, i);
+      }
+      open = i;
     }
+    openIsAir = isAir;
     i = end;
   }
-  if (open < nx) other(open, nx);
+  if (open < nx) {
+    if (openIsAir) {
+      air(open, nx);
+    } else {
+      other(open, nx);
+    }
+  }
 }
 
 /// forEachStretchOfRow over every row of a field with `dims`, as air(i0, i1, j, k) and

@@ -145,7 +145,7 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
     for (int l = 0; l < count; ++l)
       dst(is[l], j, k) = static_cast<float>(value[l]);
   };
-  // With tiles, an air tile's stretch of a row is a plain copy.
+  // With tiles, a row's stretch of air tiles is a plain copy.
   forEachStretchByTile(
       dst.dims(), tiles,
       [&](int i0, int i1, int j, int k) {

@@ -38,8 +38,8 @@ void forEachNeighbour(std::size_t n, const Vec3i& dims, const Visit& visit) {
 // neighbouring rows' inner spans hold every inner sample whose y or z neighbour is a source. The
 // two samples at each end of a row are always tested. So a row far from the liquid costs a scan
 // for a byte equal to 1.
-void firstRing(const Field3<unsigned char>& valid, LevelSetWorkspace::Buffers& ws,
-               std::vector<std::size_t>& front) {
+void firstRing(const Field3<unsigned char>& valid, const ActiveTiles* tiles,
+               LevelSetWorkspace::Buffers& ws, std::vector<std::size_t>& front) {
   const Vec3i dims = valid.dims();
   const int nx = dims.x(), ny = dims.y(), nz = dims.z(), rows = ny * nz;
   const std::size_t sy = static_cast<std::size_t>(nx), sz = sy * ny;
@@ -48,11 +48,15 @@ void firstRing(const Field3<unsigned char>& valid, LevelSetWorkspace::Buffers& w
   std::vector<int>& last = ws.rowLast;
   resizeWithHeadroom(first, static_cast<std::size_t>(rows));
   resizeWithHeadroom(last, static_cast<std::size_t>(rows));
+  // With tiles, only rows that cross a tile that is not air are scanned. A source (marked 1) has
+  // a liquid cell in its own tile or the one below it along its axis; no neighbour of that tile
+  // is air, and the ring samples next to the source lie in those neighbours.
+  const auto searched = [&](int j, int k) { return !tiles || tiles->rowCrossesNonAir(j, k); };
   parallelForRows(dims, [&](int j, int k) {
     const std::size_t row = static_cast<std::size_t>(j + ny * k);
     first[row] = nx;  // no inner valid sample: first > last
     last[row] = -1;
-    if (nx < 3) return;
+    if (nx < 3 || !searched(j, k)) return;
     const unsigned char* begin = v + row * sy + 1;
     const unsigned char* end = v + row * sy + (nx - 1);
     const unsigned char* hit = std::find(begin, end, static_cast<unsigned char>(1));
@@ -65,6 +69,7 @@ void firstRing(const Field3<unsigned char>& valid, LevelSetWorkspace::Buffers& w
   });
   // Calls test(i) for the samples of row (j, k) that can be in the ring, in increasing order.
   const auto forCandidates = [&](int j, int k, const auto& test) {
+    if (!searched(j, k)) return;
     const std::size_t row = static_cast<std::size_t>(j + ny * k);
     int lo = first[row] - 1, hi = last[row] + 1;
     const auto widen = [&](int jj, int kk) {
@@ -96,18 +101,23 @@ void firstRing(const Field3<unsigned char>& valid, LevelSetWorkspace::Buffers& w
 }  // namespace
 
 void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
-                 LevelSetWorkspace& workspace) {
+                 LevelSetWorkspace& workspace, const ActiveTiles* tiles) {
   if (layers < 0)
     throw std::runtime_error("extrapolate: layers must be >= 0, got " + std::to_string(layers));
   if (valid.dims() != field.dims())
     throw std::runtime_error("extrapolate: the valid mask and the field have different sizes");
+  if (tiles) {
+    const Vec3i extra = field.dims() - tiles->cells();
+    if ((extra.array() < 0).any() || (extra.array() > 1).any())
+      throw std::runtime_error("extrapolate: the tiles were built on another grid");
+  }
   if (layers == 0) return;
   const Vec3i dims = field.dims();
   LevelSetWorkspace::Buffers& ws = workspace.buffers();
 
   // Each ring reads only values valid before it, so the result is independent of visiting order.
   std::vector<std::size_t>& front = ws.front;
-  firstRing(valid, ws, front);
+  firstRing(valid, tiles, ws, front);
   std::vector<float>& value = ws.value;
   std::vector<unsigned char>& queued = ws.queued;
   if (queued.size() < valid.size()) queued.resize(valid.size(), 0);  // the largest grid seen
@@ -180,9 +190,10 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers)
   extrapolate(field, valid, layers, workspace);
 }
 
-void extrapolate(MacGrid& velocity, FaceMask& valid, int layers, LevelSetWorkspace& workspace) {
+void extrapolate(MacGrid& velocity, FaceMask& valid, int layers, LevelSetWorkspace& workspace,
+                 const ActiveTiles* tiles) {
   for (int a = 0; a < 3; ++a)
-    extrapolate(velocity[a], valid[a], layers, workspace);
+    extrapolate(velocity[a], valid[a], layers, workspace, tiles);
 }
 
 void extrapolate(MacGrid& velocity, FaceMask& valid, int layers) {

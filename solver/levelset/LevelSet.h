@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <memory>
 
+#include "solver/grid/ActiveTiles.h"
 #include "solver/grid/MacGrid.h"
 #include "solver/particles/ParticleBins.h"
 #include "solver/particles/Particles.h"
@@ -82,9 +83,14 @@ RedistanceResult redistance(CellField& phi, RedistanceBand band, LevelSetWorkspa
 void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers);
 /// Same for the three MAC components.
 void extrapolate(MacGrid& velocity, FaceMask& valid, int layers);
-/// The same with reused memory (bit-identical results).
+/// The same with reused memory (bit-identical results). With `tiles` (on the field's cells), the
+/// search for the first ring skips the rows that cross only air tiles: the caller guarantees
+/// that every sample marked 1 has a liquid cell (phi below the tiles' air threshold) on one of
+/// its sides, as the pressure projection marks them, and the result is then the same as
+/// without.
 void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
-                 LevelSetWorkspace& workspace);
-void extrapolate(MacGrid& velocity, FaceMask& valid, int layers, LevelSetWorkspace& workspace);
+                 LevelSetWorkspace& workspace, const ActiveTiles* tiles = nullptr);
+void extrapolate(MacGrid& velocity, FaceMask& valid, int layers, LevelSetWorkspace& workspace,
+                 const ActiveTiles* tiles = nullptr);
 
 }  // namespace nbflip

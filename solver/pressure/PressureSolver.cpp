@@ -131,16 +131,28 @@ void projectFaces(const FaceRow& f, int begin, int end, const float* phi, const 
   }
 }
 
+/// valid[t] for `count` faces with no liquid on either side: kKnownBoundary where the face has no
+/// open area, 0 elsewhere; returns whether any face was closed. Branch-free over restrict
+/// pointers in a call of its own, so that it vectorises: most faces of a large box lie in air
+/// tiles, and the per-face branch of projectFaces cost 5.7 of the 15 ms a substep's pressure
+/// phase took with a small drop in a 128^3 box.
+[[gnu::noinline]] bool markAirFaces(const float* __restrict open, unsigned char* __restrict valid,
+                                    int count) {
+  unsigned closed = 0;
+  for (int t = 0; t < count; ++t) {
+    const unsigned shut = open[t] <= 0.0f ? 1u : 0u;
+    valid[t] = static_cast<unsigned char>(shut * kKnownBoundary);
+    closed |= shut;
+  }
+  return closed != 0;
+}
+
 /// projectFaces on faces with no liquid on either side (both cells in one air tile): a closed
 /// face takes the solid velocity, an open one is left to the extrapolation.
 void projectAirFaces(const FaceRow& f, int begin, int end) {
-  for (int i = begin; i < end; ++i) {
-    if (f.open[i] <= 0.0f) {
-      closeFace(f, i);
-    } else {
-      f.valid[i] = 0;
-    }
-  }
+  if (end <= begin || !markAirFaces(f.open + begin, f.valid + begin, end - begin)) return;
+  for (int i = begin; i < end; ++i)
+    if (f.valid[i] == kKnownBoundary) f.velocity[i] = f.solidVelocity[i];
 }
 
 void projectFaces(bool loInside, bool hiInside, const FaceRow& f, int begin, int end,
@@ -234,7 +246,9 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
   const auto cellRow = [&](int j, int k) {
     return static_cast<std::ptrdiff_t>(n.x()) * (j + static_cast<std::ptrdiff_t>(n.y()) * k);
   };
-  const int kTile = ActiveTiles::kTile;
+  // A face with both cells in air tiles has no liquid on either side (in.tiles): it is closed or
+  // left invalid (projectAirFaces). On a tile's lowest plane its lower cell lies in the tile
+  // below, which may hold liquid right against the air tile.
   for (int a = 0; a < 3; ++a) {
     const Vec3i dims = velocity[a].dims();
     const bool wallLo = in.boundary[2 * a] == Boundary::Wall;
@@ -249,14 +263,13 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
                     0,
                     0};
           if (a == 0) {
-            // Along x the row's end faces are the domain sides. In an air tile's stretch the
-            // faces after its first have both cells in the tile, so no liquid on either side
-            // (its first face's lower cell lies in the tile before).
+            // Along x the row's end faces are the domain sides.
             f.lo = cellRow(j, k) - 1;
             f.hi = cellRow(j, k);
             forEachStretchOfRow(
                 in.tiles, n.x(), j, k,
                 [&](int i0, int i1) {
+                  // The stretch's first face has its lower cell in the tile before.
                   const int first = std::max(i0, 1);
                   projectFaces<true, true>(f, first, std::min(first + 1, i1), phi, p, gradScale);
                   projectAirFaces(f, first + 1, i1);
@@ -285,11 +298,10 @@ PressureResult projectPressure(MacGrid& velocity, const PressureInput& in, CellF
           }
           f.lo = a == 1 ? cellRow(j - 1, k) : cellRow(j, k - 1);
           f.hi = cellRow(j, k);
-          // Off a tile's lowest plane both cells of a face lie in the face's own tile: in an air
-          // tile, no liquid on either side.
-          const bool withinTiles = loInside && hiInside && layer % kTile != 0;
-          forEachStretchOfRow(
-              withinTiles ? in.tiles : nullptr, n.x(), j, k,
+          const bool onTileBase = layer % ActiveTiles::kTile == 0;
+          forEachStretchOfRows(
+              loInside && hiInside ? in.tiles : nullptr, n.x(), j, k,
+              onTileBase && a == 1 ? j - 1 : j, onTileBase && a == 2 ? k - 1 : k,
               [&](int i0, int i1) { projectAirFaces(f, i0, i1); },
               [&](int i0, int i1) {
                 projectFaces(loInside, hiInside, f, i0, i1, phi, p, gradScale);

@@ -32,8 +32,9 @@ struct PressureInput {
   const CellField* initialGuess = nullptr;
   /// Optional: the active set of a narrow-band step, on liquidPhi's cells, whose air tiles hold
   /// no liquid cell (phi >= 0 throughout them; the solver builds its tiles on a level set no lower
-  /// than liquidPhi there). The assembly then looks for unknowns in the other tiles only, so its
-  /// cost follows the liquid, not the box; the system is the same as without them.
+  /// than liquidPhi there). The assembly then looks for unknowns in the other tiles only, and the
+  /// projection closes or leaves invalid the faces with both cells in air tiles, so their cost
+  /// follows the liquid, not the box; the results are the same as without them.
   const ActiveTiles* tiles = nullptr;
 };
 

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "solver/grid/ActiveTiles.h"
 
@@ -129,6 +130,65 @@ TEST(ActiveTiles, ARowWalkVisitsEverySampleOnceAndHandsOverExactlyTheAirTilesStr
     EXPECT_EQ(*std::min_element(dense.values().begin(), dense.values().end()), 1);
     EXPECT_EQ(*std::max_element(dense.values().begin(), dense.values().end()), 1);
   }
+}
+
+TEST(ActiveTiles, ARowComesInAlternatingStretchesThatMergeNeighbouringTilesOfOneKind) {
+  // The same 20^3 box: each row is cut into stretches that cover it in order, alternate between
+  // air and the rest (two air tiles side by side come in one call), and start or end at a tile
+  // border only where the kind changes. A row of only air tiles is one call.
+  const GridGeometry g = box(20, 1.0);
+  const CellField phi = sphere(g, Vec3d(0, 0, 0), 5, 6);
+  ActiveTiles tiles;
+  tiles.build(phi, 3.0f, -6.0f);
+  int wholeAirRows = 0, mixedRows = 0;
+  for (const int nx : {20, 21})
+    for (int k = 0; k < 20; ++k)
+      for (int j = 0; j < 20; ++j) {
+        struct Stretch {
+          int i0, i1;
+          bool air;
+        };
+        std::vector<Stretch> calls;
+        forEachStretchOfRow(
+            &tiles, nx, j, k,
+            [&](int i0, int i1) {
+              calls.push_back({i0, i1, true});
+            },
+            [&](int i0, int i1) {
+              calls.push_back({i0, i1, false});
+            });
+        ASSERT_FALSE(calls.empty());
+        EXPECT_EQ(calls.front().i0, 0);
+        EXPECT_EQ(calls.back().i1, nx);
+        for (std::size_t c = 0; c < calls.size(); ++c) {
+          ASSERT_LT(calls[c].i0, calls[c].i1);
+          if (c > 0) {
+            EXPECT_EQ(calls[c].i0, calls[c - 1].i1);
+            EXPECT_NE(calls[c].air, calls[c - 1].air) << "row " << j << " " << k;
+          }
+          for (int i = calls[c].i0; i < calls[c].i1; ++i)
+            ASSERT_EQ(tiles.kind(tiles.tileOf(i, 0), tiles.tileOf(j, 1), tiles.tileOf(k, 2)) ==
+                          ActiveTiles::Kind::Air,
+                      calls[c].air)
+                << i << " " << j << " " << k;
+        }
+        bool anyAir = false, allAir = true;
+        for (int ti = 0; ti < tiles.tiles().x(); ++ti) {
+          const bool air =
+              tiles.kind(ti, tiles.tileOf(j, 1), tiles.tileOf(k, 2)) == ActiveTiles::Kind::Air;
+          anyAir = anyAir || air;
+          allAir = allAir && air;
+        }
+        EXPECT_EQ(tiles.rowCrossesNonAir(j, k), !allAir);
+        if (allAir) {
+          EXPECT_EQ(calls.size(), 1u);
+          ++wholeAirRows;
+        } else if (anyAir) {
+          ++mixedRows;
+        }
+      }
+  EXPECT_GT(wholeAirRows, 0);
+  EXPECT_GT(mixedRows, 0);
 }
 
 TEST(ActiveTiles, RejectsAFieldThatIsNotCellCentred) {

@@ -1,8 +1,10 @@
 // Whole-solver physics on small grids: numbers checkable by hand or against theory.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -284,6 +286,49 @@ TEST(Solver, TheActiveSetGivesTheDenseSolversSimulation) {
       for (int a = 0; a < 3; ++a)
         EXPECT_EQ(dense.velocity[a].array().values(), active.velocity[a].array().values()) << what;
     }
+}
+
+TEST(Solver, AirTilesOfALargeBoxAreSkippedToTheDenseSolversBits) {
+  // A drop thrown in one corner of a 1 m box at 40^3 (5^3 tiles) with a moving obstacle far from
+  // it: most tiles are air, the obstacle's closed faces lie in air tiles, and tile rows with no
+  // liquid in them are skipped by the velocity's extrapolation. Still the same bits as the dense
+  // loops, NB-FLIP on 1 and 2 threads and FLIP on 1.
+  for (const auto& [m, threads] : std::vector<std::pair<Method, int>>{
+           {Method::NbFlip, 1}, {Method::NbFlip, 2}, {Method::Flip, 1}}) {
+    auto run = [&, m = m, threads = threads](bool active) {
+      tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
+      Scene s = testing::tank(Vec3d(1, 1, 1), 40, m);
+      s.fluids.push_back({sphere(Vec3d(0.15, 0.25, 0.15), 0.1), Vec3d(0.5, 0, 0.3)});
+      ObstacleSettings o;
+      o.shape = sphere(Vec3d(0.75, 0.6, 0.7), 0.12);
+      // Moving and turning: its closed faces carry a solid velocity the projection must give them.
+      o.motion.type = MotionSettings::Type::Linear;
+      o.motion.velocity = Vec3d(0, 0.3, 0);
+      o.motion.angularVelocityDeg = Vec3d(0, 0, 90);
+      s.obstacles.push_back(o);
+      LiquidSolver solver(s, {});
+      solver.setActiveSet(active);
+      solver.initialize();
+      int substeps = 0;
+      std::size_t fewestAir = solver.activeTiles().tileCount();
+      for (int frame = 1; frame <= 6; ++frame) {
+        substeps += solver.advanceTo(frame / 30.0).substeps;
+        fewestAir = std::min(fewestAir, solver.activeTiles().count(ActiveTiles::Kind::Air));
+      }
+      return std::make_tuple(solver.snapshot(), substeps, fewestAir);
+    };
+    const auto [dense, denseSteps, denseAir] = run(false);
+    const auto [active, activeSteps, activeAir] = run(true);
+    const std::string what = std::string(toString(m)) + ", " + std::to_string(threads);
+    EXPECT_GE(activeAir, 60u) << what << ": most of the 125 tiles are air";
+    EXPECT_EQ(denseSteps, activeSteps) << what;
+    EXPECT_EQ(dense.particles.position, active.particles.position) << what;
+    EXPECT_EQ(dense.particles.velocity, active.particles.velocity) << what;
+    EXPECT_EQ(dense.liquidPhi.array().values(), active.liquidPhi.array().values()) << what;
+    EXPECT_EQ(dense.pressure.array().values(), active.pressure.array().values()) << what;
+    for (int a = 0; a < 3; ++a)
+      EXPECT_EQ(dense.velocity[a].array().values(), active.velocity[a].array().values()) << what;
+  }
 }
 
 TEST(Solver, OneAndTwoThreadsGiveTheSameSimulation) {
