@@ -70,43 +70,6 @@ NBFLIP_BATCH_KERNEL void interpolateAtPoints(const CellField& phi, const Vec3f* 
   interpolateLanes(phi, loadLanes(points, first, count), out);
 }
 
-/// One pass of the separable [1 2 1]/4 filter along each axis: damps the cell-scale bumps that
-/// jittered particles leave in the union of spheres (they would drive spurious currents of about
-/// sqrt(g * bump)) while moving a smooth surface by O(h^2 curvature) only. The border cells
-/// repeat themselves as their missing neighbour.
-void smoothSurface(CellField& phi, CellField& scratch) {
-  // The passes alternate between the two fields instead of copying phi before each one, and
-  // work on whole rows through pointers: along y and z a row's three inputs are three rows.
-  const Vec3i n = phi.dims();
-  const std::ptrdiff_t stride[3] = {1, n.x(), static_cast<std::ptrdiff_t>(n.x()) * n.y()};
-  const CellField* src = &phi;
-  CellField* dst = &scratch;
-  for (int axis = 0; axis < 3; ++axis) {
-    const float* in = src->array().data();
-    float* out = dst->array().data();
-    parallelForRows(n, [&](int j, int k) {
-      const std::ptrdiff_t row = stride[1] * j + stride[2] * k;
-      const float* mid = in + row;
-      float* o = out + row;
-      const int nx = n.x();
-      if (axis == 0) {
-        for (int i = 0; i < nx; ++i)
-          o[i] = 0.25f * mid[std::max(0, i - 1)] + 0.5f * mid[i] +
-                 0.25f * mid[std::min(nx - 1, i + 1)];
-        return;
-      }
-      const int at = axis == 1 ? j : k;
-      const float* lo = at > 0 ? mid - stride[axis] : mid;
-      const float* hi = at + 1 < n[axis] ? mid + stride[axis] : mid;
-      for (int i = 0; i < nx; ++i)
-        o[i] = 0.25f * lo[i] + 0.5f * mid[i] + 0.25f * hi[i];
-    });
-    src = dst;
-    dst = dst == &scratch ? &phi : &scratch;
-  }
-  std::swap(phi, scratch);  // three passes leave the result in scratch; same grid, so swap
-}
-
 }  // namespace
 
 ShapeBuildOptions LiquidSolver::shapeOptions(const Scene& scene, ShapeBuildOptions base) {
@@ -959,6 +922,32 @@ void LiquidSolver::resampleParticles(double t) {
 // ---------------------------------------------------------------------------------------------
 // The volume account
 
+namespace {
+
+/// holdSurfaceVolume's shift over `count` cells: phi = max(phi + d, -solid phi) where phi minus
+/// the erosion lies strictly between the clamps and the cell is not frozen (an emitter's). A
+/// select of both values in a call of its own over restrict pointers, so that it vectorises:
+/// with the early returns it ran one cell at a time over the whole box.
+[[gnu::noinline]] void shiftSurface(float* __restrict phi, const float* __restrict solid,
+                                    const unsigned char* __restrict frozen, std::size_t count,
+                                    float d, float erosion, float insideClamp, float outsideClamp) {
+  const auto shift = [&](std::size_t c, bool held) {
+    const float distance = phi[c] - erosion;
+    const bool keep = held | (distance <= insideClamp) | (distance >= outsideClamp);
+    const float shifted = std::max(phi[c] + d, -solid[c]);
+    phi[c] = keep ? phi[c] : shifted;
+  };
+  if (frozen) {
+    for (std::size_t c = 0; c < count; ++c)
+      shift(c, frozen[c] != 0);
+  } else {
+    for (std::size_t c = 0; c < count; ++c)
+      shift(c, false);
+  }
+}
+
+}  // namespace
+
 void LiquidSolver::holdSurfaceVolume() {
   // The level set rebuilt from particles gains volume where they spread (spray, thin sheets) and
   // loses it where a sheet is thinner than the grid can hold: move the surface by the one
@@ -995,15 +984,14 @@ void LiquidSolver::holdSurfaceVolume() {
   const RedistanceBand reach = levelSetReach();
   const float insideClamp = static_cast<float>(-0.999 * reach.inside * h);
   const float outsideClamp = static_cast<float>(0.999 * reach.outside * h);
-  forEachIndex(
-      liquidPhi_.size(),
-      [&](std::size_t c) {
-        if (frozen && emitterCells_[c]) return;
-        const float distance = liquidPhi_[c] - erosion;
-        if (distance <= insideClamp || distance >= outsideClamp) return;
-        liquidPhi_[c] = std::max(liquidPhi_[c] + d, -solidPhiCells_[c]);
-      },
-      8192);
+  const std::size_t cells = liquidPhi_.size();
+  constexpr std::size_t kChunk = 8192;
+  forEachIndex((cells + kChunk - 1) / kChunk, [&](std::size_t chunk) {
+    const std::size_t first = chunk * kChunk, count = std::min(kChunk, cells - first);
+    shiftSurface(liquidPhi_.array().data() + first, solidPhiCells_.array().data() + first,
+                 frozen ? frozen->array().data() + first : nullptr, count, d, erosion, insideClamp,
+                 outsideClamp);
+  });
 }
 
 void LiquidSolver::accountOutflow(double dt) {
@@ -1173,20 +1161,29 @@ void LiquidSolver::buildPressurePhi() {
   // A cell whose centre is inside a solid has no particles, so phi calls it air; left that way
   // the Poisson system would put p = 0 against every obstacle. Extend the liquid into such cells
   // from their liquid neighbours (Batty et al. 2007 do the same with their liquid phi).
+  // Row by row: a copy, and the cells to extend only in rows that hold a solid cell (found by a
+  // loop without branches; most rows hold none).
   const Vec3i n = geometry_.cells;
-  forEachSample(pressurePhi_.dims(), [&](int i, int j, int k) {
-    float phi = liquidPhi_(i, j, k);
-    if (solidPhiCells_(i, j, k) < 0.0f && phi >= 0.0f) {
+  parallelForRows(n, [&](int j, int k) {
+    const float* phiRow = &liquidPhi_(0, j, k);
+    const float* solidRow = &solidPhiCells_(0, j, k);
+    float* out = &pressurePhi_(0, j, k);
+    std::copy(phiRow, phiRow + n.x(), out);
+    unsigned anySolid = 0;
+    for (int i = 0; i < n.x(); ++i)
+      anySolid |= static_cast<unsigned>(solidRow[i] < 0.0f);
+    if (!anySolid) return;
+    for (int i = 0; i < n.x(); ++i) {
+      if (!(solidRow[i] < 0.0f && phiRow[i] >= 0.0f)) continue;
       const int off[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
-      float best = phi;
+      float best = phiRow[i];
       for (const auto& o : off) {
         const int ii = i + o[0], jj = j + o[1], kk = k + o[2];
         if (ii < 0 || jj < 0 || kk < 0 || ii >= n.x() || jj >= n.y() || kk >= n.z()) continue;
         best = std::min(best, liquidPhi_(ii, jj, kk));
       }
-      phi = best;
+      out[i] = best;
     }
-    pressurePhi_(i, j, k) = phi;
   });
 }
 

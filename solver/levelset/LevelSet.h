@@ -76,6 +76,13 @@ RedistanceResult redistance(CellField& phi, int bandCells, LevelSetWorkspace& wo
 /// bit. Throws if either is < 1.
 RedistanceResult redistance(CellField& phi, RedistanceBand band, LevelSetWorkspace& workspace);
 
+/// One pass of the separable [1 2 1]/4 filter along each axis, x, then y, then z: damps the
+/// cell-scale bumps that jittered particles leave in the union of spheres (they would drive
+/// spurious currents of about sqrt(g * bump)) while moving a smooth surface by O(h^2 curvature)
+/// only. The border cells repeat themselves as their missing neighbour. `scratch` is working
+/// memory (given phi's grid if it has another) and is left holding an intermediate pass.
+void smoothSurface(CellField& phi, CellField& scratch);
+
 /// Extrapolates `field` from samples with valid != 0 into invalid ones, `layers` rings outward:
 /// the first ring is the invalid samples next to a valid one marked 1 (not kKnownBoundary,
 /// MacGrid.h), each further ring the invalid neighbours of the last, and each new value the mean of
