@@ -794,7 +794,9 @@ PressureResult LiquidSolver::solvePressure(double dt) {
 }
 
 void LiquidSolver::extrapolateVelocity() {
-  // The projection marked only faces next to liquid, which lie in tiles that are not air.
+  // The projection marked only faces next to liquid or next to a solid cell that
+  // buildPressurePhi filled from a liquid neighbour: within two cells of the liquid the tiles
+  // were built on, as extrapolate's row skipping requires.
   extrapolate(velocity_, validFaces_, velocityReachCells(), levelSetWorkspace_,
               activeSet_ ? &tiles_ : nullptr);
   // Faces farther from the liquid than the extrapolation reaches are never read by particles or

@@ -48,9 +48,10 @@ void firstRing(const Field3<unsigned char>& valid, const ActiveTiles* tiles,
   std::vector<int>& last = ws.rowLast;
   resizeWithHeadroom(first, static_cast<std::size_t>(rows));
   resizeWithHeadroom(last, static_cast<std::size_t>(rows));
-  // With tiles, only rows that cross a tile that is not air are scanned. A source (marked 1) has
-  // a liquid cell in its own tile or the one below it along its axis; no neighbour of that tile
-  // is air, and the ring samples next to the source lie in those neighbours.
+  // With tiles, only rows that cross a tile that is not air are scanned. A source (marked 1)
+  // lies within two cells of a cell below the air threshold (the caller's guarantee), and a ring
+  // sample next to it within three: with tiles of 8 cells both lie in that cell's tile or a
+  // neighbour of it, and no neighbour of such a tile is air.
   const auto searched = [&](int j, int k) { return !tiles || tiles->rowCrossesNonAir(j, k); };
   parallelForRows(dims, [&](int j, int k) {
     const std::size_t row = static_cast<std::size_t>(j + ny * k);

@@ -92,8 +92,9 @@ void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers)
 void extrapolate(MacGrid& velocity, FaceMask& valid, int layers);
 /// The same with reused memory (bit-identical results). With `tiles` (on the field's cells), the
 /// search for the first ring skips the rows that cross only air tiles: the caller guarantees
-/// that every sample marked 1 has a liquid cell (phi below the tiles' air threshold) on one of
-/// its sides, as the pressure projection marks them, and the result is then the same as
+/// that every sample marked 1 lies within two cells of a cell below the tiles' air threshold (as
+/// the pressure projection marks them: faces next to liquid, or next to a solid cell that the
+/// pressure's level set fills from a liquid neighbour), and the result is then the same as
 /// without.
 void extrapolate(Field3<float>& field, Field3<unsigned char>& valid, int layers,
                  LevelSetWorkspace& workspace, const ActiveTiles* tiles = nullptr);
