@@ -38,14 +38,12 @@ class ActiveTiles {
                  static_cast<std::size_t>(tiles_.x()) *
                      (static_cast<std::size_t>(tj) + static_cast<std::size_t>(tiles_.y()) * tk)];
   }
-  /// Whether the row of tiles (tj, tk) along x holds a tile that is not air.
-  bool rowHasNonAir(int tj, int tk) const {
-    return rowNonAir_[static_cast<std::size_t>(tj) + static_cast<std::size_t>(tiles_.y()) * tk] !=
-           0;
-  }
   /// Whether row (j, k) of samples along x (cells or faces of these tiles' grid) crosses a tile
   /// that is not air.
-  bool rowCrossesNonAir(int j, int k) const { return rowHasNonAir(tileOf(j, 1), tileOf(k, 2)); }
+  bool rowCrossesNonAir(int j, int k) const {
+    return rowNonAir_[static_cast<std::size_t>(tileOf(j, 1)) +
+                      static_cast<std::size_t>(tiles_.y()) * tileOf(k, 2)] != 0;
+  }
   /// Tiles that are not air (linear tile indices, increasing), and their cell count.
   const std::vector<std::uint32_t>& nonAir() const { return nonAir_; }
   std::size_t nonAirCells() const { return nonAirCells_; }
@@ -67,20 +65,9 @@ class ActiveTiles {
 /// borders: a stretch [i0, i1) that lies in air tiles goes to air(i0, i1), every other tile's
 /// stretch to other(i0, i1), in increasing i; neighbouring stretches of one kind come in one
 /// call (one per tile cost a call, and a loop too short to vectorise, per 8 samples: most of
-/// what a large box's air rows took). Without tiles (the dense path) the row is one `other`
-/// stretch.
-template <class Air, class Other>
-void forEachStretchOfRows(const ActiveTiles* tiles, int nx, int j, int k, int j2, int k2,
-                          const Air& air, const Other& other);
-
-template <class Air, class Other>
-void forEachStretchOfRow(const ActiveTiles* tiles, int nx, int j, int k, const Air& air,
-                         const Other& other) {
-  forEachStretchOfRows(tiles, nx, j, k, j, k, air, other);
-}
-
-/// forEachStretchOfRow where a stretch is air only where row (j2, k2) crosses air tiles too: for
-/// faces on a tile's lowest plane, whose other cell lies in the tile below.
+/// what a large box's air rows took). A stretch is air only where row (j2, k2) crosses air tiles
+/// too: for faces on a tile's lowest plane, whose other cell lies in the tile below. Without
+/// tiles (the dense path) the row is one `other` stretch.
 template <class Air, class Other>
 void forEachStretchOfRows(const ActiveTiles* tiles, int nx, int j, int k, int j2, int k2,
                           const Air& air, const Other& other) {
@@ -115,6 +102,13 @@ void forEachStretchOfRows(const ActiveTiles* tiles, int nx, int j, int k, int j2
       other(open, nx);
     }
   }
+}
+
+/// forEachStretchOfRows of one row: its stretches of air tiles and of the others.
+template <class Air, class Other>
+void forEachStretchOfRow(const ActiveTiles* tiles, int nx, int j, int k, const Air& air,
+                         const Other& other) {
+  forEachStretchOfRows(tiles, nx, j, k, j, k, air, other);
 }
 
 /// forEachStretchOfRow over every row of a field with `dims`, as air(i0, i1, j, k) and

@@ -134,8 +134,7 @@ void projectFaces(const FaceRow& f, int begin, int end, const float* phi, const 
 /// valid[t] for `count` faces with no liquid on either side: kKnownBoundary where the face has no
 /// open area, 0 elsewhere; returns whether any face was closed. Branch-free over restrict
 /// pointers in a call of its own, so that it vectorises: most faces of a large box lie in air
-/// tiles, and the per-face branch of projectFaces cost 5.7 of the 15 ms a substep's pressure
-/// phase took with a small drop in a 128^3 box.
+/// tiles.
 [[gnu::noinline]] bool markAirFaces(const float* __restrict open, unsigned char* __restrict valid,
                                     int count) {
   unsigned closed = 0;
@@ -147,8 +146,8 @@ void projectFaces(const FaceRow& f, int begin, int end, const float* phi, const 
   return closed != 0;
 }
 
-/// projectFaces on faces with no liquid on either side (both cells in one air tile): a closed
-/// face takes the solid velocity, an open one is left to the extrapolation.
+/// projectFaces on faces with no liquid on either side (both cells in air tiles): a closed face
+/// takes the solid velocity, an open one is left to the extrapolation.
 void projectAirFaces(const FaceRow& f, int begin, int end) {
   if (end <= begin || !markAirFaces(f.open + begin, f.valid + begin, end - begin)) return;
   for (int i = begin; i < end; ++i)
