@@ -389,6 +389,40 @@ test("a job named like markup shows as text", async () => {
   await page.close();
 });
 
+// A stream that ends (here by a cancel from elsewhere) reloads the list; leaving the queue while
+// that reload is in flight aborts it, which must not surface as an uncaught AbortError. The list
+// requests are held from the moment the job runs, so the reload is always in flight when the
+// page is left.
+test("leaving the queue while it reloads after a job ended raises no page error", async () => {
+  const id = await submitByApi(open, scene("left_mid_reload", {resolution: 16, frames: 600, fps: 60}));
+  const page = await openPage();
+  await page.setRequestInterception(true);
+  let hold = false;
+  const held = [];
+  page.on("request", (r) => {
+    if (hold && r.method() === "GET" && new URL(r.url()).pathname === "/v1/jobs") held.push(r);
+    else r.continue();
+  });
+  await page.goto(`${open.url}/`);
+  const row = `#jobs tr[data-id="${id}"]`;
+  await page.waitForFunction((sel) => document.querySelector(`${sel} .status`)?.dataset.status === "running",
+    {timeout: 120000}, row);
+  hold = true;
+  assert.equal((await open.api(`/v1/jobs/${id}/cancel`, {method: "POST"})).status, 202);
+  // The stream's status event paints the row; its end then asks for the list.
+  await page.waitForSelector(`${row} .status[data-status="cancelled"]`, {timeout: 30000});
+  const deadline = Date.now() + 10000;
+  while (!held.length && Date.now() < deadline) await new Promise((r) => setTimeout(r, 50));
+  assert.ok(held.length > 0, "no list request after the stream ended");
+  await page.click('nav a[data-nav="submit"]');
+  await page.waitForSelector("#submit-form");
+  await new Promise((r) => setTimeout(r, 500));
+  for (const r of held) await r.continue().catch(() => {});  // aborted by the page already
+  await new Promise((r) => setTimeout(r, 300));
+  assert.deepEqual(page.problems, []);
+  await page.close();
+});
+
 test("cancel from the queue stops a running job", async () => {
   // One that finishes first (one worker), for the status filter below, whatever ran before.
   await submitByApi(open, scene("short_run", {frames: 1}));

@@ -95,8 +95,10 @@ export async function queuePage(main, {signal}) {
       paint(row);
     }, ctl.signal).finally(() => {
       streams.delete(id);
-      // A job that ended has new times (and frees a stream for another job).
-      if (!signal.aborted && !ctl.signal.aborted) load();
+      // A job that ended has new times (and frees a stream for another job). Leaving the page
+      // aborts this reload: an AbortError then, which is no news to show (nor to leave uncaught).
+      if (!signal.aborted && !ctl.signal.aborted)
+        load().catch((e) => { if (!signal.aborted) setNotice(`reload failed: ${e.message}`, true); });
     });
   }
 
