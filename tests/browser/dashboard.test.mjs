@@ -486,6 +486,20 @@ test("with a token required the page asks for it once and then works", async () 
         document.querySelector("#frame-label").textContent, document.querySelector("#downloads").textContent]));
       throw e;
     });
+  // A download that fails (here answered 404 on its way) says so, and raises no page error.
+  const href = await page.$eval("#downloads a.download", (a) => a.getAttribute("href"));
+  await page.setRequestInterception(true);
+  const gone = (r) => {
+    if (new URL(r.url()).pathname !== href) return r.continue();
+    return r.respond({status: 404, contentType: "application/problem+json",
+      body: JSON.stringify({title: "Not Found", status: 404, detail: "no such file"})});
+  };
+  page.on("request", gone);
+  await page.click("#downloads a.download");
+  await page.waitForFunction(() => document.querySelector("#notice").textContent.includes("download failed: no such file"));
+  page.off("request", gone);
+  await page.setRequestInterception(false);
+  page.problems = page.problems.filter((p) => !/status of 404/.test(p));  // the answer's own log line
   // Kept for the session: a reload does not ask again.
   await page.reload();
   await page.waitForSelector("#job-name");

@@ -104,7 +104,14 @@ export async function jobPage(main, {signal, params}) {
     const a = e.target.closest("a.download");
     if (!a || !token()) return;
     e.preventDefault();
-    const url = URL.createObjectURL(await getBlob(a.getAttribute("href")));
+    let blob;
+    try {
+      blob = await getBlob(a.getAttribute("href"));
+    } catch (err) {
+      setNotice(`download failed: ${err.message}`, true);
+      return;
+    }
+    const url = URL.createObjectURL(blob);
     const save = el("a", {href: url, download: a.getAttribute("download") || ""});
     document.body.append(save);
     save.click();
