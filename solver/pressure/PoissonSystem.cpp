@@ -327,153 +327,34 @@ void PressureStencil::validate(const MacGrid& velocity, const PressureInput& in)
                              std::to_string(in.density));
 }
 
-namespace {
-
-/// y[t] += coupling[t] * x[t] for t in [0, count): one neighbour's terms of a run of rows whose
-/// neighbours along one axis are a run of rows too. Restrict parameters of a call of its own, so
-/// that GCC vectorises it (in multiply's loop nest it did not).
-[[gnu::noinline]] void addNeighbourTerms(const double* __restrict coupling,
-                                         const double* __restrict x, double* __restrict y,
-                                         std::ptrdiff_t count) {
-  for (std::ptrdiff_t t = 0; t < count; ++t)
-    y[t] += coupling[t] * x[t];
-}
-
-/// y[t] = diag[t] * x[t] + off[t - 1] * x[t - 1] + off[t] * x[t + 1] for t in [0, count): the
-/// own and x terms of a run of rows that are consecutive cells along x. off[-1] is the coupling
-/// of the row before the run (0: that row is not the cell before the run's first) and
-/// off[count - 1] is 0 (the cell after the run's last is no unknown), so the first term reads
-/// the row before (when there is one) and the last term is left out.
-[[gnu::noinline]] void ownAndXTerms(const double* __restrict diag, const double* __restrict off,
-                                    const double* __restrict x, double* __restrict y,
-                                    std::ptrdiff_t count, bool rowBefore) {
-  y[0] = diag[0] * x[0];
-  if (rowBefore) y[0] += off[-1] * x[-1];
-  for (std::ptrdiff_t t = 1; t < count; ++t)
-    y[t] = diag[t] * x[t] + off[t - 1] * x[t - 1];
-  for (std::ptrdiff_t t = 0; t + 1 < count; ++t)
-    y[t] += off[t] * x[t + 1];
-}
-
-}  // namespace
-
 void PoissonSystem::multiply(const std::vector<double>& x, std::vector<double>& y) const {
   if (x.size() != size())
     throw std::runtime_error("PoissonSystem::multiply: x has " + std::to_string(x.size()) +
                              " entries, the system " + std::to_string(size()));
   resizeWithHeadroom(y, size());
   const std::size_t sy = stride(1), sz = stride(2);
-  const std::size_t lines = static_cast<std::size_t>(cells.y()) * cells.z();
-  if (lineBegin.size() != lines || lineEnd.size() != lines || size() == 0) {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, size(), 4096),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                        multiplyByRows(x, y, r.begin(), r.end());
-                      });
-    return;
-  }
-  // By lines of cells. Rows follow the cell order, so the unknowns of a line without gaps are a
-  // run of rows, and where its neighbour line (j -/+ 1 or k -/+ 1) has no gaps either, the
-  // neighbours over the two lines' common span are a run of rows too: each term is then a loop
-  // over consecutive memory that vectorises, with no lookup through unknownOfCell. A line with
-  // gaps takes the row-by-row product; a neighbour line with gaps, per-row lookups. Each row's
-  // terms are summed in the same order as multiplyByRows' (diagonal, x, y, z, lower before
-  // upper), so the product is the same to the bit but for the sign of a zero: where a coupling
-  // is 0 the run adds 0 * x, which the row form skips.
-  const int nx = cells.x(), ny = cells.y();
-  const std::int32_t* rowOf = unknownOfCell.data();
-  // A line's first row and its row count, or count 0 if it has no unknown.
-  struct LineRows {
-    std::int32_t first = 0, count = 0, begin = 0, end = 0;  ///< rows; span of cells
-    bool gapless = false;
-  };
-  const auto lineRows = [&](int j, int k) {
-    LineRows l;
-    const std::size_t line = static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k;
-    const int b = lineBegin[line], e = lineEnd[line];
-    if (b >= e) return l;
-    const std::size_t c = static_cast<std::size_t>(nx) * line;
-    l.first = rowOf[c + static_cast<std::size_t>(b)];
-    l.count = rowOf[c + static_cast<std::size_t>(e - 1)] + 1 - l.first;
-    l.begin = b;
-    l.end = e;
-    l.gapless = l.count == e - b;
-    return l;
-  };
-  tbb::parallel_for(tbb::blocked_range<int>(0, cells.z()), [&](const tbb::blocked_range<int>& r) {
-    for (int k = r.begin(); k < r.end(); ++k)
-      for (int j = 0; j < ny; ++j) {
-        const LineRows own = lineRows(j, k);
-        if (own.count == 0) continue;
-        if (!own.gapless) {
-          multiplyByRows(x, y, static_cast<std::size_t>(own.first),
-                         static_cast<std::size_t>(own.first + own.count));
-          continue;
-        }
-        const std::size_t r0 = static_cast<std::size_t>(own.first);
-        double* yRun = y.data() + r0;
-        ownAndXTerms(diag.data() + r0, offX.data() + r0, x.data() + r0, yRun, own.count, r0 > 0);
-        const std::size_t cellOfFirst =
-            static_cast<std::size_t>(nx) *
-                (static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k) +
-            static_cast<std::size_t>(own.begin);
-        // The lower and upper neighbour lines along y, then along z.
-        for (int axis = 1; axis <= 2; ++axis) {
-          const std::size_t step = axis == 1 ? sy : sz;
-          const double* off = axis == 1 ? offY.data() : offZ.data();
-          const bool hasLower = axis == 1 ? j > 0 : k > 0;
-          const bool hasUpper = axis == 1 ? j + 1 < ny : k + 1 < cells.z();
-          for (int side = 0; side < 2; ++side) {
-            if (!(side ? hasUpper : hasLower)) continue;
-            const int nj = axis == 1 ? j + (side ? 1 : -1) : j;
-            const int nk = axis == 2 ? k + (side ? 1 : -1) : k;
-            const LineRows nb = lineRows(nj, nk);
-            if (nb.count == 0) continue;
-            const int lo = std::max(own.begin, nb.begin);
-            const int hi = std::min(own.end, nb.end);
-            if (lo >= hi) continue;
-            double* yAt = yRun + (lo - own.begin);
-            // Lower neighbours carry the coupling (A(lower, own) = off[lower]); the own rows
-            // carry the upper ones.
-            if (nb.gapless) {
-              const std::size_t nbRow = static_cast<std::size_t>(nb.first + (lo - nb.begin));
-              const double* coupling = side ? off + r0 + (lo - own.begin) : off + nbRow;
-              addNeighbourTerms(coupling, x.data() + nbRow, yAt, hi - lo);
-            } else {
-              const std::size_t cellAt = cellOfFirst + static_cast<std::size_t>(lo - own.begin);
-              for (int t = 0; t < hi - lo; ++t) {
-                const std::size_t c = cellAt + static_cast<std::size_t>(t);
-                const std::int32_t row = rowOf[side ? c + step : c - step];
-                if (row < 0) continue;
-                const double coupling =
-                    side ? off[r0 + static_cast<std::size_t>(lo - own.begin + t)] : off[row];
-                yAt[t] += coupling * x[static_cast<std::size_t>(row)];
-              }
-            }
-          }
-        }
-      }
-  });
-}
-
-void PoissonSystem::multiplyByRows(const std::vector<double>& x, std::vector<double>& y,
-                                   std::size_t firstRow, std::size_t endRow) const {
-  const std::size_t sy = stride(1), sz = stride(2);
-  for (std::size_t r = firstRow; r < endRow; ++r) {
-    const std::size_t c = static_cast<std::size_t>(cellOfUnknown[r]);
-    double s = diag[r] * x[r];
-    // Rows follow the cell order, so x-neighbours that are both unknowns are rows r - 1, r + 1;
-    // offX[r - 1] is 0 unless row r - 1 is cell c - 1 coupled to c (then the term is the same,
-    // else it adds 0).
-    if (r > 0) s += offX[r - 1] * x[r - 1];
-    if (offX[r] != 0.0) s += offX[r] * x[r + 1];
-    if (c >= sy)
-      if (const std::int32_t lo = unknownOfCell[c - sy]; lo >= 0) s += offY[lo] * x[lo];
-    if (offY[r] != 0.0) s += offY[r] * x[unknownOfCell[c + sy]];
-    if (c >= sz)
-      if (const std::int32_t lo = unknownOfCell[c - sz]; lo >= 0) s += offZ[lo] * x[lo];
-    if (offZ[r] != 0.0) s += offZ[r] * x[unknownOfCell[c + sz]];
-    y[r] = s;
-  }
+  const std::size_t n = size();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t r = range.begin(); r < range.end(); ++r) {
+                        const std::size_t c = static_cast<std::size_t>(cellOfUnknown[r]);
+                        double s = diag[r] * x[r];
+                        // Rows follow the cell order, so x-neighbours that are both unknowns
+                        // are rows r - 1, r + 1; offX[r - 1] is 0 unless row r - 1 is cell c - 1
+                        // coupled to c (then the term is the same, else it adds 0).
+                        if (r > 0) s += offX[r - 1] * x[r - 1];
+                        if (offX[r] != 0.0) s += offX[r] * x[r + 1];
+                        if (c >= sy)
+                          if (const std::int32_t lo = unknownOfCell[c - sy]; lo >= 0)
+                            s += offY[lo] * x[lo];
+                        if (offY[r] != 0.0) s += offY[r] * x[unknownOfCell[c + sy]];
+                        if (c >= sz)
+                          if (const std::int32_t lo = unknownOfCell[c - sz]; lo >= 0)
+                            s += offZ[lo] * x[lo];
+                        if (offZ[r] != 0.0) s += offZ[r] * x[unknownOfCell[c + sz]];
+                        y[r] = s;
+                      }
+                    });
 }
 
 void PoissonSystem::removeFloatingMeans(std::vector<double>& x) const {

@@ -38,10 +38,6 @@ struct PoissonSystem {
   std::size_t size() const { return diag.size(); }
   /// y = A x, for finite x (absent x-couplings enter as 0 * x, which keeps the loop branch-light).
   void multiply(const std::vector<double>& x, std::vector<double>& y) const;
-  /// Rows [firstRow, endRow) of y = A x, row by row (multiply's path for lines with gaps, and for
-  /// a system without its line spans).
-  void multiplyByRows(const std::vector<double>& x, std::vector<double>& y, std::size_t firstRow,
-                      std::size_t endRow) const;
   Eigen::SparseMatrix<double> toEigen() const;
   /// Subtracts from x its mean over each floating component. The pressure there is defined up to
   /// a constant; pinning it to zero mean makes the answer independent of the start vector and of

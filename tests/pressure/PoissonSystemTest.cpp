@@ -52,32 +52,6 @@ TEST(PoissonSystem, SymmetricAndMatchesEigenProduct) {
   EXPECT_GT(rowSums.maxCoeff(), 0.0);
 }
 
-// The product by lines (runs of rows where lines have no gaps) against the row-by-row form it
-// replaces, to the bit: the blob's lines around the sphere have gaps (ghost-fluid rows, cells
-// the sphere takes), the rest are gapless, so both paths and both kinds of neighbour line run.
-TEST(PoissonSystem, ProductByLinesIsTheRowByRowProduct) {
-  const PressureScene s = blobWithSphere();
-  const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
-  std::size_t gapped = 0, gapless = 0;
-  for (std::size_t line = 0; line < sys.lineBegin.size(); ++line) {
-    const int b = sys.lineBegin[line], e = sys.lineEnd[line];
-    if (b >= e) continue;
-    const std::size_t c = static_cast<std::size_t>(sys.cells.x()) * line;
-    const int rows = sys.unknownOfCell[c + e - 1] - sys.unknownOfCell[c + b] + 1;
-    ++(rows == e - b ? gapless : gapped);
-  }
-  ASSERT_GT(gapped, 10u);
-  ASSERT_GT(gapless, 10u);
-  std::vector<double> x(sys.size()), byLines, byRows(sys.size());
-  for (std::size_t n = 0; n < x.size(); ++n)
-    x[n] = std::cos(0.11 * n) - 0.3;
-  sys.multiply(x, byLines);
-  sys.multiplyByRows(x, byRows, 0, sys.size());
-  ASSERT_EQ(byLines.size(), byRows.size());
-  for (std::size_t r = 0; r < byRows.size(); ++r)
-    ASSERT_EQ(byLines[r], byRows[r]) << "row " << r;
-}
-
 TEST(PoissonSystem, PcgMatchesEigenDirectSolve) {
   PressureScene s = blobWithSphere();
   const PoissonSystem sys = assemblePoisson(s.velocity, s.input());
