@@ -79,29 +79,25 @@ void forEachStretchOfRows(const ActiveTiles* tiles, int nx, int j, int k, int j2
   const int tj2 = tiles->tileOf(j2, 1), tk2 = tiles->tileOf(k2, 2);
   int open = 0;  // start of the stretch not yet handed over
   bool openIsAir = false;
+  const auto handOver = [&](int end) {
+    if (open >= end) return;
+    if (openIsAir) {
+      air(open, end);
+    } else {
+      other(open, end);
+    }
+    open = end;
+  };
   for (int i = 0; i < nx;) {
     const int ti = tiles->tileOf(i, 0);
     const int end = ti + 1 == tiles->tiles().x() ? nx : (ti + 1) * ActiveTiles::kTile;
     const bool isAir = tiles->kind(ti, tj, tk) == ActiveTiles::Kind::Air &&
                        tiles->kind(ti, tj2, tk2) == ActiveTiles::Kind::Air;
-    if (isAir != openIsAir && open < i) {
-      if (openIsAir) {
-        air(open, i);
-      } else {
-        other(open, i);
-      }
-      open = i;
-    }
+    if (isAir != openIsAir) handOver(i);
     openIsAir = isAir;
     i = end;
   }
-  if (open < nx) {
-    if (openIsAir) {
-      air(open, nx);
-    } else {
-      other(open, nx);
-    }
-  }
+  handOver(nx);
 }
 
 /// forEachStretchOfRows of one row: its stretches of air tiles and of the others.
