@@ -121,11 +121,20 @@ TEST(DiskFull, AWorkerWaitsOutAFullStoreWithoutSpinningAndCarriesOn) {
 
   // The running job can record nothing more, and the queued one cannot be claimed.
   disk.fill();
+  const auto attemptsLogged = [&] {
+    return logLines(log, "cannot record the job's end: the job store's disk is full") +
+           logLines(log, "the job store's disk is full; no job starts until space is freed");
+  };
+  // The first attempt comes once the running job next writes and stops, which on a loaded
+  // machine can take seconds: wait for it, then watch the worker for 4 s. Its pauses double
+  // from 1 s (retries at +1 s and +3 s) and the claim loop logs a full store once, so 4 lines
+  // at most; a worker that retries without pausing logs hundreds.
+  const auto deadline = std::chrono::steady_clock::now() + 30s;
+  while (attemptsLogged() == 0 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(100ms);
+  ASSERT_GE(attemptsLogged(), 1) << readFile(log);
   std::this_thread::sleep_for(4s);
-  const int attempts =
-      logLines(log, "cannot record the job's end: the job store's disk is full") +
-      logLines(log, "the job store's disk is full; no job starts until space is freed");
-  EXPECT_GE(attempts, 1) << readFile(log);
+  const int attempts = attemptsLogged();
   EXPECT_LE(attempts, 4) << "the worker retries a full store without pausing";
   EXPECT_EQ(api.job(waiting)["status"], "queued");
 
@@ -140,8 +149,8 @@ TEST(DiskFull, AWorkerWaitsOutAFullStoreWithoutSpinningAndCarriesOn) {
   EXPECT_NE(status, "running") << "the stopped job's end was never recorded";
   const std::string error = stopped["error"].is_string() ? stopped["error"] : "";
   EXPECT_EQ(error.find(dir.path().string()), std::string::npos) << "a server path: " << error;
-  std::printf("full-store attempts logged in 4 s: %d; the stopped job: %s (%s)\n", attempts,
-              status.c_str(), error.c_str());
+  std::printf("full-store attempts logged within 4 s of the first: %d; the stopped job: %s (%s)\n",
+              attempts, status.c_str(), error.c_str());
   EXPECT_FALSE(daemon.exitWithin(0ms));
 }
 
