@@ -28,6 +28,19 @@ std::filesystem::path temporarySibling(const std::filesystem::path& path) {
   return path.parent_path() / name;
 }
 
+/// `message` with the temporary file's name replaced by the final one wherever it occurs (as a
+/// whole path or a bare name, it is the same hidden sibling): the temporary name is an
+/// implementation detail, gone by the time the error is read, the final name is the file the user
+/// asked for.
+std::string naming(std::string message, const std::filesystem::path& tmp,
+                   const std::filesystem::path& path) {
+  const std::string from = tmp.filename().string(), to = path.filename().string();
+  for (std::size_t at = message.find(from); at != std::string::npos;
+       at = message.find(from, at + to.size()))
+    message.replace(at, from.size(), to);
+  return message;
+}
+
 /// Data must reach the disk before the rename makes it visible under its final name; otherwise a
 /// crash right after the rename can leave an empty file there (ext4 delayed allocation).
 void syncFile(const std::filesystem::path& path) {
@@ -64,6 +77,10 @@ std::uint64_t writeAtomically(const std::filesystem::path& path,
     }
     syncFile(tmp);
     std::filesystem::rename(tmp, path);
+  } catch (const std::exception& e) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    throw std::runtime_error(naming(e.what(), tmp, path));
   } catch (...) {
     std::error_code ignored;
     std::filesystem::remove(tmp, ignored);

@@ -9,7 +9,8 @@
 namespace nbflip {
 
 /// Calls write(tmpPath) and then renames tmpPath to `path`. If write throws, the temporary file
-/// is removed and the exception propagates. Returns the size in bytes of the final file.
+/// is removed and the error propagates as a std::runtime_error whose message names `path` where
+/// it named the temporary file. Returns the size in bytes of the final file.
 std::uint64_t writeAtomically(const std::filesystem::path& path,
                               const std::function<void(const std::filesystem::path& tmp)>& write);
 /// Creates (or truncates) `path` and writes `contents` to it; throws naming the file and the

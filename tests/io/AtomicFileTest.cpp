@@ -72,6 +72,37 @@ TEST(AtomicFile, ThrowingWriterKeepsThePreviousVersion) {
   EXPECT_EQ(entryCount(dir.path()), 1u);
 }
 
+TEST(AtomicFile, AWritersErrorNamesTheFinalFileNotTheTemporaryOne) {
+  testing::TempDir dir;
+  const auto path = dir / "surface_0002.vdb";
+  try {
+    writeAtomically(path, [](const std::filesystem::path& tmp) {
+      std::ofstream(tmp) << "half";
+      throw std::runtime_error("cannot write '" + tmp.string() + "': No space left on device (" +
+                               tmp.filename().string() + ")");
+    });
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "cannot write '" + path.string() + "': No space left on device (surface_0002.vdb)");
+  }
+  // The same for the library's own writer, on a disk that is really full (a 1-byte file size
+  // limit stands for it).
+  const auto png = dir / "preview.png";
+  {
+    testing::FileSizeLimit limit(1);
+    try {
+      writeFileAtomically(png, std::string(4096, 'x'));
+      FAIL() << "expected an error";
+    } catch (const std::runtime_error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("'" + png.string() + "'"), std::string::npos) << what;
+      EXPECT_EQ(what.find(".tmp."), std::string::npos) << what;
+    }
+  }
+  EXPECT_EQ(entryCount(dir.path()), 0u);
+}
+
 TEST(AtomicFile, WriterThatCreatesNothingIsAnError) {
   testing::TempDir dir;
   try {

@@ -149,6 +149,7 @@ TEST(DiskFull, AWorkerWaitsOutAFullStoreWithoutSpinningAndCarriesOn) {
   EXPECT_NE(status, "running") << "the stopped job's end was never recorded";
   const std::string error = stopped["error"].is_string() ? stopped["error"] : "";
   EXPECT_EQ(error.find(dir.path().string()), std::string::npos) << "a server path: " << error;
+  EXPECT_EQ(error.find(".tmp."), std::string::npos) << "names a temporary file: " << error;
   std::printf("full-store attempts logged within 4 s of the first: %d; the stopped job: %s (%s)\n",
               attempts, status.c_str(), error.c_str());
   EXPECT_FALSE(daemon.exitWithin(0ms));
