@@ -14,7 +14,7 @@ Daemon::~Daemon() {
   store_.reset();
 }
 
-int Daemon::start() {
+int Daemon::start(const std::function<bool()>& stopRequested) {
   const std::filesystem::path jobsDir = config_.dataDir / "jobs";
   std::filesystem::create_directories(jobsDir);
   StoreOptions storeOptions;
@@ -23,6 +23,8 @@ int Daemon::start() {
   storeOptions.node = config_.effectiveNodeName();
   storeOptions.leaseSeconds = config_.leaseSeconds;
   storeOptions.renewSeconds = config_.leaseSeconds / 3.0;
+  storeOptions.waitSeconds = config_.storeWaitSeconds;
+  storeOptions.stopRequested = stopRequested;
   store_ = openJobStore(storeOptions);
   const RecoveryReport recovered = store_->recover();
   for (const std::string& id : recovered.purgedIds) {

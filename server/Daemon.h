@@ -2,6 +2,7 @@
 // nbflipd as an object: the store, the worker pool and the HTTP server wired together, so main()
 // and the tests start and stop exactly the same thing.
 #include <atomic>
+#include <functional>
 #include <memory>
 
 #include "server/DaemonConfig.h"
@@ -23,7 +24,9 @@ class Daemon {
   /// Opens the store (completing what the last run left: requeues running jobs), binds, serves
   /// /healthz at once, then starts the workers. Returns the bound port. Throws on failure,
   /// including an address beyond loopback without a token unless allowUnauthenticated is set.
-  int start();
+  /// A shared store that does not answer yet is waited for (--store-wait-seconds), asking
+  /// `stopRequested` between attempts; a stop then throws.
+  int start(const std::function<bool()>& stopRequested = {});
   /// Graceful stop: refuses new jobs, suspends running ones (checkpoint, back to the queue),
   /// ends event streams, stops HTTP. Idempotent.
   void shutdown();

@@ -51,6 +51,9 @@ struct DaemonConfig {
   std::string store = "sqlite";
   std::string nodeName;        ///< this daemon among the store's nodes; "" = the host name
   double leaseSeconds = 10.0;  ///< shared store: a dead node's jobs move after this (renewed /3)
+  /// Shared store: how long the start waits for the database to accept connections (it may be
+  /// starting beside the daemon) before the daemon gives up and exits 1.
+  double storeWaitSeconds = 30.0;
 
   std::string effectiveNodeName() const;
 

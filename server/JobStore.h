@@ -218,6 +218,10 @@ struct StoreOptions {
   std::string node;               ///< this daemon's node name
   double leaseSeconds = 10.0;     ///< shared store: a dead node's jobs are taken over after this
   double renewSeconds = 3.0;      ///< shared store: how often a node extends its leases
+  /// Shared store: how long openJobStore waits for the database to accept connections before
+  /// it gives up (waitForPostgres), and what it asks, between attempts, whether to stop waiting.
+  double waitSeconds = 0.0;
+  std::function<bool()> stopRequested;
 };
 
 /// Whether `url` names a store openJobStore knows ("sqlite" or postgresql://, postgres://).

@@ -63,7 +63,19 @@ bool isStoreUrl(const std::string& url) {
 }
 
 std::unique_ptr<JobStore> openJobStore(const StoreOptions& options) {
-  if (isPostgresUrl(options.url)) return std::make_unique<PgJobStore>(options);
+  if (isPostgresUrl(options.url)) {
+    const PostgresWait wait =
+        waitForPostgres(options.url, options.waitSeconds, options.stopRequested);
+    try {
+      return std::make_unique<PgJobStore>(options);
+    } catch (const StoreUnavailable& e) {
+      if (!wait.gaveUp) throw;
+      std::ostringstream waited;
+      waited << std::setprecision(3) << options.waitSeconds;
+      throw StoreUnavailable(std::string(e.what()) + " (after waiting " + waited.str() +
+                             " s for it; --store-wait-seconds sets how long)");
+    }
+  }
   if (options.url != "sqlite")
     throw std::runtime_error("--store: '" + options.url.substr(0, 40) +
                              "' is neither 'sqlite' nor a postgresql:// URL");

@@ -14,8 +14,8 @@
 #include "solver/errors/Errors.h"
 #include "solver/io/AtomicFile.h"
 #include "solver/io/RunLayout.h"
-#include "solver/shapes/Shape.h"
 #include "solver/scene/SceneJson.h"
+#include "solver/shapes/Shape.h"
 
 namespace nbflip::server {
 

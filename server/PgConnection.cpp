@@ -2,9 +2,14 @@
 
 #include <libpq-fe.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <string_view>
+#include <thread>
+
+#include "server/Log.h"
 
 namespace nbflip::server {
 
@@ -96,12 +101,57 @@ std::string trimmed(const char* message) {
 
 }  // namespace
 
-PgConnection::PgConnection(const std::string& url) {
-  // Later keywords win over the URL's own only where the URL is silent: dbname (the URL) is
-  // expanded last, so a connect_timeout it names replaces ours.
-  const char* keys[] = {"connect_timeout", "application_name", "dbname", nullptr};
+// Later keywords win over the URL's own only where the URL is silent: dbname (the URL) is
+// expanded last, so a connect_timeout it names replaces ours.
+constexpr const char* kConnectKeys[] = {"connect_timeout", "application_name", "dbname", nullptr};
+
+PostgresWait waitForPostgres(const std::string& url, double patience,
+                             const std::function<bool()>& stopRequested) {
+  using Clock = std::chrono::steady_clock;
+  using namespace std::chrono_literals;
   const char* values[] = {"5", "nbflipd", url.c_str(), nullptr};
-  conn_ = PQconnectdbParams(keys, values, 1);
+  const auto start = Clock::now();
+  const auto deadline =
+      start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(patience));
+  PostgresWait result;
+  bool logged = false;
+  for (Clock::duration pause = 250ms;; pause = std::min<Clock::duration>(pause * 2, 2s)) {
+    const PGPing ping = PQpingParams(kConnectKeys, values, 1);
+    // PQPING_REJECT: the server is there but not accepting yet (starting up, shutting down, out
+    // of connection slots); PQPING_NO_RESPONSE: nothing answers (yet). NO_ATTEMPT is a URL that
+    // can never work: the connection that follows says what is wrong with it.
+    if (ping == PQPING_OK || ping == PQPING_NO_ATTEMPT) break;
+    if (Clock::now() >= deadline) {
+      result.gaveUp = true;
+      break;
+    }
+    if (!logged) {
+      // Never the URL: it may hold a password.
+      logLine("warn", "waiting for the PostgreSQL job store to accept connections",
+              {{"server",
+                ping == PQPING_REJECT ? "rejects connections (starting up?)" : "does not answer"},
+               {"patience_seconds", patience}});
+      logged = true;
+    }
+    // The pause, never past the deadline, in steps short enough to notice a stop request.
+    const auto wakeUp = std::min(Clock::now() + pause, deadline);
+    for (auto now = Clock::now(); now < wakeUp; now = Clock::now()) {
+      if (stopRequested && stopRequested())
+        throw std::runtime_error("stopped while waiting for the PostgreSQL job store");
+      std::this_thread::sleep_for(std::min<Clock::duration>(100ms, wakeUp - now));
+    }
+  }
+  result.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  if (result.gaveUp)
+    logLine("error", "gave up waiting for the PostgreSQL job store", {{"seconds", result.seconds}});
+  else if (logged)
+    logLine("info", "the PostgreSQL job store answers", {{"waited_seconds", result.seconds}});
+  return result;
+}
+
+PgConnection::PgConnection(const std::string& url) {
+  const char* values[] = {"5", "nbflipd", url.c_str(), nullptr};
+  conn_ = PQconnectdbParams(kConnectKeys, values, 1);
   if (conn_ == nullptr) throw StoreUnavailable("PostgreSQL job store: out of memory");
   if (PQstatus(conn_) != CONNECTION_OK) {
     const std::string why = trimmed(PQerrorMessage(conn_));

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -71,6 +72,19 @@ class PgParams {
  private:
   std::vector<std::optional<std::string>> values_;
 };
+
+/// Waits until the PostgreSQL server `url` names accepts connections (libpq's PQping), for at
+/// most `patience` seconds, polling `stopRequested` between attempts: a daemon started beside
+/// its database (a container, a boot, a database restart) finds it still starting. Returns at
+/// once when the server answers or when the URL itself is unusable (the connection that follows
+/// reports why); `gaveUp` when the patience ran out first. Throws std::runtime_error when
+/// stopRequested() turns true. Logs the wait once, and how it ended.
+struct PostgresWait {
+  double seconds = 0.0;
+  bool gaveUp = false;
+};
+PostgresWait waitForPostgres(const std::string& url, double patience,
+                             const std::function<bool()>& stopRequested);
 
 class PgConnection {
  public:

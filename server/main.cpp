@@ -37,9 +37,20 @@ int main(int argc, char** argv) {
     return 2;
   }
   Daemon daemon(*args.config);
+  // A stop signal that arrives while the start waits (for a database still starting) stays
+  // pending, blocked as it is: the wait looks for it.
+  const auto stopPending = [&stopSignals] {
+    sigset_t pending;
+    sigpending(&pending);
+    return sigismember(&pending, SIGTERM) == 1 || sigismember(&pending, SIGINT) == 1;
+  };
   try {
-    daemon.start();
+    daemon.start(stopPending);
   } catch (const std::exception& e) {
+    if (stopPending()) {
+      logLine("info", "stopped by a signal before it started", {{"while", e.what()}});
+      return 0;
+    }
     logLine("error", "cannot start", {{"error", e.what()}});
     return 1;
   }

@@ -4,6 +4,7 @@
 // streams and cancels a job running on another. Skipped only where PostgreSQL is not installed.
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <map>
 #include <set>
 
@@ -244,6 +245,73 @@ TEST_F(Farm, CancelThroughANodeThatDoesNotRunTheJobStopsIt) {
     std::this_thread::sleep_for(20ms);
   EXPECT_FALSE(std::filesystem::exists(data() / "jobs" / second));
   EXPECT_EQ(api(secondRunner).get("/v1/jobs/" + second)->status, 404);
+}
+
+constexpr const char* kWaitingLine = "waiting for the PostgreSQL job store to accept connections";
+
+/// A node started before its database (a container, a boot): it waits, then serves. Its own
+/// cluster, since this one is stopped and started.
+TEST(FarmStart, ANodeStartedBeforeItsDatabaseWaitsForItThenServes) {
+  const std::string why = nbflip::testing::PgCluster::whyUnavailable();
+  if (!why.empty()) GTEST_SKIP() << "skipped: " << why;
+  nbflip::testing::PgCluster cluster;
+  const std::string url = cluster.freshSchema();
+  cluster.stop();
+  TempDir dir;
+  const auto log = dir.path() / "node.log";
+  ChildDaemon node(dir.path() / "data", log, "127.0.0.1:0", false, 1,
+                   {"--store", url, "--store-wait-seconds", "60"});
+  ASSERT_TRUE(logLineWithin(log, kWaitingLine, 20s)) << readFile(log);
+  EXPECT_FALSE(node.exitWithin(1500ms)) << readFile(log);
+  EXPECT_EQ(logLines(log, kWaitingLine), 1) << "the wait is logged once: " << readFile(log);
+  EXPECT_EQ(readFile(log).find("postgresql://"), std::string::npos) << "the log shows the URL";
+  cluster.start();
+  const int port = node.listenWithin(60s);
+  ASSERT_NE(port, 0) << readFile(log);
+  EXPECT_EQ(logLines(log, "the PostgreSQL job store answers"), 1) << readFile(log);
+  Api api(port);
+  const std::string id = api.submit(tinyScene(2));
+  EXPECT_EQ(api.waitFor(id, "succeeded", 60s)["status"], "succeeded");
+}
+
+/// A database that never comes: the node gives up after --store-wait-seconds, exits 1 and
+/// says why; a stop signal while it waits ends it at once, with 0.
+TEST(FarmStart, ANodeWhoseDatabaseNeverAnswersGivesUpAfterItsWaitOrWhenStopped) {
+  const std::string why = nbflip::testing::PgCluster::whyUnavailable();
+  if (!why.empty()) GTEST_SKIP() << "skipped: " << why;
+  TempDir dir;
+  // A socket directory where no server listens.
+  const std::string url = "postgresql:///postgres?host=" + (dir.path() / "nothing").string() +
+                          "&port=5432&user=postgres";
+  std::filesystem::create_directories(dir.path() / "nothing");
+  {
+    const auto log = dir.path() / "gives-up.log";
+    const auto started = std::chrono::steady_clock::now();
+    ChildDaemon node(dir.path() / "data", log, "127.0.0.1:0", false, 1,
+                     {"--store", url, "--store-wait-seconds", "1.5"});
+    const auto code = node.exitWithin(30s);
+    const double took =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    ASSERT_TRUE(code) << readFile(log);
+    EXPECT_EQ(*code, 1);
+    EXPECT_GE(took, 1.4) << "gave up before its wait";
+    const std::string text = readFile(log);
+    EXPECT_EQ(logLines(log, kWaitingLine), 1) << text;
+    EXPECT_NE(text.find("unreachable"), std::string::npos) << text;
+    EXPECT_EQ(logLines(log, "gave up waiting for the PostgreSQL job store"), 1) << text;
+    EXPECT_NE(text.find("after waiting 1.5 s"), std::string::npos) << text;
+  }
+  {
+    const auto log = dir.path() / "stopped.log";
+    ChildDaemon node(dir.path() / "data", log, "127.0.0.1:0", false, 1,
+                     {"--store", url, "--store-wait-seconds", "600"});
+    ASSERT_TRUE(logLineWithin(log, kWaitingLine, 20s)) << readFile(log);
+    node.signal(SIGTERM);
+    const auto code = node.exitWithin(5s);
+    ASSERT_TRUE(code) << "a stop signal did not end the wait: " << readFile(log);
+    EXPECT_EQ(*code, 0) << readFile(log);
+    EXPECT_EQ(logLines(log, "stopped by a signal before it started"), 1) << readFile(log);
+  }
 }
 
 }  // namespace

@@ -96,18 +96,6 @@ TEST(DiskFull, SubmissionsGet507WhileTheStoreCannotWriteAndWorkAgainAfter) {
   EXPECT_EQ(job["status"], "succeeded") << job.dump();
 }
 
-/// Lines of the daemon's log whose message is `msg`.
-int logLines(const std::filesystem::path& log, const std::string& msg) {
-  std::ifstream in(log);
-  std::string line;
-  int count = 0;
-  while (std::getline(in, line)) {
-    const json j = json::parse(line, nullptr, false);
-    if (j.is_object() && j.value("msg", "") == msg) ++count;
-  }
-  return count;
-}
-
 TEST(DiskFull, AWorkerWaitsOutAFullStoreWithoutSpinningAndCarriesOn) {
   TempDir dir;
   SmallDisk disk(dir.path() / "disk", 16);

@@ -217,6 +217,29 @@ inline int frameOf(const std::string& name) {
 }
 
 /// nbflipd as a child process (for SIGTERM / SIGKILL tests); its stderr goes to a file.
+/// Lines of a daemon's JSON log whose message is `msg`.
+inline int logLines(const std::filesystem::path& log, const std::string& msg) {
+  std::ifstream in(log);
+  std::string line;
+  int count = 0;
+  while (std::getline(in, line)) {
+    const json j = json::parse(line, nullptr, false);
+    if (j.is_object() && j.value("msg", "") == msg) ++count;
+  }
+  return count;
+}
+
+/// Waits up to `timeout` for the first line of message `msg` in a daemon's log; whether it came.
+inline bool logLineWithin(const std::filesystem::path& log, const std::string& msg,
+                          std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (logLines(log, msg) == 0) {
+    if (std::chrono::steady_clock::now() >= deadline) return false;
+    std::this_thread::sleep_for(50ms);
+  }
+  return true;
+}
+
 class ChildDaemon {
  public:
   /// Starts nbflipd on `listen`; waits for its "listening" line unless waitUntilListening is
@@ -247,19 +270,24 @@ class ChildDaemon {
     const int rc = posix_spawn(&pid_, exe.c_str(), &actions, nullptr, argv.data(), environ);
     posix_spawn_file_actions_destroy(&actions);
     if (rc != 0) throw std::runtime_error("cannot start " + exe);
+    logFile_ = logFile;
     if (!waitUntilListening) return;
-    // The startup log line carries the bound port.
-    const auto deadline = std::chrono::steady_clock::now() + 30s;
+    if (listenWithin(30s) == 0) throw std::runtime_error("nbflipd did not log its port");
+  }
+  /// Waits up to `timeout` for the startup log line that carries the bound port; returns the
+  /// port, or 0 if the line did not come.
+  int listenWithin(std::chrono::milliseconds timeout) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
     while (port_ == 0 && std::chrono::steady_clock::now() < deadline) {
-      std::ifstream in(logFile);
+      std::ifstream in(logFile_);
       std::string line;
       while (std::getline(in, line)) {
         const json j = json::parse(line, nullptr, false);
         if (j.is_object() && j.value("msg", "") == "listening") port_ = j.value("port", 0);
       }
-      std::this_thread::sleep_for(10ms);
+      if (port_ == 0) std::this_thread::sleep_for(10ms);
     }
-    if (port_ == 0) throw std::runtime_error("nbflipd did not log its port");
+    return port_;
   }
   ~ChildDaemon() {
     if (pid_ > 0) {
@@ -298,6 +326,7 @@ class ChildDaemon {
 
   pid_t pid_ = -1;
   int port_ = 0;
+  std::filesystem::path logFile_;
 };
 
 /// The processes `pid` started that still run (its job processes).
