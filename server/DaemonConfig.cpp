@@ -36,6 +36,7 @@ HttpLimits DaemonConfig::httpLimits() const {
   l.idleTimeout = ms(idleTimeoutSeconds);
   l.writeTimeout = ms(writeTimeoutSeconds);
   l.maxConnectionsPerClient = maxConnectionsPerClient;
+  l.maxConnections = maxConnections;
   l.handlerThreads = httpThreads;
   return l;
 }
@@ -148,6 +149,8 @@ struct DaemonCli {
            "a client that takes longer to accept one write is disconnected", 0.1);
     number("--max-connections-per-client", config.maxConnectionsPerClient,
            "open connections per remote address (503 beyond)", 1);
+    number("--max-connections", config.maxConnections,
+           "open connections from all addresses together (503 beyond)", 1);
     app.add_option("--store", config.store,
                    "job store: sqlite (in the data dir) or a postgresql:// URL shared by nodes")
         ->envname("NBFLIP_STORE")

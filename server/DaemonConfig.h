@@ -46,6 +46,7 @@ struct DaemonConfig {
   double idleTimeoutSeconds = 5;      ///< keep-alive connections close after this idle
   double writeTimeoutSeconds = 10;    ///< each write to a client (an SSE chunk too) or close
   int maxConnectionsPerClient = 256;  ///< open connections per remote address; more: 503
+  int maxConnections = 1024;          ///< open connections in all; more: 503 (HttpLimits)
   /// "sqlite" (the embedded file in the data dir) or a postgresql:// libpq URI shared by every
   /// node of a farm (docs/ARCHITECTURE.md section 10). Also from NBFLIP_STORE.
   std::string store = "sqlite";

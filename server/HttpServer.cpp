@@ -119,6 +119,12 @@ class Connection : public std::enable_shared_from_this<Connection> {
                         " connections open, the most this server allows; close some and retry")
                .withHeader("Retry-After", "5"));
   }
+  void refuseFull() {
+    refuse(ApiError(503, "too-many-connections",
+                    "the server has " + std::to_string(limits_.maxConnections) +
+                        " connections open, the most it allows; retry shortly")
+               .withHeader("Retry-After", "5"));
+  }
 
   void close() {
     if (closed_) return;
@@ -554,6 +560,13 @@ void HttpServer::Impl::accept() {
     }
     setCloseOnExec(socket.native_handle());
     error_code ignored;
+    const std::size_t cap = static_cast<std::size_t>(std::max(limits.maxConnections, 1));
+    if (open.size() >= cap + cap / 4 + 1) {
+      // Even a refusal holds a descriptor until its answer is out: past these, close at once.
+      socket.close(ignored);
+      accept();
+      return;
+    }
     // Headers and body go out in one write, but a chunk of an event stream must not wait
     // for the client's delayed ACK.
     socket.set_option(tcp::no_delay(true), ignored);
@@ -564,6 +577,8 @@ void HttpServer::Impl::accept() {
     open.insert(connection);
     if (count > limits.maxConnectionsPerClient)
       connection->refuseCrowded();
+    else if (open.size() > cap)
+      connection->refuseFull();
     else
       connection->start();
     accept();

@@ -38,6 +38,10 @@ struct HttpLimits {
   int maxConnectionsPerClient = 256;                ///< open connections per remote address: 503
   int handlerThreads = 16;                          ///< threads running handlers
   std::chrono::milliseconds pumpInterval{20};       ///< how often live streams are polled
+  /// Open connections in all, from every address: 503 beyond, and past a quarter more (the
+  /// refusals' own, each held until its answer is out) closed unanswered, so a crowd of
+  /// addresses cannot take the descriptors the daemon needs for its store and its jobs.
+  int maxConnections = 1024;
 };
 
 /// The application on top of the transport (HttpApi.cpp).

@@ -3,7 +3,10 @@
 // process.
 #include <pthread.h>
 #include <signal.h>
+#include <sys/resource.h>
 
+#include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -12,6 +15,32 @@
 #include "server/Daemon.h"
 #include "server/JobRunner.h"
 #include "server/Log.h"
+
+namespace {
+
+/// Raises the soft limit on open files towards the hard one as far as `needed`: Debian's soft
+/// default (1024) is less than --max-connections and the daemon's own files together. Says so
+/// when the hard limit is lower, since connections past it fail at accept.
+void raiseOpenFileLimit(rlim_t needed) {
+  rlimit limit{};
+  if (::getrlimit(RLIMIT_NOFILE, &limit) != 0 || limit.rlim_cur >= needed) return;
+  const rlim_t wanted = limit.rlim_max == RLIM_INFINITY ? needed : std::min(needed, limit.rlim_max);
+  if (wanted > limit.rlim_cur) {
+    limit.rlim_cur = wanted;
+    ::setrlimit(RLIMIT_NOFILE, &limit);
+  }
+  ::getrlimit(RLIMIT_NOFILE, &limit);
+  if (limit.rlim_cur < needed)
+    nbflip::server::logLine(
+        "warn", "the open-file limit is below what --max-connections needs",
+        {{"limit", static_cast<std::uint64_t>(limit.rlim_cur)},
+         {"needed", static_cast<std::uint64_t>(needed)},
+         {"why",
+          "connections past the limit fail when accepted; raise ulimit -n (hard) or lower "
+          "--max-connections"}});
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace nbflip::server;
@@ -36,6 +65,10 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "nbflipd: %s\n", e.c_str());
     return 2;
   }
+  // Every connection (a quarter more for refusals) plus the store, the logs, the job processes'
+  // pipes and the files being served.
+  const auto connections = static_cast<rlim_t>(args.config->maxConnections);
+  raiseOpenFileLimit(connections + connections / 4 + 256);
   Daemon daemon(*args.config);
   // A stop signal that arrives while the start waits (for a database still starting) stays
   // pending, blocked as it is: the wait looks for it.

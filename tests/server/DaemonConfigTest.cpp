@@ -33,7 +33,7 @@ TEST(DaemonConfig, ParsesFlagsAndReportsEveryError) {
   a = parseDaemonArgs(
       {"--max-header-count", "7", "--max-header-bytes", "4096", "--max-request-line-bytes", "512",
        "--header-timeout-seconds", "0.5", "--body-timeout-seconds", "3",
-       "--max-connections-per-client", "9", "--http-threads", "4"},
+       "--max-connections-per-client", "9", "--max-connections", "33", "--http-threads", "4"},
       nullptr);
   ASSERT_TRUE(a.config);
   const HttpLimits limits = a.config->httpLimits();
@@ -43,6 +43,7 @@ TEST(DaemonConfig, ParsesFlagsAndReportsEveryError) {
   EXPECT_EQ(limits.headerTimeout, std::chrono::milliseconds(500));
   EXPECT_EQ(limits.bodyTimeout, std::chrono::milliseconds(3000));
   EXPECT_EQ(limits.maxConnectionsPerClient, 9);
+  EXPECT_EQ(limits.maxConnections, 33);
   EXPECT_EQ(limits.handlerThreads, 4);
 
   // Each bad argument is refused with a message naming its option (CLI11 stops at the first).

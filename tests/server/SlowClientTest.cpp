@@ -154,6 +154,20 @@ TEST(SlowClients, AHeadNotCompleteWithinTheDeadlineIsAnswered408AndClosed) {
   EXPECT_EQ(api.get("/healthz")->status, 200);
 }
 
+/// Asks `ask` on fresh connections from `from` until one is answered 200 (a closed connection's
+/// slot is freed on the server's I/O thread a moment later), for up to 2 s; the last answer.
+std::string askUntilServed(int port, const char* from, const std::string& ask) {
+  std::string answer;
+  for (int attempt = 0; attempt < 100 && answer.rfind("HTTP/1.1 200", 0) != 0; ++attempt) {
+    std::this_thread::sleep_for(20ms);
+    const int fd = connectFrom(port, from);
+    sendText(fd, ask);
+    answer = readHead(fd);
+    ::close(fd);
+  }
+  return answer;
+}
+
 TEST(SlowClients, AClientPastItsConnectionLimitIsRefusedWhileOthersAreServed) {
   TempDir dir;
   DaemonConfig c = testConfig(dir.path());
@@ -183,14 +197,57 @@ TEST(SlowClients, AClientPastItsConnectionLimitIsRefusedWhileOthersAreServed) {
   // Once one of its connections closes, the first address is served again.
   ::close(held.back());
   held.pop_back();
-  std::string again;
-  for (int attempt = 0; attempt < 50 && again.rfind("HTTP/1.1 200", 0) != 0; ++attempt) {
-    std::this_thread::sleep_for(20ms);
-    const int fd = connectFrom(d.port);
-    sendText(fd, ask);
-    again = readHead(fd);
+  const std::string again = askUntilServed(d.port, "127.0.0.1", ask);
+  EXPECT_EQ(again.rfind("HTTP/1.1 200", 0), 0u) << again;
+  for (int fd : held)
     ::close(fd);
+}
+
+TEST(SlowClients, PastTheServersConnectionLimitClientsAreRefusedThenClosedUnanswered) {
+  TempDir dir;
+  DaemonConfig c = testConfig(dir.path());
+  c.maxConnectionsPerClient = 1000;  // every client here is loopback: the server-wide cap counts
+  c.maxConnections = 4;
+  LocalDaemon d(c);
+  std::vector<int> held;
+  for (int i = 0; i < 4; ++i) {
+    held.push_back(connectFrom(d.port, i % 2 == 0 ? "127.0.0.1" : "127.0.0.2"));
+    ASSERT_GE(held.back(), 0);
   }
+  const std::string ask = "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n";
+  // A fifth connection, from yet another address, is answered 503...
+  const int fifth = connectFrom(d.port, "127.0.0.3");
+  ASSERT_GE(fifth, 0) << "cannot bind 127.0.0.3";
+  sendText(fifth, ask);
+  const std::string refused = readHead(fifth);
+  EXPECT_EQ(refused.rfind("HTTP/1.1 503", 0), 0u) << refused;
+  EXPECT_NE(refused.find("Retry-After: 5"), std::string::npos) << refused;
+  // ...and while refusals still hold their slots (one, a quarter of 4, rounded up, beside the
+  // fifth's), more are closed before any answer.
+  const int sixth = connectFrom(d.port, "127.0.0.4");
+  ASSERT_GE(sixth, 0);
+  const int seventh = connectFrom(d.port, "127.0.0.5");
+  ASSERT_GE(seventh, 0);
+  // What arrives before the server closes it (within 3 s): nothing.
+  std::string answered;
+  bool closed = false;
+  for (const auto deadline = std::chrono::steady_clock::now() + 3s;
+       !closed && std::chrono::steady_clock::now() < deadline;) {
+    const std::string got = readAvailable(seventh, 50ms);
+    answered += got;
+    closed = got.empty() && closedWithin(seventh, 10ms);
+  }
+  EXPECT_TRUE(closed) << "the seventh connection was kept open";
+  EXPECT_EQ(answered, "") << "the seventh connection was answered";
+  ::close(seventh);
+  ::close(sixth);
+  ::close(fifth);
+  // The held ones are served all along, and once one closes a new client is served again.
+  sendText(held[0], ask);
+  EXPECT_EQ(readHead(held[0]).rfind("HTTP/1.1 200", 0), 0u);
+  ::close(held.back());
+  held.pop_back();
+  const std::string again = askUntilServed(d.port, "127.0.0.6", ask);
   EXPECT_EQ(again.rfind("HTTP/1.1 200", 0), 0u) << again;
   for (int fd : held)
     ::close(fd);
