@@ -174,8 +174,10 @@ struct DaemonCli {
             "NAME"));
     number("--lease-seconds", config.leaseSeconds,
            "shared store: a dead node's jobs are taken over after this", 0.2);
-    number("--store-wait-seconds", config.storeWaitSeconds,
-           "shared store: at start, wait this long for the database to accept connections", 0);
+    app.add_option("--store-wait-seconds", config.storeWaitSeconds,
+                   "shared store: at start, wait this long for the database to accept connections")
+        ->check(CLI::Range(0.0, 86400.0))
+        ->capture_default_str();
   }
 };
 

@@ -70,8 +70,8 @@ std::unique_ptr<JobStore> openJobStore(const StoreOptions& options) {
       return std::make_unique<PgJobStore>(options);
     } catch (const StoreUnavailable& e) {
       if (!wait.gaveUp) throw;
-      std::ostringstream waited;
-      waited << std::setprecision(3) << options.waitSeconds;
+      std::ostringstream waited;  // 1.5, 30, 600: as the option was given
+      waited << options.waitSeconds;
       throw StoreUnavailable(std::string(e.what()) + " (after waiting " + waited.str() +
                              " s for it; --store-wait-seconds sets how long)");
     }

@@ -99,11 +99,11 @@ std::string trimmed(const char* message) {
   return s.empty() ? "unknown error" : s;
 }
 
-}  // namespace
-
 // Later keywords win over the URL's own only where the URL is silent: dbname (the URL) is
 // expanded last, so a connect_timeout it names replaces ours.
 constexpr const char* kConnectKeys[] = {"connect_timeout", "application_name", "dbname", nullptr};
+
+}  // namespace
 
 PostgresWait waitForPostgres(const std::string& url, double patience,
                              const std::function<bool()>& stopRequested) {
@@ -111,8 +111,10 @@ PostgresWait waitForPostgres(const std::string& url, double patience,
   using namespace std::chrono_literals;
   const char* values[] = {"5", "nbflipd", url.c_str(), nullptr};
   const auto start = Clock::now();
+  // Bounded, so that the deadline stays within the clock's range whatever the caller asks.
+  const double bounded = std::clamp(patience, 0.0, 86400.0);
   const auto deadline =
-      start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(patience));
+      start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(bounded));
   PostgresWait result;
   bool logged = false;
   for (Clock::duration pause = 250ms;; pause = std::min<Clock::duration>(pause * 2, 2s)) {
@@ -130,7 +132,7 @@ PostgresWait waitForPostgres(const std::string& url, double patience,
       logLine("warn", "waiting for the PostgreSQL job store to accept connections",
               {{"server",
                 ping == PQPING_REJECT ? "rejects connections (starting up?)" : "does not answer"},
-               {"patience_seconds", patience}});
+               {"patience_seconds", bounded}});
       logged = true;
     }
     // The pause, never past the deadline, in steps short enough to notice a stop request.

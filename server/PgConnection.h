@@ -73,16 +73,17 @@ class PgParams {
   std::vector<std::optional<std::string>> values_;
 };
 
-/// Waits until the PostgreSQL server `url` names accepts connections (libpq's PQping), for at
-/// most `patience` seconds, polling `stopRequested` between attempts: a daemon started beside
-/// its database (a container, a boot, a database restart) finds it still starting. Returns at
-/// once when the server answers or when the URL itself is unusable (the connection that follows
-/// reports why); `gaveUp` when the patience ran out first. Throws std::runtime_error when
-/// stopRequested() turns true. Logs the wait once, and how it ended.
+/// How a wait for the database ended.
 struct PostgresWait {
-  double seconds = 0.0;
-  bool gaveUp = false;
+  double seconds = 0.0;  ///< how long it took
+  bool gaveUp = false;   ///< the patience ran out before the server answered
 };
+/// Waits until the PostgreSQL server `url` names accepts connections (libpq's PQping), for at
+/// most `patience` seconds (at most a day), polling `stopRequested` between attempts: a daemon
+/// started beside its database (a container, a boot, a database restart) finds it still
+/// starting. Returns at once when the server answers or when the URL itself is unusable (the
+/// connection that follows reports why). Throws std::runtime_error when stopRequested() turns
+/// true. Logs the wait once, and how it ended.
 PostgresWait waitForPostgres(const std::string& url, double patience,
                              const std::function<bool()>& stopRequested);
 

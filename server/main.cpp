@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
   Daemon daemon(*args.config);
   // A stop signal that arrives while the start waits (for a database still starting) stays
   // pending, blocked as it is: the wait looks for it.
-  const auto stopPending = [&stopSignals] {
+  const auto stopPending = [] {
     sigset_t pending;
     sigpending(&pending);
     return sigismember(&pending, SIGTERM) == 1 || sigismember(&pending, SIGINT) == 1;

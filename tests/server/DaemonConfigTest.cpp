@@ -54,7 +54,10 @@ TEST(DaemonConfig, ParsesFlagsAndReportsEveryError) {
                                               {"--max-cells=12"},
                                               {"--listen", "h:70000"},
                                               {"--header-timeout-seconds", "0"},
-                                              {"--max-header-count", "0"}}) {
+                                              {"--max-header-count", "0"},
+                                              {"--max-connections", "0"},
+                                              {"--store-wait-seconds", "-1"},
+                                              {"--store-wait-seconds", "1e12"}}) {
     a = parseDaemonArgs(bad, nullptr);
     EXPECT_FALSE(a.config) << bad[0];
     ASSERT_EQ(a.errors.size(), 1u) << bad[0];
