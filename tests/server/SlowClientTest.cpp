@@ -215,33 +215,40 @@ TEST(SlowClients, PastTheServersConnectionLimitClientsAreRefusedThenClosedUnansw
     ASSERT_GE(held.back(), 0);
   }
   const std::string ask = "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n";
-  // A fifth connection, from yet another address, is answered 503...
-  const int fifth = connectFrom(d.port, "127.0.0.3");
-  ASSERT_GE(fifth, 0) << "cannot bind 127.0.0.3";
-  sendText(fifth, ask);
-  const std::string refused = readHead(fifth);
-  EXPECT_EQ(refused.rfind("HTTP/1.1 503", 0), 0u) << refused;
-  EXPECT_NE(refused.find("Retry-After: 5"), std::string::npos) << refused;
-  // ...and while refusals still hold their slots (one, a quarter of 4, rounded up, beside the
-  // fifth's), more are closed before any answer.
-  const int sixth = connectFrom(d.port, "127.0.0.4");
-  ASSERT_GE(sixth, 0);
-  const int seventh = connectFrom(d.port, "127.0.0.5");
-  ASSERT_GE(seventh, 0);
-  // What arrives before the server closes it (within 3 s): nothing.
-  std::string answered;
-  bool closed = false;
-  for (const auto deadline = std::chrono::steady_clock::now() + 3s;
-       !closed && std::chrono::steady_clock::now() < deadline;) {
-    const std::string got = readAvailable(seventh, 50ms);
-    answered += got;
-    closed = got.empty() && closedWithin(seventh, 10ms);
+  // A fifth connection, from yet another address, is answered 503, and while refusals still
+  // hold their slots (one, a quarter of 4 rounded up, beside the fifth's) more are closed before
+  // any answer. A refusal holds its slot for up to a second after its answer: a machine so
+  // loaded that the seventh is accepted later than that sees it answered 503, so the round is
+  // tried up to three times (without the unanswered close it fails every time).
+  bool closedUnanswered = false;
+  for (int round = 0; round < 3 && !closedUnanswered; ++round) {
+    const int fifth = connectFrom(d.port, "127.0.0.3");
+    ASSERT_GE(fifth, 0) << "cannot bind 127.0.0.3";
+    sendText(fifth, ask);
+    const std::string refused = readHead(fifth);
+    EXPECT_EQ(refused.rfind("HTTP/1.1 503", 0), 0u) << refused;
+    EXPECT_NE(refused.find("Retry-After: 5"), std::string::npos) << refused;
+    const int sixth = connectFrom(d.port, "127.0.0.4");
+    ASSERT_GE(sixth, 0);
+    const int seventh = connectFrom(d.port, "127.0.0.5");
+    ASSERT_GE(seventh, 0);
+    // What arrives before the server closes it (within 3 s): nothing.
+    std::string answered;
+    bool closed = false;
+    for (const auto deadline = std::chrono::steady_clock::now() + 3s;
+         !closed && std::chrono::steady_clock::now() < deadline;) {
+      const std::string got = readAvailable(seventh, 50ms);
+      answered += got;
+      closed = got.empty() && closedWithin(seventh, 10ms);
+    }
+    closedUnanswered = closed && answered.empty();
+    ::close(seventh);
+    ::close(sixth);
+    ::close(fifth);
+    // The server closes its ends once it reads ours: the next round starts from four again.
+    std::this_thread::sleep_for(200ms);
   }
-  EXPECT_TRUE(closed) << "the seventh connection was kept open";
-  EXPECT_EQ(answered, "") << "the seventh connection was answered";
-  ::close(seventh);
-  ::close(sixth);
-  ::close(fifth);
+  EXPECT_TRUE(closedUnanswered) << "past the cap plus a quarter, a connection was answered or kept";
   // The held ones are served all along, and once one closes a new client is served again.
   sendText(held[0], ask);
   EXPECT_EQ(readHead(held[0]).rfind("HTTP/1.1 200", 0), 0u);
