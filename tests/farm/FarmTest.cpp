@@ -4,7 +4,6 @@
 // streams and cancels a job running on another. Skipped only where PostgreSQL is not installed.
 #include <gtest/gtest.h>
 
-#include <fstream>
 #include <map>
 #include <set>
 

@@ -216,7 +216,6 @@ inline int frameOf(const std::string& name) {
   return std::stoi(name.substr(name.rfind('_') + 1, 4));
 }
 
-/// nbflipd as a child process (for SIGTERM / SIGKILL tests); its stderr goes to a file.
 /// Lines of a daemon's JSON log whose message is `msg`.
 inline int logLines(const std::filesystem::path& log, const std::string& msg) {
   std::ifstream in(log);
@@ -240,6 +239,7 @@ inline bool logLineWithin(const std::filesystem::path& log, const std::string& m
   return true;
 }
 
+/// nbflipd as a child process (for SIGTERM / SIGKILL tests); its stderr goes to a file.
 class ChildDaemon {
  public:
   /// Starts nbflipd on `listen`; waits for its "listening" line unless waitUntilListening is
