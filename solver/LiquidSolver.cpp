@@ -156,9 +156,20 @@ void LiquidSolver::initialize() {
   });
   redistance(liquidPhi_, levelSetReach(), levelSetWorkspace_);
 
-  // Grid velocity: the velocity of the fluid shape each face lies in.
+  // Grid velocity: the velocity of the fluid shape each face lies in. A component that every
+  // fluid starts with at +0 is +0 on every face whichever shape holds it, so its distances are
+  // not computed: they were most of the start-up (basin_dam 128^3: 0.40 of 0.95 s).
   for (int a = 0; a < 3; ++a) {
     auto& f = velocity_[a];
+    const bool allAtRest =
+        std::all_of(scene_.fluids.begin(), scene_.fluids.end(), [&](const FluidSettings& fl) {
+          const float v = static_cast<float>(fl.velocity[a]);
+          return v == 0.0f && !std::signbit(v);
+        });
+    if (allAtRest) {
+      f.fill(0.0f);
+      continue;
+    }
     forEachSample(f.dims(), [&](int i, int j, int k) {
       std::size_t which = 0;
       const double d = minDistance(fluidShapes_, f.position(i, j, k), 0.0, &which);
@@ -412,13 +423,21 @@ SubstepResult LiquidSolver::substep(double dt) {
     auto p = timer_.phase("extrapolate");
     extrapolateVelocity();
   }
+  // NB-FLIP's resampling decides on the positions, the level set and the final grid velocity,
+  // none of which G2P changes, and G2P updates each particle on its own: so the deletions come
+  // first (G2P skips those particles, and its samples for the next trace need no compaction),
+  // and the new particles, which take the grid velocity itself, are appended after it.
+  if (narrowBand()) {
+    auto p = timer_.phase("resample");
+    resampleParticles(t1);
+  }
   {
     auto p = timer_.phase("g2p");
     transferGridToParticles();
   }
   if (narrowBand()) {
     auto p = timer_.phase("resample");
-    resampleParticles(t1);
+    addResampledParticles();
   }
   checkFinite("g2p");
   time_ = t1;
@@ -486,7 +505,11 @@ void LiquidSolver::closeThinSolids(double t) {
 void LiquidSolver::advectParticles(double dt) {
   // Only the solid push reads the positions before the step (copy-assignment reuses capacity).
   if (!obstacles_.empty()) copyWithHeadroom(previousPositions_, particles_.position);
-  tracePoints(velocity_, dt, particles_.position);
+  // The last G2P sampled velocity_ at these very positions, and neither has changed since (the
+  // obstacles' update and the outflow's measure only read them); the particles the resampling
+  // added after it have no sample, and the trace takes theirs itself.
+  tracePoints(velocity_, dt, particles_.position, &particles_.sampledVelocity);
+  particles_.sampledVelocity.clear();  // the particles have moved
   // Solids first, while particle indices still match previousPositions_; the push keeps
   // particles inside the domain box itself.
   pushParticlesOutOfSolids(time_ + dt);
@@ -917,8 +940,13 @@ void LiquidSolver::resampleParticles(double t) {
   });
 
   particles_.compact(keep);
-  for (std::size_t s = 0; s < added; ++s)
-    if (newKeep[s]) particles_.add(newPos[s], newVel[s]);
+}
+
+void LiquidSolver::addResampledParticles() {
+  std::vector<unsigned char>& newKeep = scratch_.newKeep;
+  for (std::size_t s = 0; s < newKeep.size(); ++s)
+    if (newKeep[s]) particles_.add(scratch_.newPositions[s], scratch_.newVelocities[s]);
+  newKeep.clear();  // staged once, added once
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1278,6 +1306,8 @@ void LiquidSolver::restore(SolverSnapshot s) {
   time_ = s.time;
   substepCount_ = s.substepCount;
   particles_ = std::move(s.particles);
+  // As a checkpoint file would: the next trace samples afresh (Particles::sampledVelocity).
+  particles_.sampledVelocity.clear();
   velocity_ = std::move(s.velocity);
   liquidPhi_ = std::move(s.liquidPhi);
   pressure_ = std::move(s.pressure);

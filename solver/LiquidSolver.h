@@ -137,7 +137,10 @@ class LiquidSolver {
   PressureResult solvePressure(double dt);
   void extrapolateVelocity();
   void transferGridToParticles();
+  /// NB-FLIP resampling, in two parts around G2P: the deletions, and the new particles staged in
+  /// scratch_; then addResampledParticles() appends those.
   void resampleParticles(double t);
+  void addResampledParticles();
   // The volume account, measured beside the phases (timed as "volume").
   void accountOutflow(double dt);
   /// Liquid volume inside the union of the emitters active at t (phi as it is, or carried along

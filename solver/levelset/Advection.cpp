@@ -194,11 +194,15 @@ void advectOne(const Field3<float>& src, const VelocitySampler& velocity, double
       });
 }
 
-/// ralston3 at every lane's point, into out (an NBFLIP_BATCH_KERNEL, as traceFeet).
+/// ralston3 at every lane's point, into out (an NBFLIP_BATCH_KERNEL, as traceFeet), its first
+/// stage k1 (the velocity at x) given by the caller or, when k1Given is null, sampled.
 NBFLIP_BATCH_KERNEL void ralston3Lanes(const VelocitySampler& velocity, const PointLanes& x,
-                                       double dt, PointLanes& out) {
+                                       const PointLanes* k1Given, double dt, PointLanes& out) {
   PointLanes k1, k2, k3, p;
-  velocity(x, k1);
+  if (k1Given)
+    k1 = *k1Given;
+  else
+    velocity(x, k1);
   const double half = 0.5 * dt, threeQuarters = 0.75 * dt;
   for (int a = 0; a < 3; ++a)
     for (int l = 0; l < kLanes; ++l)
@@ -225,10 +229,15 @@ Vec3d backtrace(const MacGrid& velocity, const Vec3d& x, double dt) {
   return ralston3(VelocitySampler(velocity), x, dt);
 }
 
-void tracePoints(const MacGrid& velocity, double dt, std::vector<Vec3f>& points) {
+void tracePoints(const MacGrid& velocity, double dt, std::vector<Vec3f>& points,
+                 const std::vector<Vec3f>* startVelocity) {
   requireFinite(dt, "tracePoints");
   const VelocitySampler sampler(velocity);
   const std::size_t n = points.size();
+  const std::size_t given = startVelocity ? startVelocity->size() : 0;
+  if (given > n)
+    throw std::runtime_error("tracePoints: " + std::to_string(given) + " start velocities for " +
+                             std::to_string(n) + " points");
   const std::size_t batches = (n + kLanes - 1) / kLanes;
   // 256 batches (2048 points) per task, as forEachIndex's particle grain.
   forEachIndex(
@@ -238,7 +247,12 @@ void tracePoints(const MacGrid& velocity, double dt, std::vector<Vec3f>& points)
         const int count = static_cast<int>(std::min<std::size_t>(kLanes, n - first));
         const PointLanes x = loadLanes(points.data(), first, count);
         PointLanes out;
-        ralston3Lanes(sampler, x, -dt, out);
+        if (first + static_cast<std::size_t>(count) <= given) {
+          const PointLanes k1 = loadLanes(startVelocity->data(), first, count);
+          ralston3Lanes(sampler, x, &k1, -dt, out);
+        } else {
+          ralston3Lanes(sampler, x, nullptr, -dt, out);
+        }
         for (int l = 0; l < count; ++l)
           points[first + static_cast<std::size_t>(l)] =
               Vec3f(static_cast<float>(out.x[0][l]), static_cast<float>(out.x[1][l]),

@@ -13,8 +13,12 @@ namespace nbflip {
 Vec3d backtrace(const MacGrid& velocity, const Vec3d& x, double dt);
 
 /// points[p] = backtrace(velocity, points[p], -dt) for every p (forward by dt), bit for bit, in
-/// batches of points traced together (PointBatch.h). Parallel over batches.
-void tracePoints(const MacGrid& velocity, double dt, std::vector<Vec3f>& points);
+/// batches of points traced together (PointBatch.h). Parallel over batches. startVelocity, if
+/// given, holds the velocity at the first startVelocity->size() points as MacStencil::sample
+/// gives it (the last grid-to-particle transfer's Particles::sampledVelocity): the trace's first
+/// stage is read from it there instead of sampled, the same bits for a third fewer samples.
+void tracePoints(const MacGrid& velocity, double dt, std::vector<Vec3f>& points,
+                 const std::vector<Vec3f>* startVelocity = nullptr);
 
 /// Where advection is needed: samples where `phi` (cell-centred, interpolated) is below maxPhi.
 /// NB-FLIP reads u^0 and phi^0 only in and near the liquid, so the air far from it is skipped.

@@ -80,6 +80,10 @@ void sortParticlesByCell(Particles& particles, const GridGeometry& g, ParticleBi
   permute(particles.velocity, bins.scratch.vec3);
   if (particles.hasAffine()) permute(particles.affine, bins.scratch.mat3);
   if (withIds) permute(particles.id, bins.scratch.ids);
+  if (particles.sampledVelocity.size() == n)
+    permute(particles.sampledVelocity, bins.scratch.vec3);
+  else
+    particles.sampledVelocity.clear();
 }
 
 ParticleBins sortParticlesByCell(Particles& particles, const GridGeometry& g) {

@@ -1,12 +1,15 @@
 #include "solver/particles/Particles.h"
 
+#include <algorithm>
+
 namespace nbflip {
 
 void Particles::compact(const std::vector<unsigned char>& keep) {
+  const std::size_t count = position.size();
   std::size_t out = 0;
   const bool withAffine = hasAffine();
   const bool withIds = hasIds();
-  for (std::size_t n = 0; n < position.size(); ++n) {
+  for (std::size_t n = 0; n < count; ++n) {
     if (!keep[n]) continue;
     position[out] = position[n];
     velocity[out] = velocity[n];
@@ -18,6 +21,12 @@ void Particles::compact(const std::vector<unsigned char>& keep) {
   velocity.resize(out);
   if (withAffine) affine.resize(out);
   if (withIds) id.resize(out);
+  // A loop of its own: a prefix test in the loop above slowed the common compaction.
+  const std::size_t sampled = std::min(sampledVelocity.size(), count);
+  std::size_t sampledOut = 0;
+  for (std::size_t n = 0; n < sampled; ++n)
+    if (keep[n]) sampledVelocity[sampledOut++] = sampledVelocity[n];
+  sampledVelocity.resize(sampledOut);
 }
 
 }  // namespace nbflip

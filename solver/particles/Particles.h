@@ -18,6 +18,15 @@ struct Particles {
   /// it; a copy that only fills positions (a scratch set) has none.
   std::vector<std::uint64_t> id;
   std::uint64_t nextId = 0;  ///< the id the next new particle gets (checkpointed)
+  /// The grid velocity at the first sampledVelocity.size() particles as the last
+  /// grid-to-particle transfer sampled it (the new velocity u^{n+1}; trilinear values are floats,
+  /// so stored exactly), which the next substep's trace starts from instead of sampling it
+  /// again. compact() keeps it for the particles it keeps, the sort by cell permutes it if every
+  /// particle has one and drops it otherwise, add() leaves it (the new particles have none).
+  /// Whatever moves particles or changes the grid velocity after the transfer must clear it
+  /// (LiquidSolver: the trace uses it, then clears it). Not checkpointed: a resumed run samples
+  /// afresh, to the same bits.
+  std::vector<Vec3f> sampledVelocity;
 
   std::size_t size() const { return position.size(); }
   bool empty() const { return position.empty(); }
@@ -29,6 +38,7 @@ struct Particles {
     velocity.clear();
     affine.clear();
     id.clear();
+    sampledVelocity.clear();
   }
   void reserve(std::size_t n) {
     position.reserve(n);

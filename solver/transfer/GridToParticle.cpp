@@ -2,6 +2,7 @@
 
 #include <stdexcept>
 
+#include "solver/grid/BufferGrowth.h"
 #include "solver/grid/MacStencil.h"
 #include "solver/grid/ParallelLoops.h"
 
@@ -12,6 +13,10 @@ void gridToParticlesFlip(const MacGrid& newVelocity, const MacGrid& oldVelocity,
   if (newVelocity.geometry() != oldVelocity.geometry())
     throw std::invalid_argument("gridToParticlesFlip: the new and old grids differ");
   const MacLayout layout(newVelocity.geometry());
+  // u_new at the particle is also the next substep's trace's first stage (the velocity at the
+  // particle, through the same grid): kept, so that the trace samples twice instead of three
+  // times.
+  resizeWithHeadroom(particles.sampledVelocity, particles.size());
   forEachIndex(
       particles.size(),
       [&](std::size_t p) {
@@ -22,12 +27,15 @@ void gridToParticlesFlip(const MacGrid& newVelocity, const MacGrid& oldVelocity,
           const Vec3d uOld = st.sample(layout, oldVelocity);
           const Vec3d flip = particles.velocity[p].cast<double>() + uNew - uOld;
           particles.velocity[p] = (flipRatio * flip + (1.0 - flipRatio) * uNew).cast<float>();
+          particles.sampledVelocity[p] = uNew.cast<float>();  // float blends: exact
         }
       },
       4096);
 }
 
 void gridToParticlesApic(const MacGrid& newVelocity, Particles& particles) {
+  // Its value loop is not MacStencil::sample's arithmetic: no sampled velocity for the trace.
+  particles.sampledVelocity.clear();
   const double h = newVelocity.geometry().h;
   forEachIndex(
       particles.size(),

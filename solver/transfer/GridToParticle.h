@@ -6,7 +6,7 @@
 namespace nbflip {
 
 /// FLIP/PIC blend (Zhu & Bridson 2005): v = ratio * (v + u_new(x) - u_old(x)) + (1-ratio) u_new(x).
-/// ratio = 0 is PIC, 1 is pure FLIP.
+/// ratio = 0 is PIC, 1 is pure FLIP. Leaves u_new(x) in particles.sampledVelocity.
 void gridToParticlesFlip(const MacGrid& newVelocity, const MacGrid& oldVelocity, double flipRatio,
                          Particles& particles);
 

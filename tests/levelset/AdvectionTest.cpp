@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "LevelSetTestUtil.h"
+#include "solver/grid/MacStencil.h"
 #include "solver/levelset/Advection.h"
 
 namespace nbflip {
@@ -250,6 +251,39 @@ TEST(Advection, BatchedPointTracesAreThoseOfTheScalarBacktraceBitForBit) {
       for (int a = 0; a < 3; ++a)
         EXPECT_EQ(points[p][a], expected[p][a]) << "point " << p << " of " << n << " axis " << a;
   }
+}
+
+TEST(Advection, APointTraceStartsFromTheVelocitiesGivenForItsFirstPoints) {
+  // Particles::sampledVelocity: the velocity at the first m points as MacStencil::sample gives it
+  // (what G2P leaves) makes the same trace to the bit; the points past m, and batches that
+  // straddle m, sample their own. A given start velocity is really used: a wrong one moves the
+  // point.
+  const GridGeometry g = cubeGrid(20, 0.05);
+  const MacGrid vel = swirl(g);
+  const MacLayout layout(g);
+  const std::size_t n = 29;
+  std::vector<Vec3f> start(n);
+  for (std::size_t p = 0; p < n; ++p)
+    start[p] = Vec3f(0.03f + 0.031f * p, 0.5f + 0.3f * std::sin(float(p)), 0.02f * p);
+  std::vector<Vec3f> sampled(n);
+  for (std::size_t p = 0; p < n; ++p)
+    sampled[p] = MacStencil(layout, start[p].cast<double>()).sample(layout, vel).cast<float>();
+  std::vector<Vec3f> expected = start;
+  tracePoints(vel, 0.03, expected);
+  for (const std::size_t m : {std::size_t(0), std::size_t(8), std::size_t(13), n}) {
+    std::vector<Vec3f> given(sampled.begin(), sampled.begin() + m);
+    std::vector<Vec3f> points = start;
+    withThreads(2, [&] { tracePoints(vel, 0.03, points, &given); });
+    for (std::size_t p = 0; p < n; ++p)
+      for (int a = 0; a < 3; ++a)
+        EXPECT_EQ(points[p][a], expected[p][a]) << "point " << p << " of " << m << " given";
+  }
+  std::vector<Vec3f> wrong(n, Vec3f(1.0f, 0.0f, 0.0f));
+  std::vector<Vec3f> points = start;
+  tracePoints(vel, 0.03, points, &wrong);
+  EXPECT_NE(points[3], expected[3]);
+  wrong.resize(n + 1);
+  EXPECT_THROW(tracePoints(vel, 0.03, points, &wrong), std::runtime_error);
 }
 
 TEST(Advection, AGridSampleIsTheMidpointTraceOfTheFieldThroughTheVelocity) {

@@ -171,6 +171,81 @@ TEST(Solver, NarrowBandResamplingHoldsBandCellsAtAQuarterAboveTheSeedingDensity)
   EXPECT_GT(deepBandCells, 300u);
 }
 
+TEST(Solver, TheGridStartsWithEachFluidsVelocity) {
+  // NB-FLIP's deep interior has no particles: its grid velocity is what initialize() put there.
+  // A fluid at rest next to a moving one: every component is skipped for the one at rest and
+  // computed for the other (x and z move, y is 0 for both).
+  Scene s = testing::tank(Vec3d(1, 0.5, 0.5), 20, Method::NbFlip);
+  s.fluids.push_back({box(Vec3d(0, 0, 0), Vec3d(0.45, 0.3, 0.5)), Vec3d::Zero()});
+  s.fluids.push_back({box(Vec3d(0.55, 0, 0), Vec3d(1, 0.3, 0.5)), Vec3d(1, 0, -0.5)});
+  LiquidSolver solver(s, {});
+  solver.initialize();
+  const MacGrid& u = solver.velocity();
+  EXPECT_EQ(u.velocity(Vec3d(0.2, 0.15, 0.25)), Vec3d::Zero());
+  const Vec3d moving = u.velocity(Vec3d(0.8, 0.15, 0.25));
+  EXPECT_FLOAT_EQ(moving.x(), 1.0);
+  EXPECT_FLOAT_EQ(moving.y(), 0.0);
+  EXPECT_FLOAT_EQ(moving.z(), -0.5);
+}
+
+TEST(Solver, ResampledParticlesTakeTheGridVelocity) {
+  // Ferstl et al. 2016, 4.2: a particle the resampling adds takes the final grid velocity where
+  // it is, and no grid-to-particle update of the substep that made it (the resampling's
+  // deletions come before G2P, its additions after). With G2P applied to them as well, FLIP
+  // would add u_new - u_old: g dt (about 0.03 m/s here) and more where the liquid turns.
+  Scene s = testing::basinDam(24, Method::NbFlip);
+  LiquidSolver solver(s, {});
+  solver.initialize();
+  solver.advanceTo(2.0 / 30.0);
+  int checked = 0;
+  for (int substeps = 0; checked < 100 && substeps < 40; ++substeps) {
+    // Those of this substep only: the next one's G2P updates them as any other.
+    const std::uint64_t firstNew = solver.particles().nextId;
+    solver.advanceTo(solver.time() + 1e-3);  // one substep
+    const Particles& p = solver.particles();
+    double worst = 0.0;
+    for (std::size_t n = 0; n < p.size(); ++n) {
+      if (p.id[n] < firstNew) continue;
+      ++checked;
+      // Its velocity was sampled at the unrounded seed point: the float position is within
+      // 1e-7 m of it, where the velocity differs by far less than 1e-5 m/s.
+      const Vec3d grid = solver.velocity().velocity(p.position[n].cast<double>());
+      worst = std::max(worst, (p.velocity[n].cast<double>() - grid).norm());
+    }
+    ASSERT_LT(worst, 1e-5) << "substep " << substeps;
+  }
+  EXPECT_GE(checked, 100);
+}
+
+TEST(Solver, ATraceFromTheTransfersSampledVelocitiesIsATraceFromFreshSamples) {
+  // The trace's first stage comes from G2P's u_new at each particle (Particles::sampledVelocity),
+  // carried through the resampling. restore() drops it, so that the trace samples afresh: a run
+  // restored from its own snapshot at every frame must be the uninterrupted one to the bit.
+  // NB-FLIP (resampling) and FLIP, with a moving obstacle (the solid push) and an emitter.
+  for (Method m : {Method::NbFlip, Method::Flip}) {
+    auto run = [&](bool restoreEachFrame) {
+      Scene s = testing::damBreak(24, m);
+      s.obstacles.push_back(testing::movingObstacle(sphere(Vec3d::Zero(), 0.08),
+                                                    Vec3d(0.55, 0.1, 0.125), Vec3d(-0.3, 0, 0)));
+      s.emitters.push_back(
+          testing::boxEmitter(Vec3d(0.8, 0.5, 0.05), Vec3d(0.9, 0.6, 0.2), Vec3d(-0.5, -1, 0)));
+      LiquidSolver solver(s, {});
+      solver.initialize();
+      for (int frame = 1; frame <= 6; ++frame) {
+        solver.advanceTo(frame / 30.0);
+        if (restoreEachFrame) solver.restore(solver.snapshot());
+      }
+      return solver.snapshot();
+    };
+    const SolverSnapshot straight = run(false), restored = run(true);
+    EXPECT_EQ(straight.particles.position, restored.particles.position) << toString(m);
+    EXPECT_EQ(straight.particles.velocity, restored.particles.velocity) << toString(m);
+    for (int a = 0; a < 3; ++a)
+      EXPECT_EQ(straight.velocity[a].array().values(), restored.velocity[a].array().values())
+          << toString(m);
+  }
+}
+
 TEST(Solver, TheLevelSetIsADistanceThroughTheParticleBand) {
   // Resampling tells particles deeper than R = 3h from the rest by phi, so phi must be the
   // distance to the surface down to R and below -R deeper (the redistancing reaches R + 1 cells

@@ -3,6 +3,7 @@
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
+#include "solver/grid/MacStencil.h"
 #include "solver/particles/ParticleBins.h"
 #include "solver/transfer/GridToParticle.h"
 #include "solver/transfer/ParticleToGrid.h"
@@ -132,6 +133,63 @@ TEST(GridToParticle, FlipAddsTheGridChangePicTakesTheGridVelocity) {
   EXPECT_NEAR(p.velocity[0].x(), 12.0f, 1e-5);  // 10 + (3 - 1)
   gridToParticlesFlip(newV, oldV, 0.0, q);
   EXPECT_NEAR(q.velocity[0].x(), 3.0f, 1e-5);
+}
+
+TEST(GridToParticle, FlipLeavesTheNewGridVelocityAtEachParticleForTheNextTrace) {
+  // Exactly MacStencil's sample of the new grid (tracePoints' first stage); APIC, whose value
+  // loop is another arithmetic, leaves none.
+  const GridGeometry g = grid8();
+  MacGrid oldV(g, 1.0f), newV(g);
+  for (int a = 0; a < 3; ++a)
+    for (std::size_t f = 0; f < newV[a].size(); ++f)
+      newV[a][f] = 0.1f * static_cast<float>(f % 17) - 0.3f * a;
+  Particles p = lattice(g, 2);
+  gridToParticlesFlip(newV, oldV, 0.97, p);
+  ASSERT_EQ(p.sampledVelocity.size(), p.size());
+  const MacLayout layout(g);
+  for (std::size_t n = 0; n < p.size(); ++n) {
+    const Vec3f expected =
+        MacStencil(layout, p.position[n].cast<double>()).sample(layout, newV).cast<float>();
+    ASSERT_EQ(p.sampledVelocity[n], expected) << "particle " << n;
+  }
+  p.withAffine = true;
+  p.affine.assign(p.size(), Mat3f::Zero());
+  gridToParticlesApic(newV, p);
+  EXPECT_TRUE(p.sampledVelocity.empty());
+}
+
+TEST(Particles, SampledVelocitiesFollowTheirParticlesThroughCompactionSortAndAdditions) {
+  // The trace reads sampledVelocity[p] as particle p's: whatever reorders the particles carries
+  // it along, or drops it.
+  const GridGeometry g = grid8();
+  Particles p;
+  for (int n = 0; n < 40; ++n)
+    p.add(Vec3f(0.99f - 0.024f * n, 0.5f, 0.1f + 0.02f * n), Vec3f(float(n), 0.0f, 0.0f));
+  for (int n = 0; n < 40; ++n)
+    p.sampledVelocity.push_back(Vec3f(float(n), 1.0f, 2.0f));  // tagged with the particle
+  const auto tagged = [&] {
+    for (std::size_t n = 0; n < p.sampledVelocity.size(); ++n)
+      if (p.sampledVelocity[n].x() != p.velocity[n].x()) return false;
+    return true;
+  };
+  std::vector<unsigned char> keep(40, 1);
+  for (int n = 0; n < 40; n += 3)
+    keep[static_cast<std::size_t>(n)] = 0;
+  p.compact(keep);
+  EXPECT_EQ(p.sampledVelocity.size(), p.size());
+  EXPECT_TRUE(tagged());
+  sortParticlesByCell(p, g);  // the positions run backwards in x: the sort reorders
+  EXPECT_EQ(p.sampledVelocity.size(), p.size());
+  EXPECT_TRUE(tagged());
+  p.add(Vec3f(0.5f, 0.5f, 0.5f), Vec3f(99.0f, 0.0f, 0.0f));  // a new particle has none
+  EXPECT_EQ(p.sampledVelocity.size(), p.size() - 1);
+  std::vector<unsigned char> dropFirst(p.size(), 1);
+  dropFirst[0] = 0;
+  p.compact(dropFirst);
+  EXPECT_EQ(p.sampledVelocity.size(), p.size() - 1);
+  EXPECT_TRUE(tagged());
+  sortParticlesByCell(p, g);  // not every particle has one: dropped rather than misassigned
+  EXPECT_TRUE(p.sampledVelocity.empty());
 }
 
 TEST(ParticleToGrid, ResultDoesNotDependOnThreadCount) {
