@@ -173,8 +173,8 @@ TEST(Solver, NarrowBandResamplingHoldsBandCellsAtAQuarterAboveTheSeedingDensity)
 
 TEST(Solver, TheGridStartsWithEachFluidsVelocity) {
   // NB-FLIP's deep interior has no particles: its grid velocity is what initialize() put there.
-  // A fluid at rest next to a moving one: every component is skipped for the one at rest and
-  // computed for the other (x and z move, y is 0 for both).
+  // A fluid at rest next to a moving one: y, +0 in both, is filled without a distance per face;
+  // x and z take each face's fluid's velocity.
   Scene s = testing::tank(Vec3d(1, 0.5, 0.5), 20, Method::NbFlip);
   s.fluids.push_back({box(Vec3d(0, 0, 0), Vec3d(0.45, 0.3, 0.5)), Vec3d::Zero()});
   s.fluids.push_back({box(Vec3d(0.55, 0, 0), Vec3d(1, 0.3, 0.5)), Vec3d(1, 0, -0.5)});
@@ -201,7 +201,7 @@ TEST(Solver, ResampledParticlesTakeTheGridVelocity) {
   for (int substeps = 0; checked < 100 && substeps < 40; ++substeps) {
     // Those of this substep only: the next one's G2P updates them as any other.
     const std::uint64_t firstNew = solver.particles().nextId;
-    solver.advanceTo(solver.time() + 1e-3);  // one substep
+    ASSERT_EQ(solver.advanceTo(solver.time() + 1e-3).substeps, 1);
     const Particles& p = solver.particles();
     double worst = 0.0;
     for (std::size_t n = 0; n < p.size(); ++n) {
