@@ -18,7 +18,9 @@ namespace {
 // for the other methods: FLIP/PIC/APIC keep every particle, resampling keeps up to 2 ppc per
 // cell, an emitter adds more, multigrid adds levels.
 constexpr double kBytesPerCell = 400.0;
-constexpr double kBytesPerParticle = 48.0;  ///< position, velocity, binning scratch
+/// Position, velocity and G2P's sample for the next trace (12 bytes each), id (8), and the
+/// sort by cell's scratch (12 + 8).
+constexpr double kBytesPerParticle = 64.0;
 constexpr double kParticlesPerCellFactor = 2.0;
 /// A parsed mesh (vertices, triangles, the BVH) against its file: a text OBJ is the densest
 /// file per triangle, a binary STL the sparsest (50 bytes a triangle, ~150 in memory).

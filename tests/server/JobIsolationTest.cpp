@@ -284,8 +284,8 @@ TEST(JobLimitsTest, TheEstimateGrowsWithTheGridAndTheFlagsScaleOrReplaceIt) {
   const Scene large = *parseScene(tinyScene(4, 128)).scene;
   const std::uint64_t s = estimateJobMemoryBytes(small, 0);
   const std::uint64_t l = estimateJobMemoryBytes(large, 0);
-  // 16^3 cells: 400 bytes each and 2 * 8 particles of 48 bytes each.
-  EXPECT_EQ(s, 4096u * (400u + 16u * 48u));
+  // 16^3 cells: 400 bytes each and 2 * 8 particles of 64 bytes each.
+  EXPECT_EQ(s, 4096u * (400u + 16u * 64u));
   EXPECT_EQ(l, 512u * s);
   EXPECT_EQ(estimateJobMemoryBytes(small, 1000), s + 16000u);
 
