@@ -21,7 +21,7 @@ void Particles::compact(const std::vector<unsigned char>& keep) {
   velocity.resize(out);
   if (withAffine) affine.resize(out);
   if (withIds) id.resize(out);
-  // A loop of its own: a prefix test in the loop above slowed the common compaction.
+  // The samples cover a prefix of the particles (sampledVelocity); the kept ones stay in order.
   const std::size_t sampled = std::min(sampledVelocity.size(), count);
   std::size_t sampledOut = 0;
   for (std::size_t n = 0; n < sampled; ++n)
