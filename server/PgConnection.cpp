@@ -3,6 +3,7 @@
 #include <libpq-fe.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -102,6 +103,11 @@ std::string trimmed(const char* message) {
 // Later keywords win over the URL's own only where the URL is silent: dbname (the URL) is
 // expanded last, so a connect_timeout it names replaces ours.
 constexpr const char* kConnectKeys[] = {"connect_timeout", "application_name", "dbname", nullptr};
+/// The values of kConnectKeys for `url` (which must outlive them): one place for the connection
+/// timeout and the name the server sees, shared by the wait's ping and the connection.
+std::array<const char*, 4> connectValues(const std::string& url) {
+  return {"5", "nbflipd", url.c_str(), nullptr};
+}
 
 }  // namespace
 
@@ -109,7 +115,7 @@ PostgresWait waitForPostgres(const std::string& url, double patience,
                              const std::function<bool()>& stopRequested) {
   using Clock = std::chrono::steady_clock;
   using namespace std::chrono_literals;
-  const char* values[] = {"5", "nbflipd", url.c_str(), nullptr};
+  const std::array<const char*, 4> values = connectValues(url);
   const auto start = Clock::now();
   // Bounded, so that the deadline stays within the clock's range whatever the caller asks.
   const double bounded = std::clamp(patience, 0.0, 86400.0);
@@ -118,7 +124,7 @@ PostgresWait waitForPostgres(const std::string& url, double patience,
   PostgresWait result;
   bool logged = false;
   for (Clock::duration pause = 250ms;; pause = std::min<Clock::duration>(pause * 2, 2s)) {
-    const PGPing ping = PQpingParams(kConnectKeys, values, 1);
+    const PGPing ping = PQpingParams(kConnectKeys, values.data(), 1);
     // PQPING_REJECT: the server is there but not accepting yet (starting up, shutting down, out
     // of connection slots); PQPING_NO_RESPONSE: nothing answers (yet). NO_ATTEMPT is a URL that
     // can never work: the connection that follows says what is wrong with it.
@@ -152,8 +158,8 @@ PostgresWait waitForPostgres(const std::string& url, double patience,
 }
 
 PgConnection::PgConnection(const std::string& url) {
-  const char* values[] = {"5", "nbflipd", url.c_str(), nullptr};
-  conn_ = PQconnectdbParams(kConnectKeys, values, 1);
+  const std::array<const char*, 4> values = connectValues(url);
+  conn_ = PQconnectdbParams(kConnectKeys, values.data(), 1);
   if (conn_ == nullptr) throw StoreUnavailable("PostgreSQL job store: out of memory");
   if (PQstatus(conn_) != CONNECTION_OK) {
     const std::string why = trimmed(PQerrorMessage(conn_));
